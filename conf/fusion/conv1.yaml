@@ -1,0 +1,3 @@
+# HA/VA maps resized to conv1's output and concatenated to it (the next layer sees 2 extra channels).
+at: conv1
+norm: scale   # scale: angle / 45 deg (keeps absolute angles) | minmax: released code's [0, 1]

@@ -1,0 +1,3 @@
+# RGB only (3 input channels).
+at: none
+norm: scale   # orientation map normalisation (unused here): scale | minmax

@@ -1,0 +1,2 @@
+# No experiment logger: metrics only on the console and in the run folder.
+{}

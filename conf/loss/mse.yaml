@@ -1,0 +1,2 @@
+name: mse
+unit: rad   # rad | deg

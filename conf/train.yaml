@@ -1,0 +1,38 @@
+# steerlab training job: python -m steerlab.train [group=option ...] [key=value ...]
+# Angles are in degrees unless a key's name or comment says otherwise.
+defaults:
+  - dataset: sim
+  - fusion: none
+  - loss: steeringloss2
+  - model: pilotnet_lstm
+  - trainer: cpu
+  - logger: mlflow
+  - callbacks: default
+  - paths: default
+  - hydra: default
+  - optional experiment: null
+  - optional debug: null
+  - _self_
+
+task_name: train
+seed: 0
+# which run name MLflow shows; resolved in code as <dataset>-<loss>-<fusion>-s<seed>
+run_name: null
+tags: {}
+
+data:
+  seq_len: 16            # frames per training clip (loss at every step)
+  clip_stride: null      # frames between clip starts; null = seq_len
+  clip_jitter: true      # move clip starts randomly each draw
+  batch_size: 8          # clips per batch
+  num_workers: 1
+  height: 66             # network input, pixels
+  width: 200
+  interpolation: area    # area | linear (cv2.resize)
+  eval_context: 16       # LSTM context (frames) of each evaluation prediction; null = stateful
+  eval_chunk: 2048       # longest piece of a sequence evaluated at once (frames)
+
+# compute test metrics with the best val/acc@5 checkpoint after training
+test: true
+# the metric returned to sweepers (hydra optimisers maximise/minimise it)
+optimized_metric: val/acc@5

@@ -1,0 +1,224 @@
+"""LightningDataModule: shuffled training clips and whole evaluation sequences from the cache."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import lightning as L
+import numpy as np
+import torch
+from torch.utils.data import DataLoader, Dataset
+
+from steerlab.data.cache import FrameCache, build_frame_cache
+from steerlab.data.camera import ORIENTATION_NORMS, normalise_orientation_maps
+from steerlab.data.sequence import SPLITS
+from steerlab.data.sources import DatasetSource
+from steerlab.errors import ConfigError, DataError, check_choice
+
+
+class ClipDataset(Dataset):
+    """Contiguous clips of ``seq_len`` labelled frames, never crossing a sequence boundary.
+
+    Clip starts are laid every ``stride`` frames in each sequence (default: ``seq_len``, so an
+    epoch sees every frame about once); with ``jitter`` each start moves by a random offset in
+    ``[-stride/2, stride/2)`` per draw, so clip boundaries differ between epochs.
+    """
+
+    def __init__(
+        self,
+        cache: FrameCache,
+        seq_ids: list[int],
+        maps: np.ndarray,
+        seq_len: int,
+        stride: int | None = None,
+        jitter: bool = True,
+    ) -> None:
+        self.cache, self.maps, self.seq_len = cache, maps, seq_len
+        self.stride = stride or seq_len
+        self.jitter = jitter
+        self.clips: list[tuple[int, int, int]] = []  # (sequence id, first frame, last start)
+        for sid in seq_ids:
+            s = cache.sequences[sid]
+            if s.length < seq_len:
+                continue
+            last = s.start + s.length - seq_len
+            for start in range(s.start, last + 1, self.stride):
+                self.clips.append((sid, start, last))
+
+    def __len__(self) -> int:
+        return len(self.clips)
+
+    def __getitem__(self, i: int) -> dict:
+        sid, start, last = self.clips[i]
+        if self.jitter and self.stride > 1:
+            offset = int(torch.randint(-(self.stride // 2), (self.stride + 1) // 2, ()).item())
+            first = self.cache.sequences[sid].start
+            start = min(max(first, start + offset), last)
+        stop = start + self.seq_len
+        return {
+            "frames": torch.from_numpy(np.array(self.cache.frames[start:stop])),
+            "target": torch.from_numpy(self.cache.steering_deg[start:stop].copy()),
+            "maps": torch.from_numpy(self.maps[sid]),
+            "seq": sid,
+            "start": start,
+        }
+
+
+class SequenceDataset(Dataset):
+    """Whole sequences for evaluation, in pieces of at most ``chunk`` predicted frames.
+
+    A piece that does not start its sequence carries ``warmup`` earlier frames (the LSTM
+    context) whose predictions are dropped, so every frame gets exactly one prediction.
+    """
+
+    def __init__(
+        self, cache: FrameCache, seq_ids: list[int], maps: np.ndarray, chunk: int, warmup: int
+    ) -> None:
+        self.cache, self.maps = cache, maps
+        self.items: list[tuple[int, int, int, int]] = []  # (sid, from, to, warmup)
+        for sid in seq_ids:
+            s = cache.sequences[sid]
+            for a in range(s.start, s.start + s.length, chunk):
+                w = min(warmup, a - s.start)
+                self.items.append((sid, a - w, min(a + chunk, s.start + s.length), w))
+
+    def __len__(self) -> int:
+        return len(self.items)
+
+    def __getitem__(self, i: int) -> dict:
+        sid, a, b, warm = self.items[i]
+        first = self.cache.sequences[sid].start
+        return {
+            "frames": torch.from_numpy(np.array(self.cache.frames[a:b])),
+            "target": torch.from_numpy(self.cache.steering_deg[a:b].copy()),
+            "maps": torch.from_numpy(self.maps[sid]),
+            "seq": sid,
+            "frame0": a - first,
+            "warmup": warm,
+        }
+
+
+class SteeringDataModule(L.LightningDataModule):
+    """Frames of a ``DatasetSource``, cached once, served as clips (train) and sequences (eval).
+
+    Each sequence's orientation maps are computed from its camera's intrinsics (after crop and
+    resize) once, normalised with ``orientation_norm`` (see ``normalise_orientation_maps``), and
+    travel with every clip as one (2, H, W) map per clip, not per frame.
+    """
+
+    def __init__(
+        self,
+        source: DatasetSource,
+        cache_dir: str | Path,
+        seq_len: int = 16,
+        clip_stride: int | None = None,
+        clip_jitter: bool = True,
+        batch_size: int = 8,
+        num_workers: int = 1,
+        height: int = 66,
+        width: int = 200,
+        interpolation: str = "area",
+        orientation_norm: str = "scale",
+        eval_context: int | None = 16,
+        eval_chunk: int = 2048,
+        progress: bool = True,
+    ) -> None:
+        super().__init__()
+        check_choice("fusion.norm", orientation_norm, ORIENTATION_NORMS)
+        for name, value in (
+            ("seq_len", seq_len),
+            ("batch_size", batch_size),
+            ("eval_chunk", eval_chunk),
+        ):
+            if int(value) < 1:
+                raise ConfigError(f"data.{name}={value} must be >= 1")
+        if num_workers < 0:
+            raise ConfigError(f"data.num_workers={num_workers} must be >= 0")
+        self.source = source
+        self.cache_dir = Path(cache_dir)
+        self.seq_len, self.clip_stride, self.clip_jitter = seq_len, clip_stride, clip_jitter
+        self.batch_size, self.num_workers = batch_size, num_workers
+        self.height, self.width, self.interpolation = height, width, interpolation
+        self.orientation_norm = orientation_norm
+        self.eval_context, self.eval_chunk = eval_context, eval_chunk
+        self.progress = progress
+        self.cache: FrameCache | None = None
+
+    # ------------------------------------------------------------------ building
+    def _build(self) -> FrameCache:
+        self.source.prepare()
+        splits = self.source.load()
+        sequences = [s for split in SPLITS for s in splits.get(split, [])]
+        return build_frame_cache(
+            sequences,
+            self.source.identity(),
+            self.cache_dir,
+            self.height,
+            self.width,
+            self.interpolation,
+            progress=self.progress,
+        )
+
+    def prepare_data(self) -> None:
+        self._build()
+
+    def setup(self, stage: str | None = None) -> None:
+        if self.cache is not None:
+            return
+        self.cache = self._build()
+        self.maps = np.stack(
+            [normalise_orientation_maps(m, self.orientation_norm) for m in self.cache.maps_rad]
+        )
+        if not self.cache.split("train"):
+            raise DataError(f"{self.source.root}: the data set has no training sequences")
+
+    # ------------------------------------------------------------------ access
+    def split_ids(self, split: str) -> list[int]:
+        assert self.cache is not None, "call setup() first"
+        return self.cache.split(split)
+
+    def split_steering(self, split: str) -> np.ndarray:
+        """All labels of a split (degrees)."""
+        parts = [
+            self.cache.steering_deg[s.start : s.start + s.length]
+            for s in (self.cache.sequences[i] for i in self.split_ids(split))
+        ]
+        return np.concatenate(parts) if parts else np.zeros(0, np.float32)
+
+    def _labelled(self, split: str) -> list[int]:
+        return [i for i in self.split_ids(split) if self.cache.sequences[i].labelled]
+
+    def train_dataloader(self) -> DataLoader:
+        ds = ClipDataset(
+            self.cache,
+            self._labelled("train"),
+            self.maps,
+            self.seq_len,
+            self.clip_stride,
+            self.clip_jitter,
+        )
+        if len(ds) == 0:
+            raise DataError(
+                f"no training sequence has seq_len={self.seq_len} frames; lower data.seq_len"
+            )
+        return DataLoader(
+            ds,
+            batch_size=self.batch_size,
+            shuffle=True,
+            drop_last=len(ds) > self.batch_size,
+            num_workers=self.num_workers,
+            persistent_workers=self.num_workers > 0,
+        )
+
+    def eval_dataloader(self, split: str, labelled_only: bool = True) -> DataLoader:
+        ids = self._labelled(split) if labelled_only else self.split_ids(split)
+        warmup = 0 if self.eval_context is None else self.eval_context - 1
+        chunk = self.eval_chunk if self.eval_context is not None else 1 << 62
+        ds = SequenceDataset(self.cache, ids, self.maps, chunk, warmup)
+        return DataLoader(ds, batch_size=None, num_workers=0)
+
+    def val_dataloader(self) -> DataLoader:
+        return self.eval_dataloader("val")
+
+    def test_dataloader(self) -> DataLoader:
+        return self.eval_dataloader("test")

@@ -1,0 +1,1 @@
+"""Readers turn a data set folder into ``Sequence`` objects (see ``steerlab.data.sequence``)."""

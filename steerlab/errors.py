@@ -1,0 +1,30 @@
+"""Errors a user can cause and fix: bad configuration values and bad data.
+
+The command-line entry points catch ``SteerlabError`` and print its message on one line
+(no traceback), so every message must name the option, file or line at fault and, where
+there is a fixed set, the valid choices.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable
+
+
+class SteerlabError(Exception):
+    """Base class of errors that a user can act on."""
+
+
+class ConfigError(SteerlabError, ValueError):
+    """A configuration value is invalid."""
+
+
+class DataError(SteerlabError, ValueError):
+    """Data on disk (or passed in) is missing, malformed or inconsistent."""
+
+
+def check_choice(option: str, value: object, choices: Iterable[object]) -> None:
+    """Raise ``ConfigError`` naming ``option`` and the valid ``choices`` unless ``value`` is one."""
+    choices = list(choices)
+    if value not in choices:
+        valid = ", ".join(str(c) for c in choices)
+        raise ConfigError(f"{option}={value!r} is not valid; choose one of: {valid}")

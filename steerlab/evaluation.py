@@ -1,0 +1,65 @@
+"""Per-frame predictions of a run, the all-zeros baseline and the end-of-run results table."""
+
+from __future__ import annotations
+
+import csv
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from steerlab.metrics import steering_metrics
+
+SUMMARY_METRICS = ("acc@5", "sd", "mae", "rmse", "acc@5_y0-5", "acc@5_y5-20", "acc@5_y20-inf")
+
+
+def write_predictions_csv(
+    rows: list[tuple[str, np.ndarray, np.ndarray, np.ndarray]], out: Path
+) -> Path:
+    """CSV with header ``sequence,frame,target_deg,prediction_deg``, one row per frame."""
+    with open(out, "w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(["sequence", "frame", "target_deg", "prediction_deg"])
+        for name, frames, target, pred in rows:
+            for f, t, p in zip(frames, target, pred, strict=True):
+                w.writerow([name, int(f), f"{float(t):.4f}", f"{float(p):.4f}"])
+    return Path(out)
+
+
+def compute_metrics(pred: np.ndarray, target: np.ndarray) -> dict[str, float]:
+    """The logged metric set for arrays in degrees."""
+    m = steering_metrics()
+    m.update(
+        torch.as_tensor(pred, dtype=torch.float32), torch.as_tensor(target, dtype=torch.float32)
+    )
+    return {k: float(v) for k, v in m.compute().items()}
+
+
+def zero_baseline(target: np.ndarray) -> dict[str, float]:
+    """Metrics of a model that always predicts 0 degrees (straight ahead)."""
+    return compute_metrics(np.zeros_like(target), target)
+
+
+def results_table(
+    rows: dict[str, dict[str, float]], keys: tuple[str, ...] = SUMMARY_METRICS
+) -> str:
+    """A fixed-width text table: one row per model, accuracies in %, angles in degrees."""
+    name_w = max([len(n) for n in rows] + [5]) + 2
+    widths = [max(len(k), 7) + 2 for k in keys]
+    head = "model".ljust(name_w) + "".join(k.rjust(w) for k, w in zip(keys, widths, strict=True))
+    lines = [head, "-" * len(head)]
+    for name, metrics in rows.items():
+        cells = []
+        for k, w in zip(keys, widths, strict=True):
+            v = metrics.get(k, float("nan"))
+            if v != v:  # NaN: an empty |label| bucket
+                text = "-"
+            else:
+                text = f"{100 * v:.1f}%" if k.startswith("acc") else f"{v:.2f}"
+            cells.append(text.rjust(w))
+        lines.append(name.ljust(name_w) + "".join(cells))
+    lines.append(
+        "acc: % of frames with |error| < 5 deg; sd (of predictions), mae, rmse: deg; "
+        "acc@5_yA-B: among frames with A <= |label| < B deg"
+    )
+    return "\n".join(lines)

@@ -1,0 +1,148 @@
+"""LightningModule: trains a ``SteeringNet`` with one of the steering losses, evaluates whole
+sequences causally, and keeps per-frame predictions for the MLflow artifacts."""
+
+from __future__ import annotations
+
+import math
+
+import lightning as L
+import numpy as np
+import torch
+from torch import Tensor
+
+from steerlab.errors import ConfigError
+from steerlab.losses import build_loss
+from steerlab.metrics import steering_metrics
+from steerlab.models import SteeringNet
+
+STAGES = ("train", "val", "test")
+
+
+class SteeringModule(L.LightningModule):
+    """``net`` are ``SteeringNet`` keyword arguments, ``loss`` is ``{"name": ..., **params}``.
+
+    ``optimizer``: Adam ``lr`` and ``weight_decay``. ``scheduler``: step decay by labelled frames
+    seen, ``lr = max(min_lr, lr0 * gamma ** floor(frames / every_frames))`` (the released code:
+    ``gamma=0.7, every_frames=200000, min_lr=1e-5``); ``every_frames: null`` keeps lr constant.
+    ``eval_context``: LSTM context (frames) of evaluation predictions, or ``None`` for stateful.
+    """
+
+    def __init__(
+        self,
+        net: dict | None = None,
+        loss: dict | None = None,
+        optimizer: dict | None = None,
+        scheduler: dict | None = None,
+        eval_context: int | None = 16,
+    ) -> None:
+        super().__init__()
+        self.save_hyperparameters(logger=False)
+        self.net = SteeringNet(**(net or {}))
+        loss = dict(loss or {"name": "steeringloss2"})
+        self.loss_fn = build_loss(loss.pop("name"), **loss)
+        self.optimizer_cfg = {"lr": 1e-3, "weight_decay": 0.0, **(optimizer or {})}
+        self.scheduler_cfg = {
+            "gamma": 0.5,
+            "every_frames": None,
+            "min_lr": 0.0,
+            **(scheduler or {}),
+        }
+        self.eval_context = eval_context
+        # ModuleDict keys may not shadow nn.Module attributes such as ``train``
+        self.metrics = torch.nn.ModuleDict({f"{s}_": steering_metrics() for s in STAGES})
+        self.predictions: dict[str, list[tuple[int, np.ndarray, np.ndarray, np.ndarray]]] = {}
+
+    # ------------------------------------------------------------------ helpers
+    def _maps(self, batch: dict) -> Tensor | None:
+        return batch["maps"] if self.net.uses_orientations else None
+
+    def _log_stage(self, stage: str, loss: Tensor, batch_size: int) -> None:
+        on_step = stage == "train"
+        self.log(
+            f"{stage}/loss",
+            loss,
+            on_step=on_step,
+            on_epoch=True,
+            batch_size=batch_size,
+            prog_bar=stage == "train",
+            sync_dist=stage != "train",
+        )
+        for name, metric in self.metrics[f"{stage}_"].items():
+            if stage == "train" and name != "acc@5":
+                continue
+            self.log(
+                f"{stage}/{name}",
+                metric,
+                on_step=False,
+                on_epoch=True,
+                prog_bar=name == "acc@5" and stage != "test",
+            )
+
+    # ------------------------------------------------------------------ training
+    def training_step(self, batch: dict, batch_idx: int) -> Tensor:
+        pred = self.net(batch["frames"], self._maps(batch))
+        target = batch["target"]
+        loss = self.loss_fn(pred, target)
+        if not torch.isfinite(loss):
+            raise FloatingPointError(
+                f"training loss is {loss.item()} at global step {self.global_step}"
+            )
+        self.metrics["train_"]["acc@5"].update(pred, target)
+        self._log_stage("train", loss, target.numel())
+        return loss
+
+    # ------------------------------------------------------------------ evaluation
+    def _eval_step(self, stage: str, batch: dict) -> None:
+        pred = self.net.predict_sequence(
+            batch["frames"], self._maps(batch), context=self.eval_context
+        )
+        warm = int(batch["warmup"])
+        pred, target = pred[warm:], batch["target"][warm:]
+        loss = self.loss_fn(pred, target)
+        self.metrics[f"{stage}_"].update(pred, target)
+        self._log_stage(stage, loss, target.numel())
+        frames = np.arange(target.numel()) + int(batch["frame0"]) + warm
+        self.predictions.setdefault(stage, []).append(
+            (int(batch["seq"]), frames, target.cpu().numpy(), pred.float().cpu().numpy())
+        )
+
+    def on_validation_epoch_start(self) -> None:
+        self.predictions["val"] = []
+
+    def on_test_epoch_start(self) -> None:
+        self.predictions["test"] = []
+
+    def validation_step(self, batch: dict, batch_idx: int) -> None:
+        self._eval_step("val", batch)
+
+    def test_step(self, batch: dict, batch_idx: int) -> None:
+        self._eval_step("test", batch)
+
+    # ------------------------------------------------------------------ optimisation
+    def configure_optimizers(self):
+        opt = torch.optim.Adam(
+            self.parameters(),
+            lr=float(self.optimizer_cfg["lr"]),
+            weight_decay=float(self.optimizer_cfg["weight_decay"]),
+        )
+        every = self.scheduler_cfg["every_frames"]
+        if not every:
+            return opt
+        if every < 1:
+            raise ConfigError(f"model.scheduler.every_frames={every} must be >= 1 or null")
+        gamma, min_lr = float(self.scheduler_cfg["gamma"]), float(self.scheduler_cfg["min_lr"])
+        lr0 = float(self.optimizer_cfg["lr"])
+        module = self
+
+        def factor(step: int) -> float:
+            frames = step * module.frames_per_step
+            return max(min_lr / lr0, gamma ** math.floor(frames / every))
+
+        sched = torch.optim.lr_scheduler.LambdaLR(opt, factor)
+        return {"optimizer": opt, "lr_scheduler": {"scheduler": sched, "interval": "step"}}
+
+    @property
+    def frames_per_step(self) -> int:
+        dm = getattr(self.trainer, "datamodule", None)
+        per_batch = dm.batch_size * dm.seq_len if dm is not None else 1
+        return per_batch * max(1, self.trainer.world_size) * self.trainer.accumulate_grad_batches

@@ -1,0 +1,135 @@
+"""PilotNet feature encoder with optional pixel-wise orientation fusion.
+
+Layers (VALID padding): conv1 24@5x5/2, conv2 36@5x5/2, conv3 48@5x5/2, conv4 64@3x3/1,
+conv5 64@3x3/1, then (paper) FC 1024. For a 66x200 input the feature maps are conv1 31x98,
+conv2 14x47, conv3 5x22, conv4 3x20, conv5 1x18.
+
+``fusion`` says where the two orientation channels (HA, VA) join:
+* ``none``: RGB only;
+* ``input``: concatenated to the RGB input (5 channels into conv1);
+* ``conv1`` ... ``conv5``: resized to that layer's output and concatenated to it, so the next
+  layer (conv5: the FC / flattened features) sees 2 extra channels.
+"""
+
+from __future__ import annotations
+
+import torch
+import torch.nn.functional as F
+from torch import Tensor, nn
+
+from steerlab.errors import ConfigError, check_choice
+
+FUSIONS = ("none", "input", "conv1", "conv2", "conv3", "conv4", "conv5")
+ACTIVATIONS = {"relu": nn.ReLU, "elu": nn.ELU}
+#: (out_channels, kernel, stride) of conv1..conv5.
+CONV_LAYERS = ((24, 5, 2), (36, 5, 2), (48, 5, 2), (64, 3, 1), (64, 3, 1))
+ORIENTATION_CHANNELS = 2
+
+
+def conv_output_sizes(height: int, width: int) -> list[tuple[int, int]]:
+    """(H, W) after each of conv1..conv5 for an input of ``height`` x ``width`` (VALID)."""
+    sizes = []
+    for _, k, s in CONV_LAYERS:
+        height, width = (height - k) // s + 1, (width - k) // s + 1
+        if height < 1 or width < 1:
+            raise ConfigError(
+                f"input of {sizes and 'this size' or 'the configured size'} is too small for "
+                "PilotNet's five VALID convolutions (66x200 is the paper's size)"
+            )
+        sizes.append((height, width))
+    return sizes
+
+
+class PilotNetEncoder(nn.Module):
+    """Per-frame features of a (N, 3, H, W) image batch in [0, 255] (uint8 or float).
+
+    ``batch_norm=True, fc_dim=None`` is the authors' released variant (BN + ReLU after each
+    conv, no FC 1024). Pixel values are normalised inside the network as ``x / 127.5 - 1``;
+    orientation maps are expected already normalised (``steerlab.data.camera``).
+    """
+
+    def __init__(
+        self,
+        fusion: str = "none",
+        input_height: int = 66,
+        input_width: int = 200,
+        batch_norm: bool = False,
+        activation: str = "relu",
+        fc_dim: int | None = 1024,
+        dropout: float = 0.0,
+    ) -> None:
+        super().__init__()
+        check_choice("fusion", fusion, FUSIONS)
+        check_choice("model.activation", activation, ACTIVATIONS)
+        if not 0.0 <= dropout < 1.0:
+            raise ConfigError(f"model.dropout={dropout} must be in [0, 1)")
+        self.fusion = fusion
+        self.input_size = (input_height, input_width)
+        self.fuse_after = FUSIONS.index(fusion) - 1  # -1: none, 0: input, k: after conv k
+        self.sizes = conv_output_sizes(input_height, input_width)
+        act = ACTIVATIONS[activation]
+
+        self.convs = nn.ModuleList()
+        in_ch = 3
+        for i, (out_ch, k, s) in enumerate(CONV_LAYERS):
+            if self.fuse_after == i:  # maps join this layer's input
+                in_ch += ORIENTATION_CHANNELS
+            layers: list[nn.Module] = [nn.Conv2d(in_ch, out_ch, k, stride=s, bias=not batch_norm)]
+            if batch_norm:
+                layers.append(nn.BatchNorm2d(out_ch))
+            layers.append(act())
+            self.convs.append(nn.Sequential(*layers))
+            in_ch = out_ch
+        if self.fuse_after == 5:
+            in_ch += ORIENTATION_CHANNELS
+        h5, w5 = self.sizes[-1]
+        flat = in_ch * h5 * w5
+        head: list[nn.Module] = [nn.Flatten()]
+        if dropout:
+            head.append(nn.Dropout(dropout))
+        if fc_dim:
+            head += [nn.Linear(flat, fc_dim), act()]
+            if dropout:
+                head.append(nn.Dropout(dropout))
+        self.head = nn.Sequential(*head)
+        self.feature_dim = fc_dim or flat
+
+    @property
+    def uses_orientations(self) -> bool:
+        return self.fusion != "none"
+
+    def forward(self, images: Tensor, maps: Tensor | None = None) -> Tensor:
+        """Features (N, feature_dim) of ``images`` (N, 3, H, W).
+
+        ``maps`` (M, 2, H, W) are the orientation maps of M cameras, frames grouped by camera:
+        frames ``[i*N/M, (i+1)*N/M)`` use map ``i`` (M = N for one map per frame; M = batch size
+        for a clip batch). Each map is resized once, not once per frame.
+        """
+        if images.shape[-2:] != self.input_size:
+            raise ValueError(
+                f"images are {tuple(images.shape[-2:])} (H, W); the encoder was built for "
+                f"{self.input_size}"
+            )
+        x = images.float() / 127.5 - 1.0
+        if self.uses_orientations:
+            if maps is None:
+                raise ValueError(f"fusion={self.fusion!r} needs orientation maps")
+            if x.shape[0] % maps.shape[0]:
+                raise ValueError(f"{x.shape[0]} frames do not group into {maps.shape[0]} maps")
+            maps = maps.to(x.dtype)
+            repeat = x.shape[0] // maps.shape[0]
+        for i, conv in enumerate(self.convs):
+            if self.fuse_after == i:
+                x = self._concat(x, maps, repeat)
+            x = conv(x)
+        if self.fuse_after == 5:
+            x = self._concat(x, maps, repeat)
+        return self.head(x)
+
+    @staticmethod
+    def _concat(x: Tensor, maps: Tensor, repeat: int) -> Tensor:
+        if maps.shape[-2:] != x.shape[-2:]:
+            maps = F.interpolate(maps, size=x.shape[-2:], mode="bilinear", align_corners=False)
+        if repeat > 1:
+            maps = maps.repeat_interleave(repeat, dim=0)
+        return torch.cat([x, maps], dim=1)

@@ -1,0 +1,136 @@
+"""PilotNet + LSTM steering network: image sequence in, steering-wheel angle (degrees) per frame.
+
+Temporal contract
+-----------------
+* Training: ``forward`` on clips (B, T, 3, H, W); each frame is encoded once, the LSTM runs from
+  a zero state over the clip and predicts at every step (many-to-many).
+* Evaluation: ``predict_sequence`` gives every frame of a sequence exactly one causal prediction
+  (from that frame and earlier ones), encoding each frame once. With ``context=T`` (default: the
+  training clip length) the LSTM sees at most the last T frames from a zero state, as in
+  training; with ``context=None`` it runs once over the whole sequence, carrying its state.
+* Deployment: ``step`` takes one frame and the carried LSTM state and returns the new state.
+"""
+
+from __future__ import annotations
+
+import torch
+from torch import Tensor, nn
+
+from steerlab.errors import ConfigError
+from steerlab.models.pilotnet import PilotNetEncoder
+
+LSTMState = tuple[Tensor, Tensor]
+
+
+class SteeringNet(nn.Module):
+    """``PilotNetEncoder`` -> ``nn.LSTM`` -> linear head, output in degrees.
+
+    The head's output is multiplied by ``output_scale_deg``, so the layers work with numbers of
+    order one while predictions span tens of degrees.
+    """
+
+    def __init__(
+        self,
+        fusion: str = "none",
+        input_height: int = 66,
+        input_width: int = 200,
+        batch_norm: bool = False,
+        activation: str = "relu",
+        fc_dim: int | None = 1024,
+        dropout: float = 0.0,
+        lstm_hidden: int = 256,
+        lstm_layers: int = 1,
+        output_scale_deg: float = 10.0,
+    ) -> None:
+        super().__init__()
+        if lstm_hidden < 1 or lstm_layers < 1:
+            raise ConfigError(
+                f"model.lstm_hidden={lstm_hidden} and model.lstm_layers={lstm_layers} must be >= 1"
+            )
+        if not output_scale_deg > 0:
+            raise ConfigError(f"model.output_scale_deg={output_scale_deg} must be > 0")
+        self.encoder = PilotNetEncoder(
+            fusion, input_height, input_width, batch_norm, activation, fc_dim, dropout
+        )
+        self.lstm = nn.LSTM(
+            self.encoder.feature_dim, lstm_hidden, num_layers=lstm_layers, batch_first=True
+        )
+        self.head = nn.Linear(lstm_hidden, 1)
+        self.output_scale_deg = float(output_scale_deg)
+
+    @property
+    def fusion(self) -> str:
+        return self.encoder.fusion
+
+    @property
+    def uses_orientations(self) -> bool:
+        return self.encoder.uses_orientations
+
+    # ------------------------------------------------------------------ building blocks
+    def encode(self, frames: Tensor, maps: Tensor | None = None) -> Tensor:
+        """(N, 3, H, W) frames -> (N, F) features; ``maps`` as in ``PilotNetEncoder.forward``."""
+        return self.encoder(frames, maps)
+
+    def temporal(
+        self, features: Tensor, state: LSTMState | None = None
+    ) -> tuple[Tensor, LSTMState]:
+        """(B, T, F) features -> ((B, T) degrees, final LSTM state)."""
+        out, state = self.lstm(features, state)
+        return self.head(out).squeeze(-1) * self.output_scale_deg, state
+
+    # ------------------------------------------------------------------ training
+    def forward(
+        self, clips: Tensor, maps: Tensor | None = None, state: LSTMState | None = None
+    ) -> Tensor:
+        """(B, T, 3, H, W) clips, (B, 2, H, W) maps (one camera per clip) -> (B, T) degrees."""
+        b, t = clips.shape[:2]
+        feats = self.encode(clips.flatten(0, 1), maps).view(b, t, -1)
+        return self.temporal(feats, state)[0]
+
+    # ------------------------------------------------------------------ deployment
+    def step(
+        self, frame: Tensor, maps: Tensor | None = None, state: LSTMState | None = None
+    ) -> tuple[Tensor, LSTMState]:
+        """One frame per stream: (B, 3, H, W) -> ((B,) degrees, new state)."""
+        pred, state = self.temporal(self.encode(frame, maps).unsqueeze(1), state)
+        return pred[:, 0], state
+
+    # ------------------------------------------------------------------ evaluation
+    @torch.no_grad()
+    def predict_sequence(
+        self,
+        frames: Tensor,
+        maps: Tensor | None = None,
+        context: int | None = 16,
+        chunk: int = 256,
+    ) -> Tensor:
+        """Causal predictions (T,) in degrees for one sequence of frames (T, 3, H, W).
+
+        ``maps`` is the sequence camera's (2, H, W) map. Every frame is encoded exactly once.
+        """
+        n = frames.shape[0]
+        if n == 0:
+            return frames.new_zeros(0, dtype=torch.float32)
+        cam = None if maps is None else maps.unsqueeze(0)
+        feats = torch.cat(
+            [self.encode(frames[i : i + chunk], cam) for i in range(0, n, chunk)], dim=0
+        )
+        return self.predict_from_features(feats, context, chunk)
+
+    def predict_from_features(
+        self, feats: Tensor, context: int | None = 16, chunk: int = 256
+    ) -> Tensor:
+        """Causal predictions (T,) from per-frame features (T, F) of one sequence."""
+        n = feats.shape[0]
+        if context is None or n <= context:
+            return self.temporal(feats.unsqueeze(0))[0][0]
+        if context < 1:
+            raise ConfigError(f"eval context={context} must be >= 1 or None")
+        # Frames 0..context-2 have less history than the window: one pass from a zero state.
+        head = self.temporal(feats[: context - 1].unsqueeze(0))[0][0]
+        windows = feats.unfold(0, context, 1).permute(0, 2, 1)  # (n-context+1, context, F)
+        tail = [
+            self.temporal(windows[i : i + chunk])[0][:, -1]
+            for i in range(0, windows.shape[0], chunk)
+        ]
+        return torch.cat([head, *tail])

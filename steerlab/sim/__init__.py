@@ -1,0 +1,63 @@
+"""steerlab's built-in driving simulator: procedural roads, a kinematic car, an expert driver
+and a fast numpy renderer, writing data sets in steerlab's folder format.
+
+Conventions (see ``steerlab.sim.road``): world frame x east, y south, headings clockwise from
++x; every signed quantity is **positive = right** (steering-wheel angle in degrees, curvature,
+lateral offset, heading error). Labels are steering-WHEEL angles in degrees (see
+``steerlab.sim.expert`` for exactly what the label is).
+
+Typical use::
+
+    from steerlab.sim import SimConfig, generate_dataset, SimWorld
+    generate_dataset(SimConfig(workers=2), Path("data/sim"))
+    world = SimWorld(SimConfig(), seed=3)
+    img = world.observe(); state = world.step(world.expert_steering())
+"""
+
+from steerlab.sim.appearance import Appearance, sample_appearance
+from steerlab.sim.config import DEFAULT_CROP, SIM_VERSION, SimConfig
+from steerlab.sim.expert import ExpertDriver, lookahead_m, pure_pursuit_wheel_deg
+from steerlab.sim.generate import (
+    generate_dataset,
+    label_statistics,
+    read_dataset_info,
+    recommended_crop,
+    simulate_sequence,
+    write_simulated_sequence,
+)
+from steerlab.sim.render import Pose, Renderer
+from steerlab.sim.rig import CameraRig, default_rig, sample_rig
+from steerlab.sim.road import LANE_CENTRE_M, Road, RoadField, generate_road
+from steerlab.sim.vehicle import BicycleModel, VehicleState
+from steerlab.sim.world import SimWorld, WorldState, sequence_seed
+
+__all__ = [
+    "DEFAULT_CROP",
+    "LANE_CENTRE_M",
+    "SIM_VERSION",
+    "Appearance",
+    "BicycleModel",
+    "CameraRig",
+    "ExpertDriver",
+    "Pose",
+    "Renderer",
+    "Road",
+    "RoadField",
+    "SimConfig",
+    "SimWorld",
+    "VehicleState",
+    "WorldState",
+    "default_rig",
+    "generate_dataset",
+    "generate_road",
+    "label_statistics",
+    "lookahead_m",
+    "pure_pursuit_wheel_deg",
+    "read_dataset_info",
+    "recommended_crop",
+    "sample_appearance",
+    "sample_rig",
+    "sequence_seed",
+    "simulate_sequence",
+    "write_simulated_sequence",
+]

@@ -1,0 +1,247 @@
+"""Settings of the built-in driving simulator (``SimConfig``) and its recommended crop.
+
+Units: metres, seconds, metres per second, degrees (angles in the config are degrees; the
+simulator's internal headings are radians). Every ``*_range`` field is a ``(low, high)`` pair
+from which one value is drawn uniformly per sequence.
+
+Sign conventions used everywhere in ``steerlab.sim``: **positive = right**. A positive
+steering-wheel angle turns right, a positive road curvature bends right, a positive lateral
+offset means "to the right of", a positive heading error means the car points to the right of
+the road direction.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass, fields
+
+from steerlab.errors import ConfigError
+
+#: Version of the generator; bumped whenever the same config would produce different data.
+SIM_VERSION = 1
+
+#: Crop (Python slice bounds: rows ``top:bottom``, columns ``left:right``) of the default
+#: 320x160 raw image that removes most of the sky and of the hood for the default rig ranges,
+#: before the resize to the network input (200x66). Over the default ranges the horizon lies
+#: on rows 42..87 (median 66) and the top of the hood on rows 102..142 (median 124); rows
+#: 56:128 remove 84 % of the sky and 83 % of the hood rows (~10 sky rows remain for the median
+#: rig; 18 % of rigs, those looking up the most, lose up to 14 rows of the farthest road; 30 %
+#: show no hood at all in the crop). All columns are kept (320x72 -> 200x66 squeezes the width
+#: 1.6x, the height 1.09x; the orientation maps carry the true angles). Valid for 320x160 only;
+#: ``steerlab.sim.recommended_crop(config)`` scales it to other sizes.
+DEFAULT_CROP = {"top": 56, "bottom": 128, "left": 0, "right": 320}
+
+
+def _check_range(name: str, value, lo: float, hi: float, unit: str) -> tuple[float, float]:
+    try:
+        a, b = (float(v) for v in value)
+    except (TypeError, ValueError):
+        raise ConfigError(
+            f"SimConfig.{name}={value!r} is not valid: need a (low, high) pair in {unit}"
+        ) from None
+    if not (math.isfinite(a) and math.isfinite(b) and lo <= a <= b <= hi):
+        raise ConfigError(
+            f"SimConfig.{name}={value!r} is not valid: need {lo} <= low <= high <= {hi} ({unit})"
+        )
+    return (a, b)
+
+
+def _check_number(name: str, value, lo: float, hi: float, unit: str, integer: bool = False):
+    ok = isinstance(value, (int, float)) and not isinstance(value, bool)
+    if integer:
+        ok = ok and float(value).is_integer()
+    if not ok or not (lo <= float(value) <= hi):
+        kind = "an integer" if integer else "a number"
+        raise ConfigError(
+            f"SimConfig.{name}={value!r} is not valid: need {kind} in [{lo}, {hi}] ({unit})"
+        )
+    return int(value) if integer else float(value)
+
+
+@dataclass(frozen=True)
+class SimConfig:
+    """Everything that determines a generated data set (same config => same bytes on disk).
+
+    Data set size
+        ``seed``: master seed; each sequence's road, rig, lighting and driver are derived from
+        ``(seed, split, index)``, so e.g. adding train sequences leaves val/test unchanged.
+        ``n_train``/``n_val``/``n_test``: sequences per split (each its own road and camera).
+        ``frames_per_sequence``: frames per sequence; ``fps``: frame rate (Hz).
+    Camera (raw images, before any crop)
+        ``width``/``height``: raw image size in pixels.
+        ``hfov_deg_range``: horizontal field of view (degrees).
+        ``principal_offset_frac``: max |cx - centre| / width and |cy - centre| / height.
+        ``mount_height_m_range``: camera height above the road (m).
+        ``pitch_deg_range``: camera pitch, **positive = tilted down** (degrees).
+    Vehicle and driver
+        ``wheelbase_m``: bicycle-model wheelbase (m); ``steering_ratio``: steering-wheel angle /
+        road-wheel angle. ``speed_mps_range``: cruise speed per sequence (m/s); the car slows
+        below it for curves (``lateral_accel_mps2_range``: the comfortable lateral
+        acceleration a driver accepts, m/s^2). ``steering_noise_deg``: standard deviation of
+        the driver's slow steering-wheel noise (degrees). ``recoveries_per_min``: mean rate of
+        perturbation episodes; ``recovery_yaw_rate_deg_s_range``: peak yaw rate the
+        perturbation adds (deg/s); ``recovery_duration_s_range``: its length (s).
+    Output
+        ``jpeg_quality``: 1..100; ``workers``: processes generating sequences in parallel.
+    """
+
+    seed: int = 0
+    n_train: int = 24
+    n_val: int = 4
+    n_test: int = 6
+    frames_per_sequence: int = 250
+    fps: float = 10.0
+    width: int = 320
+    height: int = 160
+    hfov_deg_range: tuple[float, float] = (50.0, 80.0)
+    principal_offset_frac: float = 0.08
+    mount_height_m_range: tuple[float, float] = (1.2, 1.7)
+    pitch_deg_range: tuple[float, float] = (1.0, 5.0)
+    wheelbase_m: float = 2.7
+    steering_ratio: float = 15.0
+    speed_mps_range: tuple[float, float] = (8.0, 20.0)
+    lateral_accel_mps2_range: tuple[float, float] = (2.0, 3.5)
+    steering_noise_deg: float = 0.8
+    recoveries_per_min: float = 5.0
+    recovery_yaw_rate_deg_s_range: tuple[float, float] = (8.0, 20.0)
+    recovery_duration_s_range: tuple[float, float] = (0.8, 2.0)
+    jpeg_quality: int = 95
+    workers: int = 1
+
+    def __post_init__(self) -> None:
+        set_ = object.__setattr__
+        set_(self, "seed", _check_number("seed", self.seed, 0, 2**63 - 1, "integer", True))
+        for name in ("n_train", "n_val", "n_test"):
+            set_(
+                self, name, _check_number(name, getattr(self, name), 0, 100_000, "sequences", True)
+            )
+        if self.n_train + self.n_val + self.n_test < 1:
+            raise ConfigError(
+                "SimConfig.n_train + n_val + n_test must be at least 1 (got 0 sequences)"
+            )
+        set_(
+            self,
+            "frames_per_sequence",
+            _check_number(
+                "frames_per_sequence", self.frames_per_sequence, 1, 1_000_000, "frames", True
+            ),
+        )
+        set_(self, "fps", _check_number("fps", self.fps, 1.0, 100.0, "Hz"))
+        set_(self, "width", _check_number("width", self.width, 32, 4096, "pixels", True))
+        set_(self, "height", _check_number("height", self.height, 16, 4096, "pixels", True))
+        set_(
+            self,
+            "hfov_deg_range",
+            _check_range("hfov_deg_range", self.hfov_deg_range, 20, 120, "degrees"),
+        )
+        set_(
+            self,
+            "principal_offset_frac",
+            _check_number(
+                "principal_offset_frac",
+                self.principal_offset_frac,
+                0.0,
+                0.25,
+                "fraction of the image size",
+            ),
+        )
+        set_(
+            self,
+            "mount_height_m_range",
+            _check_range("mount_height_m_range", self.mount_height_m_range, 0.5, 3.0, "metres"),
+        )
+        set_(
+            self,
+            "pitch_deg_range",
+            _check_range(
+                "pitch_deg_range", self.pitch_deg_range, -5, 15, "degrees, positive = down"
+            ),
+        )
+        set_(
+            self, "wheelbase_m", _check_number("wheelbase_m", self.wheelbase_m, 1.0, 6.0, "metres")
+        )
+        set_(
+            self,
+            "steering_ratio",
+            _check_number("steering_ratio", self.steering_ratio, 5.0, 30.0, "wheel/road-wheel"),
+        )
+        set_(
+            self,
+            "speed_mps_range",
+            _check_range("speed_mps_range", self.speed_mps_range, 1.0, 40.0, "m/s"),
+        )
+        set_(
+            self,
+            "lateral_accel_mps2_range",
+            _check_range(
+                "lateral_accel_mps2_range", self.lateral_accel_mps2_range, 0.5, 8.0, "m/s^2"
+            ),
+        )
+        set_(
+            self,
+            "steering_noise_deg",
+            _check_number("steering_noise_deg", self.steering_noise_deg, 0.0, 20.0, "degrees"),
+        )
+        set_(
+            self,
+            "recoveries_per_min",
+            _check_number("recoveries_per_min", self.recoveries_per_min, 0.0, 60.0, "per minute"),
+        )
+        set_(
+            self,
+            "recovery_yaw_rate_deg_s_range",
+            _check_range(
+                "recovery_yaw_rate_deg_s_range",
+                self.recovery_yaw_rate_deg_s_range,
+                0.0,
+                45.0,
+                "deg/s",
+            ),
+        )
+        set_(
+            self,
+            "recovery_duration_s_range",
+            _check_range(
+                "recovery_duration_s_range", self.recovery_duration_s_range, 0.1, 10.0, "seconds"
+            ),
+        )
+        set_(
+            self,
+            "jpeg_quality",
+            _check_number("jpeg_quality", self.jpeg_quality, 1, 100, "JPEG quality", True),
+        )
+        set_(self, "workers", _check_number("workers", self.workers, 1, 256, "processes", True))
+
+    @classmethod
+    def smoke(cls, **overrides) -> SimConfig:
+        """A tiny data set for tests: 3/1/1 sequences x 40 frames (a few seconds to generate)."""
+        values = {"n_train": 3, "n_val": 1, "n_test": 1, "frames_per_sequence": 40}
+        values.update(overrides)
+        return cls(**values)
+
+    @property
+    def dt_s(self) -> float:
+        """Time between frames (s)."""
+        return 1.0 / self.fps
+
+    def road_length_m(self) -> float:
+        """Road length that covers a whole sequence at top speed plus the visible distance."""
+        drive = self.frames_per_sequence * self.dt_s * self.speed_mps_range[1] * 1.1
+        return drive + 400.0
+
+    def to_dict(self) -> dict:
+        out = asdict(self)
+        for f in fields(self):
+            if isinstance(out[f.name], tuple):
+                out[f.name] = [float(v) for v in out[f.name]]
+        return out
+
+    @classmethod
+    def from_dict(cls, data: dict) -> SimConfig:
+        known = {f.name for f in fields(cls)}
+        unknown = sorted(set(data) - known)
+        if unknown:
+            valid = ", ".join(sorted(known))
+            raise ConfigError(f"unknown SimConfig option(s) {', '.join(unknown)}; valid: {valid}")
+        values = {k: (tuple(v) if isinstance(v, list) else v) for k, v in data.items()}
+        return cls(**values)

@@ -1,0 +1,302 @@
+"""Generate a simulated data set on disk, in steerlab's folder format.
+
+Layout::
+
+    out_dir/dataset.yaml                  generator, version, config, conventions
+    out_dir/{train,val,test}/seq_XXXX/    one sequence each (write_sequence)
+
+Each sequence has its own road, rig and look, drawn from ``sequence_seed(config.seed, split,
+index)``; splitting is by sequence. The same config gives byte-identical files (frames.csv,
+calibration.yaml, dataset.yaml and the JPEGs), whatever ``workers`` is.
+
+The data set is written into a temporary sibling folder ``<out_dir>.tmp-<pid>`` and renamed to
+``out_dir`` only when complete, so an interrupted or failed generation never leaves a folder
+that looks complete (at worst a ``.tmp-<pid>`` folder, after a hard kill).
+
+``frames.csv`` columns: ``timestamp_s``; ``steering_deg`` (the label, see
+``steerlab.sim.expert``); ``speed_mps``; ``throttle``, ``brake`` (0..1, from the
+acceleration); ``applied_steering_deg`` (label + perturbation: the command the car got);
+``perturbation_deg``; ``recovery`` (0/1); ``lateral_offset_m`` (rear axle from the lane centre,
++ = right); ``heading_error_deg`` (+ = car points right of the road); ``road_curvature_1pm``
+(+ = bends right); ``s_m`` (arc length); ``x_m``, ``y_m``, ``heading_deg`` (the pose, world
+frame of ``steerlab.sim.road``).
+"""
+
+from __future__ import annotations
+
+import math
+import multiprocessing as mp
+import os
+import queue
+import shutil
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+from steerlab.data.readers.folder import write_sequence
+from steerlab.errors import DataError
+from steerlab.sim.config import DEFAULT_CROP, SIM_VERSION, SimConfig
+from steerlab.sim.expert import ExpertDriver
+from steerlab.sim.render import Pose
+from steerlab.sim.world import SimWorld, sequence_seed
+
+DATASET_FILE = "dataset.yaml"
+SPLIT_NAMES = ("train", "val", "test")
+
+
+def simulate_sequence(config: SimConfig, seed: int) -> tuple[SimWorld, dict[str, list], list[Pose]]:
+    """Drive one episode with the expert (no rendering): the world, per-frame columns, poses."""
+    world = SimWorld(config, seed)
+    driver = ExpertDriver(
+        world.driver_rng,
+        world.model,
+        config.dt_s,
+        noise_deg=config.steering_noise_deg,
+        recoveries_per_min=config.recoveries_per_min,
+        yaw_rate_deg_s_range=config.recovery_yaw_rate_deg_s_range,
+        duration_s_range=config.recovery_duration_s_range,
+    )
+    names = [
+        "timestamp_s",
+        "steering_deg",
+        "speed_mps",
+        "throttle",
+        "brake",
+        "applied_steering_deg",
+        "perturbation_deg",
+        "recovery",
+        "lateral_offset_m",
+        "heading_error_deg",
+        "road_curvature_1pm",
+        "s_m",
+        "x_m",
+        "y_m",
+        "heading_deg",
+    ]
+    cols: dict[str, list] = {k: [] for k in names}
+    poses: list[Pose] = []
+    for i in range(config.frames_per_sequence):
+        st = world.state
+        if st.done:
+            raise DataError(
+                f"sequence seed {seed}: the road ended after {i} frames; lower "
+                "frames_per_sequence or speed_mps_range"
+            )
+        label, applied, pert, recovering = driver.act(world.expert_steering(), st.speed_mps)
+        a = st.accel_mps2
+        row = {
+            "timestamp_s": i * config.dt_s,
+            "steering_deg": label,
+            "speed_mps": st.speed_mps,
+            "throttle": min(max(0.05 + 0.01 * st.speed_mps + a / 2.5, 0.0), 1.0)
+            if a > -0.3
+            else 0.0,
+            "brake": min(max(-a / 5.0, 0.0), 1.0) if a <= -0.3 else 0.0,
+            "applied_steering_deg": applied,
+            "perturbation_deg": pert,
+            "recovery": int(recovering),
+            "lateral_offset_m": st.lateral_offset_m,
+            "heading_error_deg": st.heading_error_deg,
+            "road_curvature_1pm": st.curvature_1pm,
+            "s_m": st.s_m,
+            "x_m": st.x_m,
+            "y_m": st.y_m,
+            "heading_deg": math.degrees(st.heading_rad),
+        }
+        for k, v in row.items():
+            cols[k].append(v if isinstance(v, int) else float(v))
+        poses.append(st.pose)
+        world.step(applied)
+    return world, cols, poses
+
+
+def write_simulated_sequence(
+    config: SimConfig,
+    seed: int,
+    seq_dir: Path,
+    on_frame: Callable[[], None] | None = None,
+) -> Path:
+    """Simulate, render and write one sequence to ``seq_dir``."""
+    world, cols, poses = simulate_sequence(config, seed)
+    renderer = world.renderer
+
+    def images():
+        for pose in poses:
+            yield renderer.render(pose)
+            if on_frame is not None:
+                on_frame()
+
+    rig = world.rig
+    extra = {
+        "mount": rig.mount_dict(),
+        "sim": {
+            "sequence_seed": int(seed),
+            "version": SIM_VERSION,
+            "hfov_deg": round(rig.hfov_deg, 6),
+        },
+    }
+    return write_sequence(
+        seq_dir,
+        images(),
+        cols,
+        rig.intrinsics,
+        jpeg_quality=config.jpeg_quality,
+        calibration_extra=extra,
+    )
+
+
+def recommended_crop(config: SimConfig) -> dict[str, int]:
+    """``DEFAULT_CROP`` scaled to the config's image size."""
+    sy, sx = config.height / 160.0, config.width / 320.0
+    return {
+        "top": int(round(DEFAULT_CROP["top"] * sy)),
+        "bottom": int(round(DEFAULT_CROP["bottom"] * sy)),
+        "left": int(round(DEFAULT_CROP["left"] * sx)),
+        "right": int(round(DEFAULT_CROP["right"] * sx)),
+    }
+
+
+def _dataset_info(config: SimConfig) -> dict:
+    return {
+        "generator": "steerlab.sim",
+        "version": SIM_VERSION,
+        # ``workers`` is left out: it changes how fast, not what, so the file stays identical.
+        "config": {k: v for k, v in config.to_dict().items() if k != "workers"},
+        "splits": {"train": config.n_train, "val": config.n_val, "test": config.n_test},
+        "frames_per_sequence": config.frames_per_sequence,
+        "fps": config.fps,
+        "image_size": {"width": config.width, "height": config.height},
+        "recommended_crop": recommended_crop(config),
+        "label": (
+            "steering_deg: steering-wheel angle (degrees, negative = left, positive = right) "
+            "commanded by the pure-pursuit expert from the state shown in the frame; during "
+            "perturbation episodes (recovery = 1) the car was steered by "
+            "applied_steering_deg = steering_deg + perturbation_deg"
+        ),
+    }
+
+
+def _tasks(config: SimConfig) -> list[tuple[str, int, int]]:
+    counts = {"train": config.n_train, "val": config.n_val, "test": config.n_test}
+    return [
+        (split, i, sequence_seed(config.seed, split, i))
+        for split in SPLIT_NAMES
+        for i in range(counts[split])
+    ]
+
+
+# Worker-process state (multiprocessing).
+_PROGRESS_QUEUE = None
+
+
+def _init_worker(progress_queue) -> None:
+    global _PROGRESS_QUEUE
+    _PROGRESS_QUEUE = progress_queue
+    import cv2
+
+    cv2.setNumThreads(1)
+
+
+def _work(args) -> str:
+    config, seq_dir, seed = args
+    count = [0]
+
+    def tick():
+        count[0] += 1
+        if count[0] == 10:
+            _PROGRESS_QUEUE.put(count[0])
+            count[0] = 0
+
+    write_simulated_sequence(config, seed, Path(seq_dir), tick)
+    if count[0]:
+        _PROGRESS_QUEUE.put(count[0])
+    return str(seq_dir)
+
+
+def generate_dataset(
+    config: SimConfig,
+    out_dir: Path,
+    progress: bool = True,
+    overwrite: bool = False,
+) -> Path:
+    """Generate the data set described by ``config`` into ``out_dir``; return ``out_dir``.
+
+    ``out_dir`` must not exist unless ``overwrite`` (then it is replaced once the new data set
+    is complete). ``progress`` shows a tqdm bar over frames. ``config.workers`` > 1 generates
+    sequences in that many processes (forked on Linux; on platforms without fork, call this
+    under ``if __name__ == "__main__":``).
+    """
+    from tqdm import tqdm
+
+    out_dir = Path(out_dir)
+    if out_dir.exists() and not overwrite:
+        raise DataError(f"{out_dir} already exists; delete it or pass overwrite=True")
+    tmp = out_dir.parent / f"{out_dir.name}.tmp-{os.getpid()}"
+    if tmp.exists():
+        shutil.rmtree(tmp)
+    tasks = [(config, tmp / split / f"seq_{i:04d}", seed) for split, i, seed in _tasks(config)]
+    total = len(tasks) * config.frames_per_sequence
+    try:
+        tmp.mkdir(parents=True)
+        for split in SPLIT_NAMES:
+            (tmp / split).mkdir()
+        with tqdm(total=total, unit="frame", desc="simulating", disable=not progress) as bar:
+            if config.workers <= 1 or len(tasks) <= 1:
+                for cfg, seq_dir, seed in tasks:
+                    write_simulated_sequence(cfg, seed, seq_dir, lambda: bar.update(1))
+            else:
+                _run_pool(tasks, config.workers, bar)
+        (tmp / DATASET_FILE).write_text(yaml.safe_dump(_dataset_info(config), sort_keys=False))
+        if out_dir.exists():
+            old = out_dir.parent / f"{out_dir.name}.old-{os.getpid()}"
+            os.replace(out_dir, old)
+            os.replace(tmp, out_dir)
+            shutil.rmtree(old, ignore_errors=True)
+        else:
+            os.replace(tmp, out_dir)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    return out_dir
+
+
+def _run_pool(tasks, workers: int, bar) -> None:
+    # fork (Linux): workers do not re-import the caller's script, so a plain script without an
+    # ``if __name__ == "__main__":`` guard works. Elsewhere spawn, which needs that guard.
+    method = "fork" if "fork" in mp.get_all_start_methods() else "spawn"
+    ctx = mp.get_context(method)
+    progress_queue = ctx.Queue()
+    n = min(workers, len(tasks))
+    with ctx.Pool(n, initializer=_init_worker, initargs=(progress_queue,)) as pool:
+        result = pool.map_async(_work, [(c, str(d), s) for c, d, s in tasks], chunksize=1)
+        while True:
+            try:
+                bar.update(progress_queue.get(timeout=0.1))
+            except queue.Empty:
+                if result.ready():
+                    break
+        result.get()
+    bar.update(bar.total - bar.n)  # late progress messages are not waited for
+
+
+def read_dataset_info(root: Path) -> dict:
+    """The ``dataset.yaml`` of a generated data set."""
+    path = Path(root) / DATASET_FILE
+    try:
+        return yaml.safe_load(path.read_text())
+    except FileNotFoundError:
+        raise DataError(f"{path}: not found (not a steerlab.sim data set?)") from None
+
+
+def label_statistics(steering_deg: np.ndarray) -> dict[str, float]:
+    """Share of |label| < 5 deg, min, max, std (for reports)."""
+    y = np.asarray(steering_deg, dtype=np.float64)
+    return {
+        "share_abs_lt_5": float(np.mean(np.abs(y) < 5.0)),
+        "min": float(y.min()),
+        "max": float(y.max()),
+        "std": float(y.std()),
+        "n": int(y.size),
+    }

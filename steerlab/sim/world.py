@@ -1,0 +1,254 @@
+"""``SimWorld``: one drivable episode (road, camera rig, look, car) with a small step API.
+
+    world = SimWorld(SimConfig(), seed=7)     # or world.reset(seed)
+    image = world.observe()                   # uint8 (H, W, 3) RGB from the current pose
+    state = world.step(steering_deg)          # hold this steering-wheel angle for 1/fps s
+    world.expert_steering()                   # what pure pursuit would steer now (deg)
+
+Everything about an episode derives from its seed: the road, the rig, the look, the cruise
+speed and the initial offset (and, in data generation, the expert's noise and perturbations),
+so ``SimWorld(config, seed=sequence_seed(config.seed, "test", 3))`` is exactly the road and
+camera of the generated ``test/seq_0003``. The speed is always the world's own controller:
+a per-episode cruise speed that wanders slowly, reduced before curves so that the lateral
+acceleration stays below the episode's comfortable limit. ``step`` only takes the steering.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from steerlab.data.sequence import SPLITS
+from steerlab.errors import check_choice
+from steerlab.sim import road as rd
+from steerlab.sim.appearance import Appearance, sample_appearance
+from steerlab.sim.config import SimConfig
+from steerlab.sim.expert import pure_pursuit_wheel_deg
+from steerlab.sim.render import Pose, Renderer
+from steerlab.sim.rig import CameraRig, sample_rig
+from steerlab.sim.vehicle import BicycleModel, VehicleState
+
+#: Substeps of the vehicle integration per frame.
+SUBSTEPS = 10
+#: Arc length where episodes start (m).
+START_S_M = 15.0
+#: An episode is done this far before the road's end (the view must not reach the end).
+END_MARGIN_M = 300.0
+#: ... or when the car is this far from the road centreline (m).
+LOST_OFFSET_M = 40.0
+_BRAKE_COMFORT_MPS2 = 1.5
+
+
+def sequence_seed(master_seed: int, split: str, index: int) -> int:
+    """Episode seed of sequence ``index`` of ``split`` in a data set made with ``master_seed``."""
+    check_choice("split", split, SPLITS)
+    split_id = SPLITS.index(split)
+    ss = np.random.SeedSequence([int(master_seed), split_id, int(index)])
+    return int(ss.generate_state(1, dtype=np.uint64)[0])
+
+
+@dataclass(frozen=True)
+class WorldState:
+    """The car and where it is on the road, after a ``reset`` or ``step``.
+
+    ``steering_deg``: the steering-wheel angle applied at this instant (after the actuator's
+    rate limit). ``lateral_offset_m``: rear axle from the centre of the right lane (+ = right);
+    ``road_offset_m``: from the road centreline. ``heading_error_deg``: car heading minus road
+    direction (+ = pointing right). ``curvature_1pm``: road curvature at ``s_m`` (+ = bends
+    right). ``on_road``: the rear axle is on the asphalt. ``done``: the end of the road is near
+    or the car is lost (more than 40 m from the road).
+    """
+
+    time_s: float
+    x_m: float
+    y_m: float
+    heading_rad: float
+    speed_mps: float
+    steering_deg: float
+    accel_mps2: float
+    s_m: float
+    lateral_offset_m: float
+    road_offset_m: float
+    heading_error_deg: float
+    curvature_1pm: float
+    on_road: bool
+    done: bool
+
+    @property
+    def pose(self) -> Pose:
+        return Pose(self.x_m, self.y_m, self.heading_rad)
+
+
+class SimWorld:
+    """A road world with one car; see the module docstring."""
+
+    def __init__(
+        self,
+        config: SimConfig | None = None,
+        seed: int = 0,
+        *,
+        road_length_m: float | None = None,
+    ):
+        self.config = config or SimConfig()
+        self.model = BicycleModel(self.config.wheelbase_m, self.config.steering_ratio)
+        self.road_length_m = road_length_m or self.config.road_length_m()
+        self.reset(seed)
+
+    # ------------------------------------------------------------------ episode set-up
+    def reset(
+        self,
+        seed: int | None = None,
+        *,
+        road: rd.Road | None = None,
+        rig: CameraRig | None = None,
+        appearance: Appearance | None = None,
+        lateral_offset_m: float | None = None,
+        heading_error_deg: float | None = None,
+        speed_mps: float | None = None,
+    ) -> WorldState:
+        """Start an episode from ``seed`` (the previous seed if None); return the first state.
+
+        ``road``/``rig``/``appearance`` replace what the seed would draw; ``lateral_offset_m``
+        (from the lane centre, + = right), ``heading_error_deg`` and ``speed_mps`` set the start.
+        """
+        if seed is not None:
+            self.seed = int(seed)
+        cfg = self.config
+        ss = np.random.SeedSequence(self.seed)
+        r_road, r_rig, r_look, r_speed, r_init, r_driver = (
+            np.random.default_rng(s) for s in ss.spawn(6)
+        )
+        self.driver_rng = r_driver
+        self.road = road if road is not None else rd.generate_road(r_road, self.road_length_m)
+        self.rig = rig or sample_rig(
+            r_rig,
+            cfg.width,
+            cfg.height,
+            cfg.hfov_deg_range,
+            cfg.principal_offset_frac,
+            cfg.mount_height_m_range,
+            cfg.pitch_deg_range,
+        )
+        self.appearance = appearance or sample_appearance(r_look)
+        self._renderer: Renderer | None = None
+        # Speed behaviour of this episode's driver.
+        self._speed_rng = r_speed
+        lo, hi = cfg.speed_mps_range
+        self.cruise_base = float(r_speed.uniform(lo, hi))
+        self._cruise_wander = 0.0
+        self.lat_accel = float(r_speed.uniform(*cfg.lateral_accel_mps2_range))
+        # Initial pose.
+        off = (
+            lateral_offset_m
+            if lateral_offset_m is not None
+            else float(np.clip(r_init.normal(0, 0.3), -0.8, 0.8))
+        )
+        herr = (
+            heading_error_deg
+            if heading_error_deg is not None
+            else float(np.clip(r_init.normal(0, 1.5), -4, 4))
+        )
+        s0 = START_S_M
+        x, y = self.road.point_at(s0, rd.LANE_CENTRE_M + off)
+        _, _, th = self.road.pose_at(s0)
+        self.time_s = 0.0
+        self._s = s0
+        v0 = speed_mps if speed_mps is not None else self._speed_target(s0, self.cruise_base)
+        self.vehicle = VehicleState(x, y, th + math.radians(herr), v0, 0.0, 0.0)
+        # Start with the wheel where the expert would hold it (no start-up transient).
+        self.vehicle = replace(self.vehicle, wheel_deg=self.expert_steering())
+        self._state = self._make_state()
+        return self._state
+
+    @property
+    def renderer(self) -> Renderer:
+        """The episode's renderer (built on first use)."""
+        if self._renderer is None:
+            self._renderer = Renderer(self.road, self.rig, self.appearance)
+        return self._renderer
+
+    @property
+    def intrinsics(self):
+        return self.rig.intrinsics
+
+    @property
+    def state(self) -> WorldState:
+        return self._state
+
+    @property
+    def lateral_offset_m(self) -> float:
+        return self._state.lateral_offset_m
+
+    @property
+    def done(self) -> bool:
+        return self._state.done
+
+    # ------------------------------------------------------------------ per frame
+    def observe(self) -> np.ndarray:
+        """The camera image (uint8 (H, W, 3) RGB) from the current pose."""
+        return self.renderer.render(self._state.pose)
+
+    def expert_steering(self) -> float:
+        """Noise-free pure-pursuit steering-wheel angle (deg, + = right) for the current state."""
+        return pure_pursuit_wheel_deg(self.road, self.model, self.vehicle, self._s)
+
+    def step(self, steering_deg: float) -> WorldState:
+        """Command the steering-wheel angle (deg, + = right) for the next ``1 / fps`` seconds."""
+        if not math.isfinite(steering_deg):
+            raise ValueError(f"steering_deg must be finite, got {steering_deg}")
+        dt = self.config.dt_s
+        target = self._speed_target(self._s, self._cruise(dt))
+        accel = min(max(0.8 * (target - self.vehicle.speed_mps), -4.0), 1.5)
+        self.vehicle = self.model.step(self.vehicle, steering_deg, accel, dt, SUBSTEPS)
+        self.time_s += dt
+        self._state = self._make_state()
+        return self._state
+
+    # ------------------------------------------------------------------ helpers
+    def _make_state(self) -> WorldState:
+        v = self.vehicle
+        s, d = self.road.project(v.x_m, v.y_m, s_hint=self._s)
+        self._s = s
+        _, _, th = self.road.pose_at(s)
+        herr = math.degrees(math.remainder(v.heading_rad - th, 2 * math.pi))
+        return WorldState(
+            time_s=self.time_s,
+            x_m=v.x_m,
+            y_m=v.y_m,
+            heading_rad=v.heading_rad,
+            speed_mps=v.speed_mps,
+            steering_deg=v.wheel_deg,
+            accel_mps2=v.accel_mps2,
+            s_m=s,
+            lateral_offset_m=d - rd.LANE_CENTRE_M,
+            road_offset_m=d,
+            heading_error_deg=herr,
+            curvature_1pm=self.road.curvature_at(s),
+            on_road=abs(d) <= rd.ASPHALT_HALF_WIDTH_M,
+            done=s >= self.road.length_m - END_MARGIN_M or abs(d) > LOST_OFFSET_M,
+        )
+
+    def _cruise(self, dt: float) -> float:
+        """The driver's wished-for speed: the episode's base speed plus a slow wander."""
+        tau, sigma = 15.0, 1.0
+        a = math.exp(-dt / tau)
+        self._cruise_wander = a * self._cruise_wander + math.sqrt(1 - a * a) * sigma * float(
+            self._speed_rng.normal()
+        )
+        lo, hi = self.config.speed_mps_range
+        return min(max(self.cruise_base + self._cruise_wander, lo), hi)
+
+    def _speed_target(self, s: float, cruise: float) -> float:
+        """Cruise speed, capped so the car can brake comfortably to each curve's speed ahead."""
+        road = self.road
+        i0 = int(s / road.step_m)
+        i1 = min(int((s + 5.0 * cruise + 20.0) / road.step_m), road.kappa.size - 1)
+        if i1 <= i0:
+            return cruise
+        k = np.abs(road.kappa[i0 : i1 + 1 : 4])
+        dist = np.arange(k.size) * (4 * road.step_m)
+        v_curve2 = self.lat_accel / np.maximum(k, 1e-5)
+        allowed = np.sqrt(v_curve2 + 2.0 * _BRAKE_COMFORT_MPS2 * dist)
+        return float(min(cruise, allowed.min()))

@@ -1,0 +1,221 @@
+"""``python -m steerlab.train``: compose a run with Hydra, train and test it, log it to MLflow.
+
+Returns the validation metric named by ``optimized_metric`` (for sweepers).
+"""
+
+from __future__ import annotations
+
+import logging
+import sys
+import time
+from pathlib import Path
+
+import hydra
+import lightning as L
+import numpy as np
+from hydra.utils import instantiate
+from lightning.fabric.utilities.exceptions import MisconfigurationException
+from lightning.pytorch.callbacks import LearningRateMonitor
+from omegaconf import DictConfig, OmegaConf
+
+from steerlab.data.datamodule import SteeringDataModule
+from steerlab.data.sources import DatasetSource, FolderSource, SimSource
+from steerlab.errors import ConfigError, SteerlabError, check_choice
+from steerlab.evaluation import compute_metrics, results_table, write_predictions_csv, zero_baseline
+from steerlab.lit_module import SteeringModule
+from steerlab.plots import plot_prediction_trace, plot_steering_distribution
+from steerlab.tracking import SteerlabMLFlowLogger
+
+CONF_DIR = Path(__file__).resolve().parents[1] / "conf"
+DATASETS: dict[str, type[DatasetSource]] = {"sim": SimSource, "folder": FolderSource}
+log = logging.getLogger("steerlab.train")
+
+
+def build_source(cfg: DictConfig) -> DatasetSource:
+    """The ``DatasetSource`` of ``cfg.dataset`` (its ``name`` picks the reader)."""
+    params = OmegaConf.to_container(cfg.dataset, resolve=True)
+    name = params.pop("name", None)
+    progress = bool(params.pop("progress", True))
+    check_choice("dataset.name", name, DATASETS)
+    try:
+        source = DATASETS[name](**params)
+    except TypeError as exc:
+        raise ConfigError(f"dataset={name}: {exc}") from None
+    source.progress = progress
+    return source
+
+
+def build_datamodule(cfg: DictConfig, source: DatasetSource) -> SteeringDataModule:
+    return SteeringDataModule(
+        source,
+        cache_dir=cfg.paths.cache_dir,
+        orientation_norm=cfg.fusion.norm,
+        progress=source.progress,
+        **OmegaConf.to_container(cfg.data, resolve=True),
+    )
+
+
+def validate_config(cfg: DictConfig) -> None:
+    """Checks of composed values that no single library class sees under its config name."""
+    from steerlab.data.camera import ORIENTATION_NORMS
+    from steerlab.losses import LOSSES
+    from steerlab.models import FUSIONS
+
+    check_choice("fusion.at", cfg.fusion.at, FUSIONS)
+    check_choice("fusion.norm", cfg.fusion.norm, ORIENTATION_NORMS)
+    check_choice("loss.name", cfg.loss.name, LOSSES)
+    ctx = cfg.data.eval_context
+    if ctx is not None and ctx < 1:
+        raise ConfigError(f"data.eval_context={ctx} must be >= 1 or null (stateful)")
+
+
+def build_module(cfg: DictConfig) -> SteeringModule:
+    model = OmegaConf.to_container(cfg.model, resolve=True)
+    net = {
+        **model["net"],
+        "fusion": cfg.fusion.at,
+        "input_height": cfg.data.height,
+        "input_width": cfg.data.width,
+    }
+    return SteeringModule(
+        net=net,
+        loss=OmegaConf.to_container(cfg.loss, resolve=True),
+        optimizer=model.get("optimizer"),
+        scheduler=model.get("scheduler"),
+        eval_context=cfg.data.eval_context,
+    )
+
+
+def run_name(cfg: DictConfig, source: DatasetSource) -> str:
+    return cfg.run_name or f"{source.name}-{cfg.loss.name}-{cfg.fusion.at}-s{cfg.seed}"
+
+
+def resolved_config(cfg: DictConfig) -> dict:
+    """The run's configuration with every interpolation resolved, without Hydra's own node."""
+    return {
+        k: OmegaConf.to_container(v, resolve=True) if OmegaConf.is_config(v) else v
+        for k, v in cfg.items_ex(resolve=False)
+        if k != "hydra"
+    }
+
+
+def train(cfg: DictConfig) -> dict[str, float]:
+    """Train, validate and test one configuration; returns its metrics (``val/...``, ``test/``)."""
+    t0 = time.perf_counter()
+    validate_config(cfg)
+    L.seed_everything(cfg.seed, workers=True)
+    out_dir = Path(cfg.paths.output_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+
+    source = build_source(cfg)
+    dm = build_datamodule(cfg, source)
+    module = build_module(cfg)
+    name = run_name(cfg, source)
+
+    loggers = []
+    for lcfg in (cfg.get("logger") or {}).values():
+        extra = {"run_name": name} if "MLFlowLogger" in lcfg.get("_target_", "") else {}
+        loggers.append(instantiate(lcfg, **extra))
+    callbacks = [instantiate(c) for c in (cfg.get("callbacks") or {}).values()]
+    if not loggers:  # nothing to monitor the learning rate into
+        callbacks = [c for c in callbacks if not isinstance(c, LearningRateMonitor)]
+    trainer: L.Trainer = instantiate(cfg.trainer, logger=loggers or False, callbacks=callbacks)
+
+    for lg in loggers:
+        lg.log_hyperparams(resolved_config(cfg))
+    mlflow = next((lg for lg in loggers if isinstance(lg, SteerlabMLFlowLogger)), None)
+    if mlflow is not None:
+        mlflow.set_tags(
+            {
+                "dataset": source.name,
+                "loss": cfg.loss.name,
+                "fusion": cfg.fusion.at,
+                "seed": cfg.seed,
+                "output_dir": str(out_dir),
+            }
+        )
+
+    dm.prepare_data()
+    dm.setup("fit")
+    t_data = time.perf_counter() - t0
+    trainer.fit(module, datamodule=dm)
+    t_fit = time.perf_counter() - t0 - t_data
+
+    ckpt = trainer.checkpoint_callback
+    best = ckpt.best_model_path if ckpt is not None and ckpt.best_model_path else None
+    metrics = {k: float(v) for k, v in trainer.callback_metrics.items()}
+    if cfg.get("test", True):
+        # val and test predictions from the same (best) weights
+        trainer.validate(module, datamodule=dm, ckpt_path=best, verbose=False)
+        metrics.update({k: float(v) for k, v in trainer.callback_metrics.items()})
+        trainer.test(module, datamodule=dm, ckpt_path=best, verbose=False)
+        metrics.update({k: float(v) for k, v in trainer.callback_metrics.items()})
+
+    if trainer.is_global_zero:
+        _write_artifacts(cfg, trainer, module, dm, metrics, out_dir, name, mlflow)
+    log.info("data %.1fs, fit %.1fs, total %.1fs", t_data, t_fit, time.perf_counter() - t0)
+    return metrics
+
+
+def _write_artifacts(cfg, trainer, module, dm, metrics, out_dir, name, mlflow) -> None:
+    cache = dm.cache
+    arts: list[tuple[Path, str]] = []
+    (out_dir / "config.yaml").write_text(OmegaConf.to_yaml(resolved_config(cfg)))
+    arts.append((out_dir / "config.yaml", "config"))
+    rows = {}
+    for stage, items in module.predictions.items():
+        if not items:
+            continue
+        seq_rows = [(cache.sequences[s].name, f, t, p) for s, f, t, p in items]
+        path = write_predictions_csv(seq_rows, out_dir / f"predictions_{stage}.csv")
+        arts.append((path, "predictions"))
+        target = np.concatenate([r[2] for r in seq_rows])
+        pred = np.concatenate([r[3] for r in seq_rows])
+        if stage == "test":
+            rows[f"{name}"] = compute_metrics(pred, target)
+            base = zero_baseline(target)
+            rows["all-zeros baseline"] = base
+            for k, v in base.items():
+                metrics[f"baseline_zero/test/{k}"] = v
+            if mlflow is not None:
+                mlflow.log_metrics({f"baseline_zero/test/{k}": v for k, v in base.items()})
+            plot = plot_prediction_trace(
+                target,
+                {name: pred},
+                out_dir / "plot_test_trace.png",
+                title=f"{name}: test ground truth vs prediction",
+            )
+            arts.append((plot, "plots"))
+    dist = plot_steering_distribution(
+        {s: dm.split_steering(s) for s in ("train", "val", "test")},
+        out_dir / "plot_steering_distribution.png",
+        title=f"{dm.source.name}: steering distribution",
+    )
+    arts.append((dist, "plots"))
+    best = trainer.checkpoint_callback.best_model_path if trainer.checkpoint_callback else ""
+    if mlflow is not None:
+        for path, sub in arts:
+            mlflow.log_artifact(path, sub)
+        mlflow.set_tags({"best_checkpoint": best or "-"})
+    if rows:
+        n_test = int(dm.split_steering("test").size)
+        print(f"\nTest split of {dm.source.name}: {n_test} frames (best checkpoint)")
+        print(results_table(rows))
+    print(f"\nrun folder: {out_dir}")
+    if mlflow is not None:
+        print(f"MLflow: run {mlflow.run_id} ({name}) in {mlflow._tracking_uri}")
+
+
+@hydra.main(version_base="1.3", config_path=str(CONF_DIR), config_name="train")
+def main(cfg: DictConfig) -> float | None:
+    try:
+        metrics = train(cfg)
+    except (SteerlabError, MisconfigurationException) as exc:
+        print(f"steerlab: error: {exc}", file=sys.stderr)
+        sys.exit(2)
+    value = metrics.get(cfg.optimized_metric)
+    return None if value is None else float(value)
+
+
+if __name__ == "__main__":
+    main()

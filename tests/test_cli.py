@@ -1,0 +1,101 @@
+"""The real command line (``python -m steerlab.train``) in subprocesses, on tiny data."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import mlflow
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def run_cli(tmp_path: Path, *args: str, timeout: int = 300) -> subprocess.CompletedProcess:
+    env = {k: v for k, v in os.environ.items() if k != "MLFLOW_TRACKING_URI"}
+    return subprocess.run(
+        [sys.executable, "-m", "steerlab.train", *args, f"paths.root_dir={tmp_path}"],
+        cwd=tmp_path,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+    )
+
+
+def runs_in_store(tmp_path: Path) -> list:
+    client = mlflow.MlflowClient(f"sqlite:///{tmp_path}/outputs/mlflow.db")
+    exp = client.get_experiment_by_name("train")
+    return client.search_runs([exp.experiment_id]) if exp else []
+
+
+@pytest.mark.slow
+def test_smoke_run_prints_results_and_writes_mlflow(tmp_path, sim_root):
+    proc = run_cli(tmp_path, "debug=smoke", f"dataset.root={sim_root}", "fusion=conv3")
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    assert "all-zeros baseline" in proc.stdout
+    assert "sim-steeringloss2-conv3-s0" in proc.stdout
+    (run,) = runs_in_store(tmp_path)
+    assert run.info.status == "FINISHED"
+    assert "test/acc_at_5" in run.data.metrics and "test/sd" in run.data.metrics
+    assert not (tmp_path / "mlruns").exists()  # never the deprecated file store
+
+
+@pytest.mark.slow
+def test_multirun_sweeps_losses_and_fusions(tmp_path, sim_root):
+    proc = run_cli(
+        tmp_path,
+        "-m",
+        "debug=smoke",
+        f"dataset.root={sim_root}",
+        "loss=mae,steeringloss2",
+        "fusion=none,input",
+        timeout=600,
+    )
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    names = sorted(r.info.run_name for r in runs_in_store(tmp_path))
+    assert names == [
+        "sim-mae-input-s0",
+        "sim-mae-none-s0",
+        "sim-steeringloss2-input-s0",
+        "sim-steeringloss2-none-s0",
+    ]
+    assert len(list((tmp_path / "outputs" / "multiruns").glob("*/*/config.yaml"))) == 4
+
+
+def _one_clear_error(proc: subprocess.CompletedProcess) -> str:
+    assert proc.returncode != 0
+    assert "Traceback" not in proc.stderr
+    return proc.stderr
+
+
+def test_unknown_group_option_lists_the_valid_ones(tmp_path):
+    err = _one_clear_error(run_cli(tmp_path, "loss=huber"))
+    assert "loss/huber" in err
+    for option in ("mae", "mse", "steeringloss", "steeringloss2"):
+        assert option in err
+
+
+def test_bad_value_is_one_line_naming_the_option(tmp_path):
+    proc = run_cli(tmp_path, "debug=smoke", "fusion.at=conv9")
+    err = _one_clear_error(proc)
+    assert proc.returncode == 2
+    lines = [ln for ln in err.splitlines() if ln.startswith("steerlab: error:")]
+    assert lines == [
+        "steerlab: error: fusion.at='conv9' is not valid; choose one of: "
+        "none, input, conv1, conv2, conv3, conv4, conv5"
+    ]
+
+
+def test_misspelt_key_is_refused(tmp_path):
+    err = _one_clear_error(run_cli(tmp_path, "loss.alpah=2"))
+    assert "alpah" in err
+
+
+def test_bad_simulator_value_is_named(tmp_path):
+    proc = run_cli(tmp_path, "debug=smoke", "+dataset.sim.n_trian=3")
+    err = _one_clear_error(proc)
+    assert "steerlab: error: dataset.sim: unknown SimConfig option(s) n_trian; valid:" in err
+    assert "n_train" in err

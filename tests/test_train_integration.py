@@ -1,0 +1,142 @@
+"""The real training entry point on tiny data: every option of every config group composes and
+runs; MLflow receives params, metrics and artifacts."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import mlflow
+import pytest
+from hydra import compose, initialize_config_dir
+from hydra.core.global_hydra import GlobalHydra
+from hydra.core.hydra_config import HydraConfig
+from omegaconf import open_dict
+
+from steerlab.errors import ConfigError
+from steerlab.train import CONF_DIR, train
+
+GROUP_OPTIONS = {
+    group: sorted(p.stem for p in (CONF_DIR / group).glob("*.yaml"))
+    for group in (
+        "dataset",
+        "fusion",
+        "loss",
+        "model",
+        "trainer",
+        "logger",
+        "callbacks",
+        "paths",
+        "debug",
+    )
+}
+
+
+def compose_cfg(tmp_path: Path, overrides: list[str]):
+    GlobalHydra.instance().clear()
+    with initialize_config_dir(str(CONF_DIR), version_base="1.3"):
+        cfg = compose("train", overrides=["debug=smoke", *overrides], return_hydra_config=True)
+    HydraConfig.instance().set_config(cfg)
+    with open_dict(cfg):
+        cfg.paths.root_dir = str(tmp_path)
+        cfg.paths.output_dir = str(tmp_path / "run")
+        cfg.paths.mlflow_uri = f"sqlite:///{tmp_path}/mlflow.db"
+    return cfg
+
+
+@pytest.mark.parametrize("group", sorted(GROUP_OPTIONS))
+def test_every_option_composes(tmp_path, group):
+    for option in GROUP_OPTIONS[group]:
+        extra = ["dataset.root=/data"] if (group, option) == ("dataset", "folder") else []
+        cfg = compose_cfg(tmp_path, [f"{group}={option}", *extra])
+        assert cfg.seed == 0 and cfg.fusion.at and cfg.loss.name
+
+
+def test_group_options_are_the_documented_ones():
+    assert GROUP_OPTIONS["fusion"] == ["conv1", "conv2", "conv3", "conv4", "conv5", "input", "none"]
+    assert GROUP_OPTIONS["loss"] == ["mae", "mse", "steeringloss", "steeringloss2"]
+    assert GROUP_OPTIONS["trainer"] == ["cpu", "ddp", "default", "gpu"]
+    assert GROUP_OPTIONS["logger"] == ["csv", "mlflow", "none"]
+
+
+# Each run covers one option of several groups at once; together they cover every runnable one.
+RUNS = [
+    ["fusion=none", "loss=mae", "logger=mlflow"],
+    ["fusion=input", "loss=mse", "logger=csv"],
+    ["fusion=conv1", "loss=steeringloss", "logger=none"],
+    ["fusion=conv2", "loss=steeringloss2", "model=released"],
+    ["fusion=conv3", "loss=steeringloss2", "trainer=ddp"],
+    ["fusion=conv4", "loss=mae", "data.eval_context=null"],
+    ["fusion=conv5", "loss=steeringloss", "fusion.norm=minmax"],
+]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("overrides", RUNS, ids=lambda o: ",".join(o))
+def test_smoke_training_runs(sim_root, tmp_path, overrides):
+    cfg = compose_cfg(tmp_path, [*overrides, f"dataset.root={sim_root}"])
+    metrics = train(cfg)
+    for key in ("val/acc@5", "test/acc@5", "test/sd", "test/mae", "baseline_zero/test/acc@5"):
+        assert 0 <= metrics[key] < float("inf"), key
+    out = Path(cfg.paths.output_dir)
+    assert (out / "predictions_test.csv").is_file()
+    assert (out / "plot_test_trace.png").is_file()
+    assert list((out / "checkpoints").glob("last.ckpt"))
+
+
+@pytest.mark.slow
+def test_mlflow_run_records_params_metrics_and_artifacts(sim_root, tmp_path):
+    cfg = compose_cfg(tmp_path, ["fusion=conv3", "loss=steeringloss2", f"dataset.root={sim_root}"])
+    train(cfg)
+    client = mlflow.MlflowClient(f"sqlite:///{tmp_path}/mlflow.db")
+    exp = client.get_experiment_by_name("train")
+    (run,) = client.search_runs([exp.experiment_id])
+    assert run.info.run_name == "sim-steeringloss2-conv3-s0"
+    assert run.info.status == "FINISHED"
+    p = run.data.params
+    assert (p["dataset/name"], p["loss/name"], p["fusion/at"], p["loss/unit"]) == (
+        "sim",
+        "steeringloss2",
+        "conv3",
+        "rad",
+    )
+    for key in (
+        "val/acc_at_5",
+        "test/acc_at_5",
+        "test/sd",
+        "test/rmse",
+        "test/acc_at_5_y0-5",
+        "baseline_zero/test/acc_at_5",
+    ):
+        assert key in run.data.metrics, key
+    history = client.get_metric_history(run.info.run_id, "val/acc_at_5")
+    assert len(history) >= 1
+    arts = {
+        a.path
+        for d in ("", "plots", "predictions", "config")
+        for a in client.list_artifacts(run.info.run_id, d or None)
+    }
+    assert {
+        "plots/plot_test_trace.png",
+        "plots/plot_steering_distribution.png",
+        "predictions/predictions_test.csv",
+        "predictions/predictions_val.csv",
+        "config/config.yaml",
+    } <= arts
+    csv = (Path(cfg.paths.output_dir) / "predictions_test.csv").read_text().splitlines()
+    assert csv[0] == "sequence,frame,target_deg,prediction_deg"
+
+
+def test_bad_values_get_clear_errors(tmp_path):
+    cfg = compose_cfg(tmp_path, ["fusion.at=conv9"])
+    with pytest.raises(ConfigError, match=r"fusion.at='conv9'.*none, input, conv1, conv2"):
+        train(cfg)
+    cfg = compose_cfg(tmp_path, ["loss.unit=radians"])
+    with pytest.raises(ConfigError, match=r"loss.unit='radians'.*rad, deg"):
+        train(cfg)
+
+
+def test_sim_dataset_config_uses_the_simulators_crop(tmp_path):
+    from steerlab.sim.config import DEFAULT_CROP
+
+    cfg = compose_cfg(tmp_path, [])
+    assert dict(cfg.dataset.crop) == DEFAULT_CROP
