@@ -24,13 +24,16 @@ data:
   seq_len: 16            # frames per training clip (loss at every step)
   clip_stride: null      # frames between clip starts; null = seq_len
   clip_jitter: true      # move clip starts randomly each draw
-  batch_size: 8          # clips per batch
+  batch_size: 4          # clips per batch (x seq_len frames)
   num_workers: 1
   height: 66             # network input, pixels
   width: 200
   interpolation: area    # area | linear (cv2.resize)
   eval_context: 16       # LSTM context (frames) of each evaluation prediction; null = stateful
   eval_chunk: 2048       # longest piece of a sequence evaluated at once (frames)
+  augment:               # training clips only (off by default: on the simulator neither helped)
+    flip_prob: 0.0       # mirror a clip left-right (steering negated, maps mirrored)
+    brightness: 0.0      # scale a clip's pixels by a factor in [1 - b, 1 + b]
 
 # compute test metrics with the best val/acc@5 checkpoint after training
 test: true

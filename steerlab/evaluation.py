@@ -26,6 +26,44 @@ def write_predictions_csv(
     return Path(out)
 
 
+def write_per_sequence_csv(
+    rows: list[tuple[str, np.ndarray, np.ndarray, np.ndarray]],
+    intrinsics: dict[str, dict],
+    out: Path,
+    tolerance_deg: float = 5.0,
+) -> Path:
+    """One line per sequence: frames, mean error (bias), MAE, accuracy, and the network-size
+    intrinsics of its camera, so camera-dependent errors are visible at a glance."""
+    with open(out, "w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(
+            [
+                "sequence",
+                "frames",
+                "bias_deg",
+                "mae_deg",
+                f"acc@{tolerance_deg:g}",
+                "fx",
+                "cx",
+                "cy",
+            ]
+        )
+        for name, _, target, pred in rows:
+            err = pred - target
+            k = intrinsics.get(name, {})
+            w.writerow(
+                [
+                    name,
+                    len(err),
+                    f"{err.mean():.3f}",
+                    f"{np.abs(err).mean():.3f}",
+                    f"{(np.abs(err) < tolerance_deg).mean():.4f}",
+                    *(f"{k[c]:.2f}" if c in k else "" for c in ("fx", "cx", "cy")),
+                ]
+            )
+    return Path(out)
+
+
 def compute_metrics(pred: np.ndarray, target: np.ndarray) -> dict[str, float]:
     """The logged metric set for arrays in degrees."""
     m = steering_metrics()

@@ -18,12 +18,30 @@ from steerlab.models import SteeringNet
 STAGES = ("train", "val", "test")
 
 
+def lr_factor(
+    step: int,
+    frames_per_step: int,
+    gamma: float,
+    every_frames: int | None,
+    min_factor: float,
+    warmup_steps: int = 0,
+) -> float:
+    """Learning-rate factor at optimiser ``step``: a linear warm-up over ``warmup_steps``, times a
+    step decay ``gamma ** floor(frames / every_frames)`` of the labelled frames seen (none when
+    ``every_frames`` is ``None``), never below ``min_factor``."""
+    warm = min(1.0, (step + 1) / warmup_steps) if warmup_steps else 1.0
+    decay = gamma ** math.floor(step * frames_per_step / every_frames) if every_frames else 1.0
+    return max(min_factor, decay) * warm
+
+
 class SteeringModule(L.LightningModule):
     """``net`` are ``SteeringNet`` keyword arguments, ``loss`` is ``{"name": ..., **params}``.
 
     ``optimizer``: Adam ``lr`` and ``weight_decay``. ``scheduler``: step decay by labelled frames
     seen, ``lr = max(min_lr, lr0 * gamma ** floor(frames / every_frames))`` (the released code:
-    ``gamma=0.7, every_frames=200000, min_lr=1e-5``); ``every_frames: null`` keeps lr constant.
+    ``gamma=0.7, every_frames=200000, min_lr=1e-5``; ``every_frames: null`` keeps lr constant),
+    after a linear warm-up over ``warmup_steps`` optimiser steps (0: none), which keeps Adam's
+    first large steps from collapsing the un-normalised network to a constant prediction.
     ``eval_context``: LSTM context (frames) of evaluation predictions, or ``None`` for stateful.
     """
 
@@ -45,6 +63,7 @@ class SteeringModule(L.LightningModule):
             "gamma": 0.5,
             "every_frames": None,
             "min_lr": 0.0,
+            "warmup_steps": 0,
             **(scheduler or {}),
         }
         self.eval_context = eval_context
@@ -126,17 +145,19 @@ class SteeringModule(L.LightningModule):
             weight_decay=float(self.optimizer_cfg["weight_decay"]),
         )
         every = self.scheduler_cfg["every_frames"]
-        if not every:
-            return opt
-        if every < 1:
+        warmup = int(self.scheduler_cfg["warmup_steps"] or 0)
+        if every is not None and every < 1:
             raise ConfigError(f"model.scheduler.every_frames={every} must be >= 1 or null")
+        if warmup < 0:
+            raise ConfigError(f"model.scheduler.warmup_steps={warmup} must be >= 0")
+        if not every and not warmup:
+            return opt
         gamma, min_lr = float(self.scheduler_cfg["gamma"]), float(self.scheduler_cfg["min_lr"])
-        lr0 = float(self.optimizer_cfg["lr"])
-        module = self
+        min_factor = min_lr / float(self.optimizer_cfg["lr"])
+        frames_per_step = self.frames_per_step
 
         def factor(step: int) -> float:
-            frames = step * module.frames_per_step
-            return max(min_lr / lr0, gamma ** math.floor(frames / every))
+            return lr_factor(step, frames_per_step, gamma, every, min_factor, warmup)
 
         sched = torch.optim.lr_scheduler.LambdaLR(opt, factor)
         return {"optimizer": opt, "lr_scheduler": {"scheduler": sched, "interval": "step"}}

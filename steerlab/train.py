@@ -8,6 +8,7 @@ from __future__ import annotations
 import logging
 import sys
 import time
+import warnings
 from pathlib import Path
 
 import hydra
@@ -21,7 +22,13 @@ from omegaconf import DictConfig, OmegaConf
 from steerlab.data.datamodule import SteeringDataModule
 from steerlab.data.sources import DatasetSource, FolderSource, SimSource
 from steerlab.errors import ConfigError, SteerlabError, check_choice
-from steerlab.evaluation import compute_metrics, results_table, write_predictions_csv, zero_baseline
+from steerlab.evaluation import (
+    compute_metrics,
+    results_table,
+    write_per_sequence_csv,
+    write_predictions_csv,
+    zero_baseline,
+)
 from steerlab.lit_module import SteeringModule
 from steerlab.plots import plot_prediction_trace, plot_steering_distribution
 from steerlab.tracking import SteerlabMLFlowLogger
@@ -29,6 +36,8 @@ from steerlab.tracking import SteerlabMLFlowLogger
 CONF_DIR = Path(__file__).resolve().parents[1] / "conf"
 DATASETS: dict[str, type[DatasetSource]] = {"sim": SimSource, "folder": FolderSource}
 log = logging.getLogger("steerlab.train")
+# Lightning's own use of a deprecated torch API; nothing a steerlab user can act on.
+warnings.filterwarnings("ignore", message=r".*isinstance\(treespec, LeafSpec\).*")
 
 
 def build_source(cfg: DictConfig) -> DatasetSource:
@@ -168,6 +177,9 @@ def _write_artifacts(cfg, trainer, module, dm, metrics, out_dir, name, mlflow) -
             continue
         seq_rows = [(cache.sequences[s].name, f, t, p) for s, f, t, p in items]
         path = write_predictions_csv(seq_rows, out_dir / f"predictions_{stage}.csv")
+        arts.append((path, "predictions"))
+        cams = {s.name: s.intrinsics for s in cache.sequences}
+        path = write_per_sequence_csv(seq_rows, cams, out_dir / f"per_sequence_{stage}.csv")
         arts.append((path, "predictions"))
         target = np.concatenate([r[2] for r in seq_rows])
         pred = np.concatenate([r[3] for r in seq_rows])

@@ -114,3 +114,20 @@ def test_evaluation_gives_every_frame_once(folder_dataset, tmp_path):
         (sid, f) for sid in dm.split_ids("train") for f in range(dm.cache.sequences[sid].length)
     ]
     assert sorted(seen) == want
+
+
+def test_mirrored_clips_carry_negated_labels_and_mirrored_maps(folder_dataset, tmp_path):
+    from steerlab.data.augment import mirror_orientation_maps
+
+    dm = _datamodule(folder_dataset, tmp_path, seq_len=8, augment={"flip_prob": 1.0})
+    item = dm.train_dataloader().dataset[0]
+    sid, start = item["seq"], item["start"]
+    assert item["flipped"]
+    np.testing.assert_array_equal(
+        item["frames"].numpy(), dm.cache.frames[start : start + 8][..., ::-1]
+    )
+    np.testing.assert_allclose(item["target"].numpy(), -dm.cache.steering_deg[start : start + 8])
+    want = normalise_orientation_maps(mirror_orientation_maps(dm.cache.maps_rad[sid]), "scale")
+    np.testing.assert_allclose(item["maps"].numpy(), want)
+    with pytest.raises(Exception, match="valid: flip_prob, brightness"):
+        _datamodule(folder_dataset, tmp_path, augment={"flip": 1.0})

@@ -112,3 +112,47 @@ def test_output_is_scaled_to_degrees():
     b = SteeringNet(output_scale_deg=10.0, lstm_hidden=8).eval()
     x = frames(1, 3, 3, 66, 200)
     assert torch.allclose(a(x) * 10, b(x), atol=1e-5)
+
+
+def test_kaiming_init_keeps_frames_apart():
+    """PyTorch's default init makes features of different frames nearly identical."""
+    x = frames(16, 3, 66, 200)
+    spread = {}
+    for init in ("kaiming", "torch"):
+        torch.manual_seed(0)
+        enc = PilotNetEncoder(init=init).eval()
+        with torch.no_grad():
+            spread[init] = enc(x).std(0).mean().item()
+    assert spread["kaiming"] > 20 * spread["torch"]
+
+
+def test_feature_norm_option():
+    net = SteeringNet(feature_norm="layer", lstm_hidden=8).eval()
+    feats = net.encode(frames(4, 3, 66, 200))
+    assert feats.mean(-1).abs().max() < 1e-4  # LayerNorm: each frame's features centred
+    with pytest.raises(ConfigError, match="model.feature_norm='batch'.*none, layer"):
+        SteeringNet(feature_norm="batch")
+
+
+@pytest.mark.parametrize("fusion", ["input", "conv2", "conv4", "conv5"])
+@pytest.mark.parametrize("batch_norm", [False, True])
+def test_fused_conv_equals_explicit_concatenation(fusion, batch_norm):
+    """The per-camera map term must give exactly what concatenating per frame gives."""
+    torch.manual_seed(0)
+    enc = PilotNetEncoder(fusion=fusion, batch_norm=batch_norm).eval()
+    x = frames(6, 3, 66, 200)
+    maps = torch.randn(2, 2, 66, 200)  # 2 cameras, 3 frames each
+    per_frame = maps.repeat_interleave(3, dim=0)
+    h = x.float() / 127.5 - 1.0
+    k = FUSIONS.index(fusion) - 1
+    for i, block in enumerate(enc.convs):
+        if i == k:
+            m = torch.nn.functional.interpolate(per_frame, size=h.shape[-2:], mode="bilinear")
+            h = torch.cat([h, m], dim=1)
+        h = block(h)
+    if k == 5:
+        m = torch.nn.functional.interpolate(per_frame, size=h.shape[-2:], mode="bilinear")
+        h = torch.cat([h, m], dim=1)
+    want = enc.head(h)
+    got = enc(x, maps)
+    assert torch.allclose(got, want, atol=1e-4, rtol=1e-4)

@@ -140,3 +140,13 @@ def test_sim_dataset_config_uses_the_simulators_crop(tmp_path):
 
     cfg = compose_cfg(tmp_path, [])
     assert dict(cfg.dataset.crop) == DEFAULT_CROP
+
+
+def test_mlflow_store_defaults_to_sqlite_under_outputs_and_env_overrides(tmp_path, monkeypatch):
+    monkeypatch.delenv("MLFLOW_TRACKING_URI", raising=False)
+    GlobalHydra.instance().clear()
+    with initialize_config_dir(str(CONF_DIR), version_base="1.3"):
+        cfg = compose("train", overrides=[f"paths.root_dir={tmp_path}"])
+    assert cfg.paths.mlflow_uri == f"sqlite:///{tmp_path}/outputs/mlflow.db"
+    monkeypatch.setenv("MLFLOW_TRACKING_URI", "sqlite:////srv/mlflow.db")
+    assert cfg.paths.mlflow_uri == "sqlite:////srv/mlflow.db"

@@ -8,8 +8,10 @@ crop: {top: 56, bottom: 128, left: 0, right: 320}
 # steerlab.sim.SimConfig fields (angles in degrees, lengths in metres, speeds in m/s)
 sim:
   seed: 0
-  n_train: 24
-  n_val: 4
-  n_test: 6
-  frames_per_sequence: 250
+  n_train: 100
+  n_val: 20
+  n_test: 20
+  frames_per_sequence: 80       # 8 s at 10 Hz; many short sequences = many roads and cameras
+  principal_offset_frac: 0.03   # max |cx - centre| / width (and cy / height)
+  hfov_deg_range: [50.0, 80.0]  # horizontal field of view per sequence, degrees
   workers: 2   # processes generating sequences (does not change the data)

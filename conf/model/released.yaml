@@ -7,6 +7,8 @@ net:
   batch_norm: true
   activation: relu
   fc_dim: null
+optimizer:
+  lr: 1.0e-3
 scheduler:
   gamma: 0.7
   every_frames: 200000

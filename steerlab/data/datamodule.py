@@ -9,6 +9,7 @@ import numpy as np
 import torch
 from torch.utils.data import DataLoader, Dataset
 
+from steerlab.data.augment import ClipAugment, mirror_orientation_maps
 from steerlab.data.cache import FrameCache, build_frame_cache
 from steerlab.data.camera import ORIENTATION_NORMS, normalise_orientation_maps
 from steerlab.data.sequence import SPLITS
@@ -22,6 +23,7 @@ class ClipDataset(Dataset):
     Clip starts are laid every ``stride`` frames in each sequence (default: ``seq_len``, so an
     epoch sees every frame about once); with ``jitter`` each start moves by a random offset in
     ``[-stride/2, stride/2)`` per draw, so clip boundaries differ between epochs.
+    ``augment`` may mirror a clip; ``mirrored_maps`` are then its camera's mirrored maps.
     """
 
     def __init__(
@@ -32,10 +34,16 @@ class ClipDataset(Dataset):
         seq_len: int,
         stride: int | None = None,
         jitter: bool = True,
+        augment: ClipAugment | None = None,
+        mirrored_maps: np.ndarray | None = None,
     ) -> None:
         self.cache, self.maps, self.seq_len = cache, maps, seq_len
         self.stride = stride or seq_len
         self.jitter = jitter
+        self.augment = augment or ClipAugment()
+        if self.augment.flip_prob > 0 and mirrored_maps is None:
+            raise ValueError("flip augmentation needs the mirrored orientation maps")
+        self.mirrored_maps = mirrored_maps
         self.clips: list[tuple[int, int, int]] = []  # (sequence id, first frame, last start)
         for sid in seq_ids:
             s = cache.sequences[sid]
@@ -55,12 +63,22 @@ class ClipDataset(Dataset):
             first = self.cache.sequences[sid].start
             start = min(max(first, start + offset), last)
         stop = start + self.seq_len
+        frames = np.array(self.cache.frames[start:stop])
+        target = self.cache.steering_deg[start:stop].copy()
+        maps = self.maps[sid]
+        flip = False
+        if self.augment.active:
+            flip = self.augment.draw_flip()
+            frames, target = self.augment.apply(frames, target, flip)
+            if flip:
+                maps = self.mirrored_maps[sid]
         return {
-            "frames": torch.from_numpy(np.array(self.cache.frames[start:stop])),
-            "target": torch.from_numpy(self.cache.steering_deg[start:stop].copy()),
-            "maps": torch.from_numpy(self.maps[sid]),
+            "frames": torch.from_numpy(frames),
+            "target": torch.from_numpy(target),
+            "maps": torch.from_numpy(maps),
             "seq": sid,
             "start": start,
+            "flipped": flip,
         }
 
 
@@ -121,6 +139,7 @@ class SteeringDataModule(L.LightningDataModule):
         orientation_norm: str = "scale",
         eval_context: int | None = 16,
         eval_chunk: int = 2048,
+        augment: dict | ClipAugment | None = None,
         progress: bool = True,
     ) -> None:
         super().__init__()
@@ -141,6 +160,15 @@ class SteeringDataModule(L.LightningDataModule):
         self.height, self.width, self.interpolation = height, width, interpolation
         self.orientation_norm = orientation_norm
         self.eval_context, self.eval_chunk = eval_context, eval_chunk
+        if isinstance(augment, ClipAugment):
+            self.augment = augment
+        else:
+            unknown = set(augment or {}) - {"flip_prob", "brightness"}
+            if unknown:
+                raise ConfigError(
+                    f"data.augment has unknown keys {sorted(unknown)}; valid: flip_prob, brightness"
+                )
+            self.augment = ClipAugment(**(augment or {}))
         self.progress = progress
         self.cache: FrameCache | None = None
 
@@ -166,8 +194,13 @@ class SteeringDataModule(L.LightningDataModule):
         if self.cache is not None:
             return
         self.cache = self._build()
-        self.maps = np.stack(
-            [normalise_orientation_maps(m, self.orientation_norm) for m in self.cache.maps_rad]
+        norm = self.orientation_norm
+        self.maps = np.stack([normalise_orientation_maps(m, norm) for m in self.cache.maps_rad])
+        self.mirrored_maps = np.stack(
+            [
+                normalise_orientation_maps(mirror_orientation_maps(m), norm)
+                for m in self.cache.maps_rad
+            ]
         )
         if not self.cache.split("train"):
             raise DataError(f"{self.source.root}: the data set has no training sequences")
@@ -196,6 +229,8 @@ class SteeringDataModule(L.LightningDataModule):
             self.seq_len,
             self.clip_stride,
             self.clip_jitter,
+            self.augment,
+            self.mirrored_maps,
         )
         if len(ds) == 0:
             raise DataError(

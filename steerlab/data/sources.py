@@ -14,7 +14,7 @@ from pathlib import Path
 from steerlab.data.camera import Crop
 from steerlab.data.readers.folder import dataset_fingerprint_files, read_folder_dataset
 from steerlab.data.sequence import Sequence
-from steerlab.errors import ConfigError
+from steerlab.errors import ConfigError, DataError
 
 
 def _crop(crop: dict | Crop | None) -> Crop:
@@ -100,7 +100,7 @@ class SimSource(FolderSource):
         crop: dict | Crop | None = None,
         sim: dict | None = None,
     ) -> None:
-        from steerlab.sim.config import DEFAULT_CROP, SimConfig
+        from steerlab.sim.config import DEFAULT_CROP, SIM_VERSION, SimConfig
 
         try:
             self.config = SimConfig.from_dict(dict(sim or {}))
@@ -108,6 +108,7 @@ class SimSource(FolderSource):
             raise ConfigError(f"dataset.sim: {exc}") from None
         identity = self.config.to_dict()
         identity.pop("workers")  # how many processes generate it does not change the data
+        identity["sim_version"] = SIM_VERSION  # a new generator makes new data
         blob = json.dumps(identity, sort_keys=True).encode()
         self.base = Path(root).expanduser().resolve()
         super().__init__(
@@ -118,6 +119,14 @@ class SimSource(FolderSource):
     def prepare(self) -> None:
         from steerlab.sim import generate_dataset
 
-        if not (self.root / "dataset.yaml").is_file():
+        if (self.root / "dataset.yaml").is_file():
+            return
+        try:
             self.base.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise ConfigError(f"dataset.root={self.base}: cannot create it ({exc})") from None
+        try:
             generate_dataset(self.config, self.root, progress=self.progress)
+        except (OSError, DataError):
+            if not (self.root / "dataset.yaml").is_file():  # not a concurrent job that won
+                raise

@@ -21,6 +21,7 @@ from steerlab.errors import ConfigError, check_choice
 
 FUSIONS = ("none", "input", "conv1", "conv2", "conv3", "conv4", "conv5")
 ACTIVATIONS = {"relu": nn.ReLU, "elu": nn.ELU}
+INITS = ("kaiming", "torch")
 #: (out_channels, kernel, stride) of conv1..conv5.
 CONV_LAYERS = ((24, 5, 2), (36, 5, 2), (48, 5, 2), (64, 3, 1), (64, 3, 1))
 ORIENTATION_CHANNELS = 2
@@ -29,14 +30,15 @@ ORIENTATION_CHANNELS = 2
 def conv_output_sizes(height: int, width: int) -> list[tuple[int, int]]:
     """(H, W) after each of conv1..conv5 for an input of ``height`` x ``width`` (VALID)."""
     sizes = []
+    h, w = height, width
     for _, k, s in CONV_LAYERS:
-        height, width = (height - k) // s + 1, (width - k) // s + 1
-        if height < 1 or width < 1:
+        h, w = (h - k) // s + 1, (w - k) // s + 1
+        if h < 1 or w < 1:
             raise ConfigError(
-                f"input of {sizes and 'this size' or 'the configured size'} is too small for "
-                "PilotNet's five VALID convolutions (66x200 is the paper's size)"
+                f"data.height x data.width = {height}x{width} is too small for PilotNet's five "
+                "VALID convolutions (the paper uses 66x200)"
             )
-        sizes.append((height, width))
+        sizes.append((h, w))
     return sizes
 
 
@@ -44,8 +46,9 @@ class PilotNetEncoder(nn.Module):
     """Per-frame features of a (N, 3, H, W) image batch in [0, 255] (uint8 or float).
 
     ``batch_norm=True, fc_dim=None`` is the authors' released variant (BN + ReLU after each
-    conv, no FC 1024). Pixel values are normalised inside the network as ``x / 127.5 - 1``;
-    orientation maps are expected already normalised (``steerlab.data.camera``).
+    conv, no FC 1024). ``init="kaiming"`` (default) uses He initialisation; ``"torch"`` keeps
+    PyTorch's default layer initialisation. Pixel values are normalised inside the network as
+    ``x / 127.5 - 1``; orientation maps come already normalised (``steerlab.data.camera``).
     """
 
     def __init__(
@@ -57,10 +60,12 @@ class PilotNetEncoder(nn.Module):
         activation: str = "relu",
         fc_dim: int | None = 1024,
         dropout: float = 0.0,
+        init: str = "kaiming",
     ) -> None:
         super().__init__()
         check_choice("fusion", fusion, FUSIONS)
         check_choice("model.activation", activation, ACTIVATIONS)
+        check_choice("model.init", init, INITS)
         if not 0.0 <= dropout < 1.0:
             raise ConfigError(f"model.dropout={dropout} must be in [0, 1)")
         self.fusion = fusion
@@ -93,6 +98,21 @@ class PilotNetEncoder(nn.Module):
                 head.append(nn.Dropout(dropout))
         self.head = nn.Sequential(*head)
         self.feature_dim = fc_dim or flat
+        if init == "kaiming":
+            self._kaiming_init()
+
+    def _kaiming_init(self) -> None:
+        """He initialisation (fan-in, ReLU gain), zero biases.
+
+        PyTorch's default layer initialisation shrinks the activations of this un-normalised
+        stack by about 15x over conv1..FC, so features of different frames start almost
+        identical and the network first learns to predict a constant.
+        """
+        for m in self.modules():
+            if isinstance(m, (nn.Conv2d, nn.Linear)):
+                nn.init.kaiming_normal_(m.weight, nonlinearity="relu")
+                if m.bias is not None:
+                    nn.init.zeros_(m.bias)
 
     @property
     def uses_orientations(self) -> bool:
@@ -104,6 +124,11 @@ class PilotNetEncoder(nn.Module):
         ``maps`` (M, 2, H, W) are the orientation maps of M cameras, frames grouped by camera:
         frames ``[i*N/M, (i+1)*N/M)`` use map ``i`` (M = N for one map per frame; M = batch size
         for a clip batch). Each map is resized once, not once per frame.
+
+        Concatenating the maps before a convolution is computed without building the
+        concatenated tensor: the layer is linear in its input channels, so
+        ``conv(cat(x, m)) = conv_x(x) + conv_m(m)``, and the map term is computed once per
+        camera and broadcast over its frames (same weights, same result, less work).
         """
         if images.shape[-2:] != self.input_size:
             raise ValueError(
@@ -118,18 +143,31 @@ class PilotNetEncoder(nn.Module):
                 raise ValueError(f"{x.shape[0]} frames do not group into {maps.shape[0]} maps")
             maps = maps.to(x.dtype)
             repeat = x.shape[0] // maps.shape[0]
-        for i, conv in enumerate(self.convs):
+        for i, block in enumerate(self.convs):
             if self.fuse_after == i:
-                x = self._concat(x, maps, repeat)
-            x = conv(x)
+                x = self._fused_block(block, x, self._resized(maps, x), repeat)
+            else:
+                x = block(x)
         if self.fuse_after == 5:
-            x = self._concat(x, maps, repeat)
+            m = self._resized(maps, x)
+            x = torch.cat([x, m.repeat_interleave(repeat, dim=0) if repeat > 1 else m], dim=1)
         return self.head(x)
 
     @staticmethod
-    def _concat(x: Tensor, maps: Tensor, repeat: int) -> Tensor:
-        if maps.shape[-2:] != x.shape[-2:]:
-            maps = F.interpolate(maps, size=x.shape[-2:], mode="bilinear", align_corners=False)
-        if repeat > 1:
-            maps = maps.repeat_interleave(repeat, dim=0)
-        return torch.cat([x, maps], dim=1)
+    def _resized(maps: Tensor, x: Tensor) -> Tensor:
+        """The maps at the spatial size of the feature map ``x`` (bilinear, pixel centres)."""
+        if maps.shape[-2:] == x.shape[-2:]:
+            return maps
+        return F.interpolate(maps, size=x.shape[-2:], mode="bilinear", align_corners=False)
+
+    @staticmethod
+    def _fused_block(block: nn.Sequential, x: Tensor, maps: Tensor, repeat: int) -> Tensor:
+        """``block(cat(x, maps per frame))`` with the maps' share of the conv once per camera."""
+        conv = block[0]
+        c = x.shape[1]
+        y = F.conv2d(x, conv.weight[:, :c], conv.bias, conv.stride)
+        ym = F.conv2d(maps, conv.weight[:, c:], None, conv.stride)  # (M, out, h, w)
+        y = (y.view(ym.shape[0], repeat, *y.shape[1:]) + ym.unsqueeze(1)).view(y.shape)
+        for layer in block[1:]:
+            y = layer(y)
+        return y

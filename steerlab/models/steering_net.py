@@ -16,10 +16,11 @@ from __future__ import annotations
 import torch
 from torch import Tensor, nn
 
-from steerlab.errors import ConfigError
+from steerlab.errors import ConfigError, check_choice
 from steerlab.models.pilotnet import PilotNetEncoder
 
 LSTMState = tuple[Tensor, Tensor]
+FEATURE_NORMS = ("none", "layer")
 
 
 class SteeringNet(nn.Module):
@@ -38,9 +39,11 @@ class SteeringNet(nn.Module):
         activation: str = "relu",
         fc_dim: int | None = 1024,
         dropout: float = 0.0,
+        init: str = "kaiming",
         lstm_hidden: int = 256,
         lstm_layers: int = 1,
         output_scale_deg: float = 10.0,
+        feature_norm: str = "none",
     ) -> None:
         super().__init__()
         if lstm_hidden < 1 or lstm_layers < 1:
@@ -50,7 +53,11 @@ class SteeringNet(nn.Module):
         if not output_scale_deg > 0:
             raise ConfigError(f"model.output_scale_deg={output_scale_deg} must be > 0")
         self.encoder = PilotNetEncoder(
-            fusion, input_height, input_width, batch_norm, activation, fc_dim, dropout
+            fusion, input_height, input_width, batch_norm, activation, fc_dim, dropout, init
+        )
+        check_choice("model.feature_norm", feature_norm, FEATURE_NORMS)
+        self.feature_norm = (
+            nn.LayerNorm(self.encoder.feature_dim) if feature_norm == "layer" else nn.Identity()
         )
         self.lstm = nn.LSTM(
             self.encoder.feature_dim, lstm_hidden, num_layers=lstm_layers, batch_first=True
@@ -69,7 +76,7 @@ class SteeringNet(nn.Module):
     # ------------------------------------------------------------------ building blocks
     def encode(self, frames: Tensor, maps: Tensor | None = None) -> Tensor:
         """(N, 3, H, W) frames -> (N, F) features; ``maps`` as in ``PilotNetEncoder.forward``."""
-        return self.encoder(frames, maps)
+        return self.feature_norm(self.encoder(frames, maps))
 
     def temporal(
         self, features: Tensor, state: LSTMState | None = None

@@ -9,7 +9,7 @@ lateral offset, heading error). Labels are steering-WHEEL angles in degrees (see
 Typical use::
 
     from steerlab.sim import SimConfig, generate_dataset, SimWorld
-    generate_dataset(SimConfig(workers=2), Path("data/sim"))
+    generate_dataset(SimConfig(workers=2), Path("data/sim"))   # under `if __name__ == "__main__":`
     world = SimWorld(SimConfig(), seed=3)
     img = world.observe(); state = world.step(world.expert_steering())
 """

@@ -18,7 +18,7 @@ from dataclasses import asdict, dataclass, fields
 from steerlab.errors import ConfigError
 
 #: Version of the generator; bumped whenever the same config would produce different data.
-SIM_VERSION = 1
+SIM_VERSION = 2
 
 #: Crop (Python slice bounds: rows ``top:bottom``, columns ``left:right``) of the default
 #: 320x160 raw image that removes most of the sky and of the hood for the default rig ranges,
@@ -70,7 +70,9 @@ class SimConfig:
     Camera (raw images, before any crop)
         ``width``/``height``: raw image size in pixels.
         ``hfov_deg_range``: horizontal field of view (degrees).
-        ``principal_offset_frac``: max |cx - centre| / width and |cy - centre| / height.
+        ``principal_offset_frac``: max |cx - centre| / width and |cy - centre| / height (0.03:
+        about PandoraDriving's 2.6% offset; an RGB-only model reads a shifted principal point
+        as a heading error, so large offsets are for camera-shift experiments).
         ``mount_height_m_range``: camera height above the road (m).
         ``pitch_deg_range``: camera pitch, **positive = tilted down** (degrees).
     Vehicle and driver
@@ -94,7 +96,7 @@ class SimConfig:
     width: int = 320
     height: int = 160
     hfov_deg_range: tuple[float, float] = (50.0, 80.0)
-    principal_offset_frac: float = 0.08
+    principal_offset_frac: float = 0.03
     mount_height_m_range: tuple[float, float] = (1.2, 1.7)
     pitch_deg_range: tuple[float, float] = (1.0, 5.0)
     wheelbase_m: float = 2.7
@@ -102,7 +104,7 @@ class SimConfig:
     speed_mps_range: tuple[float, float] = (8.0, 20.0)
     lateral_accel_mps2_range: tuple[float, float] = (2.0, 3.5)
     steering_noise_deg: float = 0.8
-    recoveries_per_min: float = 5.0
+    recoveries_per_min: float = 2.0
     recovery_yaw_rate_deg_s_range: tuple[float, float] = (8.0, 20.0)
     recovery_duration_s_range: tuple[float, float] = (0.8, 2.0)
     jpeg_quality: int = 95

@@ -7,7 +7,7 @@ car's state at ``t_i`` (the state the frame's image shows):
     label_i = rate_limit( pure_pursuit(state_i) + noise_i )
 
 * ``pure_pursuit``: the wheel angle that puts the rear axle on a circle through the point of the
-  right-lane centre ``lookahead = 4 m + 0.5 s * speed`` further along the road (see
+  right-lane centre ``lookahead = 5 m + 1 s * speed`` further along the road (see
   ``pure_pursuit_wheel_deg``);
 * ``noise``: a slow Ornstein-Uhlenbeck wander of the driver's hands (std ``steering_noise_deg``,
   time constant 1 s);
@@ -39,8 +39,13 @@ RECOVERY_TAIL_S = 2.0
 
 
 def lookahead_m(speed_mps: float) -> float:
-    """Pure-pursuit lookahead distance (m): grows with speed."""
-    return 4.0 + 0.5 * max(speed_mps, 0.0)
+    """Pure-pursuit lookahead distance (m): 5 m plus 1 s of travel, a human-like preview.
+
+    The steering response to a heading error scales with 1 / lookahead: with 0.5 s of preview
+    a 1 degree heading error already asked for about 7 degrees of steering wheel, twitchier
+    than the human driving in real data sets.
+    """
+    return 5.0 + 1.0 * max(speed_mps, 0.0)
 
 
 def pure_pursuit_wheel_deg(

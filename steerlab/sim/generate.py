@@ -225,7 +225,7 @@ def generate_dataset(
 
     ``out_dir`` must not exist unless ``overwrite`` (then it is replaced once the new data set
     is complete). ``progress`` shows a tqdm bar over frames. ``config.workers`` > 1 generates
-    sequences in that many processes (forked on Linux; on platforms without fork, call this
+    sequences in that many processes (forkserver or spawn: from a script, call this
     under ``if __name__ == "__main__":``).
     """
     from tqdm import tqdm
@@ -263,9 +263,11 @@ def generate_dataset(
 
 
 def _run_pool(tasks, workers: int, bar) -> None:
-    # fork (Linux): workers do not re-import the caller's script, so a plain script without an
-    # ``if __name__ == "__main__":`` guard works. Elsewhere spawn, which needs that guard.
-    method = "fork" if "fork" in mp.get_all_start_methods() else "spawn"
+    # forkserver (POSIX) or spawn: never a plain fork of the caller, whose threads (torch,
+    # tqdm's monitor, MLflow) may hold locks that a forked child would wait on forever. Both
+    # re-import the caller's main module in the workers, so a script needs the usual
+    # ``if __name__ == "__main__":`` guard.
+    method = "forkserver" if "forkserver" in mp.get_all_start_methods() else "spawn"
     ctx = mp.get_context(method)
     progress_queue = ctx.Queue()
     n = min(workers, len(tasks))

@@ -87,7 +87,7 @@ def sample_rig(
     width: int,
     height: int,
     hfov_deg_range: tuple[float, float] = (50.0, 80.0),
-    principal_offset_frac: float = 0.08,
+    principal_offset_frac: float = 0.03,
     mount_height_m_range: tuple[float, float] = (1.2, 1.7),
     pitch_deg_range: tuple[float, float] = (1.0, 5.0),
 ) -> CameraRig:
