@@ -10,6 +10,7 @@ net:
 optimizer:
   lr: 1.0e-3
 scheduler:
+  warmup_steps: 0
   gamma: 0.7
   every_frames: 200000
   min_lr: 1.0e-5
