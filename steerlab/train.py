@@ -172,14 +172,14 @@ def _write_artifacts(cfg, trainer, module, dm, metrics, out_dir, name, mlflow) -
     (out_dir / "config.yaml").write_text(OmegaConf.to_yaml(resolved_config(cfg)))
     arts.append((out_dir / "config.yaml", "config"))
     rows = {}
+    cameras = {s.name: s.intrinsics for s in cache.sequences}
     for stage, items in module.predictions.items():
         if not items:
             continue
         seq_rows = [(cache.sequences[s].name, f, t, p) for s, f, t, p in items]
         path = write_predictions_csv(seq_rows, out_dir / f"predictions_{stage}.csv")
         arts.append((path, "predictions"))
-        cams = {s.name: s.intrinsics for s in cache.sequences}
-        path = write_per_sequence_csv(seq_rows, cams, out_dir / f"per_sequence_{stage}.csv")
+        path = write_per_sequence_csv(seq_rows, cameras, out_dir / f"per_sequence_{stage}.csv")
         arts.append((path, "predictions"))
         target = np.concatenate([r[2] for r in seq_rows])
         pred = np.concatenate([r[3] for r in seq_rows])
