@@ -22,6 +22,14 @@ class DataError(SteerlabError, ValueError):
     """Data on disk (or passed in) is missing, malformed or inconsistent."""
 
 
+def check_keys(option: str, keys: Iterable[str], valid: Iterable[str]) -> None:
+    """Raise ``ConfigError`` naming ``option``'s unknown keys and the valid ones."""
+    valid = list(valid)
+    unknown = sorted(set(keys) - set(valid))
+    if unknown:
+        raise ConfigError(f"{option} has unknown keys {unknown}; valid: {', '.join(valid)}")
+
+
 def check_choice(option: str, value: object, choices: Iterable[object]) -> None:
     """Raise ``ConfigError`` naming ``option`` and the valid ``choices`` unless ``value`` is one."""
     choices = list(choices)

@@ -65,14 +65,11 @@ def build_datamodule(cfg: DictConfig, source: DatasetSource) -> SteeringDataModu
 
 
 def validate_config(cfg: DictConfig) -> None:
-    """Checks of composed values that no single library class sees under its config name."""
-    from steerlab.data.camera import ORIENTATION_NORMS
-    from steerlab.losses import LOSSES
+    """Checks of composed values that no library class reports under their config name
+    (``fusion.norm`` and ``loss.*`` are checked, under those names, where they are used)."""
     from steerlab.models import FUSIONS
 
     check_choice("fusion.at", cfg.fusion.at, FUSIONS)
-    check_choice("fusion.norm", cfg.fusion.norm, ORIENTATION_NORMS)
-    check_choice("loss.name", cfg.loss.name, LOSSES)
     ctx = cfg.data.eval_context
     if ctx is not None and ctx < 1:
         raise ConfigError(f"data.eval_context={ctx} must be >= 1 or null (stateful)")

@@ -14,7 +14,7 @@ from steerlab.data.cache import FrameCache, build_frame_cache
 from steerlab.data.camera import ORIENTATION_NORMS, normalise_orientation_maps
 from steerlab.data.sequence import SPLITS
 from steerlab.data.sources import DatasetSource
-from steerlab.errors import ConfigError, DataError, check_choice
+from steerlab.errors import ConfigError, DataError, check_choice, check_keys
 
 
 class ClipDataset(Dataset):
@@ -160,15 +160,10 @@ class SteeringDataModule(L.LightningDataModule):
         self.height, self.width, self.interpolation = height, width, interpolation
         self.orientation_norm = orientation_norm
         self.eval_context, self.eval_chunk = eval_context, eval_chunk
-        if isinstance(augment, ClipAugment):
-            self.augment = augment
-        else:
-            unknown = set(augment or {}) - {"flip_prob", "brightness"}
-            if unknown:
-                raise ConfigError(
-                    f"data.augment has unknown keys {sorted(unknown)}; valid: flip_prob, brightness"
-                )
-            self.augment = ClipAugment(**(augment or {}))
+        if not isinstance(augment, ClipAugment):
+            check_keys("data.augment", augment or {}, ("flip_prob", "brightness"))
+            augment = ClipAugment(**(augment or {}))
+        self.augment = augment
         self.progress = progress
         self.cache: FrameCache | None = None
 
@@ -196,12 +191,14 @@ class SteeringDataModule(L.LightningDataModule):
         self.cache = self._build()
         norm = self.orientation_norm
         self.maps = np.stack([normalise_orientation_maps(m, norm) for m in self.cache.maps_rad])
-        self.mirrored_maps = np.stack(
-            [
-                normalise_orientation_maps(mirror_orientation_maps(m), norm)
-                for m in self.cache.maps_rad
-            ]
-        )
+        self.mirrored_maps = None  # only needed when clips are mirrored
+        if self.augment.flip_prob > 0:
+            self.mirrored_maps = np.stack(
+                [
+                    normalise_orientation_maps(mirror_orientation_maps(m), norm)
+                    for m in self.cache.maps_rad
+                ]
+            )
         if not self.cache.split("train"):
             raise DataError(f"{self.source.root}: the data set has no training sequences")
 

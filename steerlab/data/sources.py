@@ -14,7 +14,7 @@ from pathlib import Path
 from steerlab.data.camera import Crop
 from steerlab.data.readers.folder import dataset_fingerprint_files, read_folder_dataset
 from steerlab.data.sequence import Sequence
-from steerlab.errors import ConfigError, DataError
+from steerlab.errors import ConfigError, DataError, check_keys
 
 
 def _crop(crop: dict | Crop | None) -> Crop:
@@ -22,11 +22,7 @@ def _crop(crop: dict | Crop | None) -> Crop:
         return Crop()
     if isinstance(crop, Crop):
         return crop
-    unknown = set(crop) - {"top", "bottom", "left", "right"}
-    if unknown:
-        raise ConfigError(
-            f"dataset.crop has unknown keys {sorted(unknown)}; valid: top, bottom, left, right"
-        )
+    check_keys("dataset.crop", crop, ("top", "bottom", "left", "right"))
     return Crop(**{k: (None if v is None else int(v)) for k, v in crop.items()})
 
 

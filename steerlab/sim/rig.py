@@ -86,12 +86,15 @@ def sample_rig(
     rng: np.random.Generator,
     width: int,
     height: int,
-    hfov_deg_range: tuple[float, float] = (50.0, 80.0),
-    principal_offset_frac: float = 0.03,
-    mount_height_m_range: tuple[float, float] = (1.2, 1.7),
-    pitch_deg_range: tuple[float, float] = (1.0, 5.0),
+    hfov_deg_range: tuple[float, float],
+    principal_offset_frac: float,
+    mount_height_m_range: tuple[float, float],
+    pitch_deg_range: tuple[float, float],
 ) -> CameraRig:
-    """A random rig: square pixels, FOV and principal-point offset, height, pitch, hood."""
+    """A random rig: square pixels, FOV and principal-point offset, height, pitch, hood.
+
+    The ranges are ``SimConfig``'s fields of the same names (their defaults live there only).
+    """
     hfov = rng.uniform(*hfov_deg_range)
     base = Intrinsics.from_hfov(hfov, width, height)
     du = rng.uniform(-principal_offset_frac, principal_offset_frac) * width
