@@ -1,6 +1,7 @@
 # steerlab training job: python -m steerlab.train [group=option ...] [key=value ...]
 # Angles are in degrees unless a key's name or comment says otherwise.
 defaults:
+  - _self_               # first: the groups below (experiment, debug last) override this file
   - dataset: sim
   - fusion: none
   - loss: steeringloss2
@@ -12,7 +13,7 @@ defaults:
   - hydra: default
   - optional experiment: null
   - optional debug: null
-  - _self_
+  - optional debug_data@_global_: ${debug}_${dataset}   # e.g. debug_data/smoke_sim.yaml
 
 task_name: train
 seed: 0

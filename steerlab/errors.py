@@ -7,7 +7,9 @@ there is a fixed set, the valid choices.
 
 from __future__ import annotations
 
-from collections.abc import Iterable
+import sys
+from collections.abc import Iterable, Iterator
+from contextlib import contextmanager
 
 
 class SteerlabError(Exception):
@@ -36,3 +38,14 @@ def check_choice(option: str, value: object, choices: Iterable[object]) -> None:
     if value not in choices:
         valid = ", ".join(str(c) for c in choices)
         raise ConfigError(f"{option}={value!r} is not valid; choose one of: {valid}")
+
+
+@contextmanager
+def exit_on_user_error(*also: type[BaseException]) -> Iterator[None]:
+    """For command-line entry points: a ``SteerlabError`` (or one of ``also``) is printed as one
+    ``steerlab: error: ...`` message on stderr and exits with code 2, without a traceback."""
+    try:
+        yield
+    except (SteerlabError, *also) as exc:
+        print(f"steerlab: error: {exc}", file=sys.stderr)
+        sys.exit(2)

@@ -16,13 +16,15 @@ SUMMARY_METRICS = ("acc@5", "sd", "mae", "rmse", "acc@5_y0-5", "acc@5_y5-20", "a
 def write_predictions_csv(
     rows: list[tuple[str, np.ndarray, np.ndarray, np.ndarray]], out: Path
 ) -> Path:
-    """CSV with header ``sequence,frame,target_deg,prediction_deg``, one row per frame."""
+    """CSV with header ``sequence,frame,target_deg,prediction_deg``, one row per frame
+    (``target_deg`` empty for a frame without a label)."""
     with open(out, "w", newline="") as fh:
         w = csv.writer(fh)
         w.writerow(["sequence", "frame", "target_deg", "prediction_deg"])
         for name, frames, target, pred in rows:
             for f, t, p in zip(frames, target, pred, strict=True):
-                w.writerow([name, int(f), f"{float(t):.4f}", f"{float(p):.4f}"])
+                target = f"{float(t):.4f}" if np.isfinite(t) else ""  # empty: unlabelled
+                w.writerow([name, int(f), target, f"{float(p):.4f}"])
     return Path(out)
 
 
@@ -51,13 +53,20 @@ def write_per_sequence_csv(
         for name, _, target, pred in rows:
             err = pred - target
             k = intrinsics.get(name, {})
+            scores = (
+                [
+                    f"{err.mean():.3f}",
+                    f"{np.abs(err).mean():.3f}",
+                    f"{(np.abs(err) < tolerance_deg).mean():.4f}",
+                ]
+                if np.isfinite(target).all()
+                else ["", "", ""]  # unlabelled
+            )
             w.writerow(
                 [
                     name,
                     len(err),
-                    f"{err.mean():.3f}",
-                    f"{np.abs(err).mean():.3f}",
-                    f"{(np.abs(err) < tolerance_deg).mean():.4f}",
+                    *scores,
                     *(f"{k[c]:.2f}" if c in k else "" for c in ("fx", "cx", "cy")),
                 ]
             )

@@ -117,9 +117,10 @@ class SteeringModule(L.LightningModule):
         )
         warm = int(batch["warmup"])
         pred, target = pred[warm:], batch["target"][warm:]
-        loss = self.loss_fn(pred, target)
-        self.metrics[f"{stage}_"].update(pred, target)
-        self._log_stage(stage, loss, target.numel())
+        if bool(torch.isfinite(target).all()):  # an unlabelled sequence only gets predictions
+            loss = self.loss_fn(pred, target)
+            self.metrics[f"{stage}_"].update(pred, target)
+            self._log_stage(stage, loss, target.numel())
         frames = np.arange(target.numel()) + int(batch["frame0"]) + warm
         self.predictions.setdefault(stage, []).append(
             (int(batch["seq"]), frames, target.cpu().numpy(), pred.float().cpu().numpy())

@@ -6,7 +6,6 @@ Returns the validation metric named by ``optimized_metric`` (for sweepers).
 from __future__ import annotations
 
 import logging
-import sys
 import time
 import warnings
 from pathlib import Path
@@ -20,8 +19,8 @@ from lightning.pytorch.callbacks import LearningRateMonitor
 from omegaconf import DictConfig, OmegaConf
 
 from steerlab.data.datamodule import SteeringDataModule
-from steerlab.data.sources import DatasetSource, FolderSource, SimSource
-from steerlab.errors import ConfigError, SteerlabError, check_choice
+from steerlab.data.sources import SOURCES, DatasetSource, source_from_config
+from steerlab.errors import ConfigError, check_choice, exit_on_user_error
 from steerlab.evaluation import (
     compute_metrics,
     results_table,
@@ -34,7 +33,7 @@ from steerlab.plots import plot_prediction_trace, plot_steering_distribution
 from steerlab.tracking import SteerlabMLFlowLogger
 
 CONF_DIR = Path(__file__).resolve().parents[1] / "conf"
-DATASETS: dict[str, type[DatasetSource]] = {"sim": SimSource, "folder": FolderSource}
+DATASETS: dict[str, type[DatasetSource]] = SOURCES
 log = logging.getLogger("steerlab.train")
 # Lightning's own use of a deprecated torch API; nothing a steerlab user can act on.
 warnings.filterwarnings("ignore", message=r".*isinstance\(treespec, LeafSpec\).*")
@@ -42,16 +41,7 @@ warnings.filterwarnings("ignore", message=r".*isinstance\(treespec, LeafSpec\).*
 
 def build_source(cfg: DictConfig) -> DatasetSource:
     """The ``DatasetSource`` of ``cfg.dataset`` (its ``name`` picks the reader)."""
-    params = OmegaConf.to_container(cfg.dataset, resolve=True)
-    name = params.pop("name", None)
-    progress = bool(params.pop("progress", True))
-    check_choice("dataset.name", name, DATASETS)
-    try:
-        source = DATASETS[name](**params)
-    except TypeError as exc:
-        raise ConfigError(f"dataset={name}: {exc}") from None
-    source.progress = progress
-    return source
+    return source_from_config(OmegaConf.to_container(cfg.dataset, resolve=True))
 
 
 def build_datamodule(cfg: DictConfig, source: DatasetSource) -> SteeringDataModule:
@@ -117,6 +107,10 @@ def train(cfg: DictConfig) -> dict[str, float]:
     dm = build_datamodule(cfg, source)
     module = build_module(cfg)
     name = run_name(cfg, source)
+    # the data first: a data set with problems stops the run before any MLflow run exists
+    dm.prepare_data()
+    dm.setup("fit")
+    t_data = time.perf_counter() - t0
 
     loggers = []
     for lcfg in (cfg.get("logger") or {}).values():
@@ -134,6 +128,7 @@ def train(cfg: DictConfig) -> dict[str, float]:
         mlflow.set_tags(
             {
                 "dataset": source.name,
+                "dataset_root": str(source.root),
                 "loss": cfg.loss.name,
                 "fusion": cfg.fusion.at,
                 "seed": cfg.seed,
@@ -141,9 +136,8 @@ def train(cfg: DictConfig) -> dict[str, float]:
             }
         )
 
-    dm.prepare_data()
-    dm.setup("fit")
-    t_data = time.perf_counter() - t0
+    if mlflow is not None:
+        mlflow.log_metrics({"data/dropped_frames": float(dm.cache.dropped_frames)})
     trainer.fit(module, datamodule=dm)
     t_fit = time.perf_counter() - t0 - t_data
 
@@ -180,7 +174,11 @@ def _write_artifacts(cfg, trainer, module, dm, metrics, out_dir, name, mlflow) -
         arts.append((path, "predictions"))
         target = np.concatenate([r[2] for r in seq_rows])
         pred = np.concatenate([r[3] for r in seq_rows])
-        if stage == "test":
+        labelled = np.isfinite(target)
+        target, pred = target[labelled], pred[labelled]
+        if stage == "test" and not labelled.any():
+            print(f"\nTest split of {dm.source.name} is unlabelled: predictions in {path.parent}")
+        elif stage == "test":
             rows[f"{name}"] = compute_metrics(pred, target)
             base = zero_baseline(target)
             rows["all-zeros baseline"] = base
@@ -195,6 +193,14 @@ def _write_artifacts(cfg, trainer, module, dm, metrics, out_dir, name, mlflow) -
                 title=f"{name}: test ground truth vs prediction",
             )
             arts.append((plot, "plots"))
+    if cache.skipped:
+        report = out_dir / "data_problems.txt"
+        report.write_text(
+            f"{cache.dropped_frames} frames dropped (dataset.on_bad_frame=skip) for:\n"
+            + "\n".join(cache.skipped)
+            + "\n"
+        )
+        arts.append((report, "data"))
     dist = plot_steering_distribution(
         {s: dm.split_steering(s) for s in ("train", "val", "test")},
         out_dir / "plot_steering_distribution.png",
@@ -217,11 +223,8 @@ def _write_artifacts(cfg, trainer, module, dm, metrics, out_dir, name, mlflow) -
 
 @hydra.main(version_base="1.3", config_path=str(CONF_DIR), config_name="train")
 def main(cfg: DictConfig) -> float | None:
-    try:
+    with exit_on_user_error(MisconfigurationException):
         metrics = train(cfg)
-    except (SteerlabError, MisconfigurationException) as exc:
-        print(f"steerlab: error: {exc}", file=sys.stderr)
-        sys.exit(2)
     value = metrics.get(cfg.optimized_metric)
     return None if value is None else float(value)
 

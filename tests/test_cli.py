@@ -99,3 +99,47 @@ def test_bad_simulator_value_is_named(tmp_path):
     err = _one_clear_error(proc)
     assert "steerlab: error: dataset.sim: unknown SimConfig option(s) n_trian; valid:" in err
     assert "n_train" in err
+
+
+def _bad_livi(root: Path) -> Path:
+    from layouts import write_livi
+
+    write_livi(root, {"train": {"1": 12, "2": 12}, "val": {"3": 10}, "test": {"4": 8}})
+    csv = root / "train" / "1" / "behavior.csv"
+    lines = csv.read_text().splitlines()
+    lines[2] = "NaN,3.0"
+    csv.write_text("\n".join(lines) + "\n")
+    (root / "train" / "2" / "dvr_66x200" / "4.jpg").write_bytes(b"")
+    return csv
+
+
+def test_bad_data_stops_with_every_problem_and_no_traceback(tmp_path):
+    csv = _bad_livi(tmp_path / "dbnet")
+    proc = run_cli(tmp_path, "debug=smoke", "dataset=livi", f"dataset.root={tmp_path / 'dbnet'}")
+    assert proc.returncode == 2
+    assert "Traceback" not in proc.stderr
+    err = proc.stderr
+    assert f"steerlab: error: dataset livi at {tmp_path / 'dbnet'}: 2 problems" in err
+    assert f"{csv}:3: angle is 'NaN', not a finite number" in err
+    assert f"{tmp_path}/dbnet/train/2/dvr_66x200/4.jpg: image file is empty" in err
+    assert "dataset.on_bad_frame=skip" in err
+    assert runs_in_store(tmp_path) == []  # the data is checked before any MLflow run starts
+
+
+@pytest.mark.slow
+def test_bad_frames_skipped_on_request(tmp_path):
+    _bad_livi(tmp_path / "dbnet")
+    proc = run_cli(
+        tmp_path,
+        "debug=smoke",
+        "dataset=livi",
+        f"dataset.root={tmp_path / 'dbnet'}",
+        "dataset.on_bad_frame=skip",
+    )
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    assert "dropped 2 bad frames" in proc.stderr + proc.stdout
+    (run,) = runs_in_store(tmp_path)
+    assert run.data.metrics["data/dropped_frames"] == 2
+    client = mlflow.MlflowClient(f"sqlite:///{tmp_path}/outputs/mlflow.db")
+    arts = {a.path for a in client.list_artifacts(run.info.run_id, "data")}
+    assert arts == {"data/data_problems.txt"}

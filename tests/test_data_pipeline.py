@@ -13,11 +13,12 @@ from steerlab.data.camera import Crop, network_orientation_maps, normalise_orien
 from steerlab.data.datamodule import SteeringDataModule
 from steerlab.data.readers.folder import read_folder_dataset
 from steerlab.data.sources import FolderSource
-from steerlab.errors import DataError
 
 
 def test_folder_round_trip(folder_dataset):
-    splits = read_folder_dataset(folder_dataset)
+    scan = read_folder_dataset(folder_dataset)
+    assert scan.problems == []
+    splits = scan.splits
     assert [len(s) for s in splits["train"]] == [30, 25]
     seq = splits["train"][1]
     assert seq.name == "train/seq_01"
@@ -32,16 +33,29 @@ def test_folder_errors_name_file_and_line(folder_dataset):
     lines = csv_path.read_text().splitlines()
     lines[3] = lines[3].replace(lines[3].split(",")[3], "abc")
     csv_path.write_text("\n".join(lines) + "\n")
-    with pytest.raises(DataError, match=r"frames.csv:4: steering_deg='abc' is not a number"):
-        read_folder_dataset(folder_dataset)
-    with pytest.raises(DataError, match="does not exist"):
-        read_folder_dataset(folder_dataset / "nope")
+    (problem,) = read_folder_dataset(folder_dataset).problems
+    assert str(problem).endswith("frames.csv:4: steering_deg 'abc' is not a number")
+    assert (problem.sequence, problem.frames) == ("val/seq_00", (2,))
+    (problem,) = read_folder_dataset(folder_dataset / "nope").problems
+    assert "does not exist" in str(problem) and problem.fatal
+
+
+def _train_only(scan):
+    scan.splits = {"train": scan.splits["train"]}
+    return scan
+
+
+def _cache(scan, identity, folder, **kw):
+    return build_frame_cache(
+        scan, identity, folder, 20, 40, required_splits=("train",), progress=False, **kw
+    )
 
 
 def test_cache_holds_cropped_resized_rgb_frames(folder_dataset, tmp_path):
     crop = Crop(top=5, bottom=-5)
-    seqs = read_folder_dataset(folder_dataset, crop)["train"]
-    cache = build_frame_cache(seqs, {"id": 1}, tmp_path / "cache", 20, 40, progress=False)
+    scan = _train_only(read_folder_dataset(folder_dataset, crop))
+    seqs = scan.splits["train"]
+    cache = _cache(scan, {"id": 1}, tmp_path / "cache")
     assert cache.frames.shape == (55, 3, 20, 40) and cache.frames.dtype == np.uint8
     img = cv2.imread(str(seqs[1].image_paths[3]))[5:-5]
     want = cv2.resize(img, (40, 20), interpolation=cv2.INTER_AREA)[..., ::-1].transpose(2, 0, 1)
@@ -49,14 +63,14 @@ def test_cache_holds_cropped_resized_rgb_frames(folder_dataset, tmp_path):
     want_maps = network_orientation_maps(seqs[1].intrinsics, crop, 20, 40)
     np.testing.assert_allclose(cache.maps_rad[1], want_maps)
     assert cache.bytes_per_frame < 528_000 / 10  # the released code's float64 5-channel frame
-    again = build_frame_cache(seqs, {"id": 1}, tmp_path / "cache", 20, 40, progress=False)
+    again = _cache(scan, {"id": 1}, tmp_path / "cache")
     assert again.path == cache.path  # reused, not rebuilt
 
 
 def test_interrupted_cache_build_leaves_nothing_trusted(folder_dataset, tmp_path, monkeypatch):
-    seqs = read_folder_dataset(folder_dataset)["train"]
+    scan = _train_only(read_folder_dataset(folder_dataset))
     calls = {"n": 0}
-    real = cache_mod.load_frame
+    real = cache_mod.network_frame
 
     def failing(*a, **k):
         calls["n"] += 1
@@ -64,12 +78,12 @@ def test_interrupted_cache_build_leaves_nothing_trusted(folder_dataset, tmp_path
             raise OSError("disk full")
         return real(*a, **k)
 
-    monkeypatch.setattr(cache_mod, "load_frame", failing)
+    monkeypatch.setattr(cache_mod, "network_frame", failing)
     with pytest.raises(OSError, match="disk full"):
-        build_frame_cache(seqs, {"id": 2}, tmp_path / "cache", 20, 40, threads=1, progress=False)
+        _cache(scan, {"id": 2}, tmp_path / "cache", threads=1)
     assert list((tmp_path / "cache").iterdir()) == []  # no final folder, no temporary left over
-    monkeypatch.setattr(cache_mod, "load_frame", real)
-    cache = build_frame_cache(seqs, {"id": 2}, tmp_path / "cache", 20, 40, progress=False)
+    monkeypatch.setattr(cache_mod, "network_frame", real)
+    cache = _cache(scan, {"id": 2}, tmp_path / "cache")
     assert len(cache.frames) == 55
 
 

@@ -326,7 +326,9 @@ def _files(root: Path) -> dict[str, bytes]:
 
 def test_generated_dataset_reads_back(smoke_dataset):
     cfg, out = smoke_dataset
-    ds = read_folder_dataset(out)
+    scan = read_folder_dataset(out)
+    assert scan.problems == []
+    ds = scan.splits
     assert [len(ds[s]) for s in ("train", "val", "test")] == [3, 1, 1]
     assert sorted(p.name for p in (out / "train").iterdir()) == ["seq_0000", "seq_0001", "seq_0002"]
     for split in ("train", "val", "test"):

@@ -46,7 +46,7 @@ def compose_cfg(tmp_path: Path, overrides: list[str]):
 @pytest.mark.parametrize("group", sorted(GROUP_OPTIONS))
 def test_every_option_composes(tmp_path, group):
     for option in GROUP_OPTIONS[group]:
-        extra = ["dataset.root=/data"] if (group, option) == ("dataset", "folder") else []
+        extra = ["dataset.root=/data"] if group == "dataset" and option != "sim" else []
         cfg = compose_cfg(tmp_path, [f"{group}={option}", *extra])
         assert cfg.seed == 0 and cfg.fusion.at and cfg.loss.name
 
@@ -56,6 +56,14 @@ def test_group_options_are_the_documented_ones():
     assert GROUP_OPTIONS["loss"] == ["mae", "mse", "steeringloss", "steeringloss2"]
     assert GROUP_OPTIONS["trainer"] == ["cpu", "ddp", "default", "gpu"]
     assert GROUP_OPTIONS["logger"] == ["csv", "mlflow", "none"]
+    assert GROUP_OPTIONS["dataset"] == [
+        "folder",
+        "livi",
+        "pandora",
+        "sim",
+        "udacity",
+        "udacity_sim",
+    ]
 
 
 # Each run covers one option of several groups at once; together they cover every runnable one.

@@ -1,7 +1,8 @@
 # The built-in driving simulator, generated once into ${paths.data_dir}/sim/<config hash>/.
-name: sim    # reader: sim (built-in simulator) | folder (steerlab's own format)
+name: sim    # reader: sim | folder | livi | pandora | udacity | udacity_sim (README "Data sets")
 root: ${paths.data_dir}/sim
 progress: true
+on_bad_frame: error     # error: stop and list every problem | skip: drop bad frames
 # raw-image rows/cols (pixels, Python slices) kept before the resize to data.height x data.width;
 # these are steerlab.sim.config.DEFAULT_CROP for the default 320x160 raw images
 crop: {top: 56, bottom: 128, left: 0, right: 320}

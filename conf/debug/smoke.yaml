@@ -1,12 +1,8 @@
 # @package _global_
 # The whole pipeline (simulator generation included) on tiny data, in seconds.
+# The simulator's tiny size is in debug_data/smoke_sim.yaml (only applied with dataset=sim).
 dataset:
   progress: false
-  sim:
-    n_train: 3
-    n_val: 1
-    n_test: 1
-    frames_per_sequence: 40
 data:
   seq_len: 8
   batch_size: 4

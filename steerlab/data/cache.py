@@ -5,9 +5,16 @@ reader and its files, the crop, the output size, the interpolation, this module'
 It is written into a temporary sibling folder and renamed into place only when complete
 (``os.replace`` is atomic), so an interrupted build never leaves a cache that a later run trusts.
 
-Files: ``frames.npy`` (N, 3, H, W) uint8, channel order RGB; ``index.json`` (sequences:
-name, split, start, length, network intrinsics); ``labels.npz`` (steering_deg per frame, NaN
-where unlabelled; timestamps_s; per-sequence orientation maps, radians).
+Building it is also the data set's validation pass: every image is decoded (and checked)
+exactly once. The reader's problems and the image problems go to ``resolve_problems``: with
+``on_bad_frame="error"`` any problem stops the build (all of them listed); with ``"skip"`` the
+bad frames are left out and each sequence is split at them into segments named
+``<sequence>[a:b]`` (frames a..b-1 of the reader's sequence).
+
+Files: ``frames.npy`` (N, 3, H, W) uint8, channel order RGB (a slot per frame the reader listed;
+slots of dropped frames are never read); ``index.json`` (segments: name, split, start, length,
+first_frame, network intrinsics; the problems skipped); ``labels.npz`` (steering_deg per frame,
+NaN where unlabelled; timestamps_s; per-segment orientation maps, radians).
 """
 
 from __future__ import annotations
@@ -26,10 +33,18 @@ import numpy as np
 from tqdm.auto import tqdm
 
 from steerlab.data.camera import network_orientation_maps
-from steerlab.data.sequence import Sequence
-from steerlab.errors import ConfigError, DataError, check_choice
+from steerlab.data.problems import (
+    DataProblemsError,
+    DatasetScan,
+    Problem,
+    check_bad_frame_policy,
+    resolve_problems,
+)
+from steerlab.data.sequence import SPLITS, Sequence
+from steerlab.data.validate import all_problems, flagged_frames, read_checked_image
+from steerlab.errors import ConfigError, check_choice
 
-CACHE_VERSION = 1
+CACHE_VERSION = 2
 INTERPOLATIONS = {"area": cv2.INTER_AREA, "linear": cv2.INTER_LINEAR}
 
 
@@ -41,6 +56,7 @@ class SequenceEntry:
     length: int
     intrinsics: dict
     labelled: bool
+    first_frame: int = 0  # index of the segment's first frame in the reader's sequence
 
 
 @dataclass
@@ -53,6 +69,8 @@ class FrameCache:
     timestamps_s: np.ndarray  # (N,) float64
     maps_rad: np.ndarray  # (S, 2, H, W) float32, one per sequence
     sequences: list[SequenceEntry]
+    skipped: list[str]  # the problems whose frames were dropped (on_bad_frame=skip)
+    dropped_frames: int
 
     @classmethod
     def open(cls, path: Path) -> FrameCache:
@@ -67,6 +85,8 @@ class FrameCache:
             timestamps_s=labels["timestamps_s"],
             maps_rad=labels["maps_rad"],
             sequences=[SequenceEntry(**s) for s in index["sequences"]],
+            skipped=index.get("skipped", []),
+            dropped_frames=int(index.get("dropped_frames", 0)),
         )
 
     def split(self, name: str) -> list[int]:
@@ -90,37 +110,39 @@ def cache_key(identity: dict, height: int, width: int, interpolation: str) -> st
     return hashlib.sha256(blob).hexdigest()[:16]
 
 
-def load_frame(path: Path, seq: Sequence, height: int, width: int, interp: int) -> np.ndarray:
-    """One raw image -> cropped, resized (3, H, W) uint8 RGB."""
-    img = cv2.imread(str(path), cv2.IMREAD_COLOR)
-    if img is None:
-        raise DataError(f"{path}: cannot decode image")
-    raw = seq.intrinsics
-    if img.shape[:2] != (raw.height, raw.width):
-        raise DataError(
-            f"{path}: image is {img.shape[1]}x{img.shape[0]}, its calibration says "
-            f"{raw.width}x{raw.height}"
-        )
+def network_frame(img: np.ndarray, seq: Sequence, height: int, width: int, interp: int):
+    """A raw BGR image -> cropped, resized (3, H, W) uint8 RGB."""
     img = seq.crop.apply_to_image(img)
     img = cv2.resize(img, (width, height), interpolation=interp)
     return np.ascontiguousarray(img[..., ::-1].transpose(2, 0, 1))
 
 
 def build_frame_cache(
-    sequences: list[Sequence],
+    scan: DatasetScan,
     identity: dict,
     cache_dir: Path,
     height: int = 66,
     width: int = 200,
     interpolation: str = "area",
+    on_bad_frame: str = "error",
+    dataset: str = "dataset",
+    required_splits: tuple[str, ...] = SPLITS,
     threads: int | None = None,
     progress: bool = True,
 ) -> FrameCache:
-    """Open the cache for these sequences, building it first if it does not exist yet."""
+    """Open the cache of this scan, validating and building it first if it does not exist yet.
+
+    ``identity`` must name everything the frames depend on (reader, options, a fingerprint of
+    the files; see ``DatasetSource.identity``), so changed data gets a new cache.
+    """
     check_choice("data.interpolation", interpolation, INTERPOLATIONS)
-    if not sequences:
-        raise DataError("no sequences to cache")
-    key = cache_key(identity, height, width, interpolation)
+    check_bad_frame_policy(on_bad_frame)
+    if not scan.sequences:  # nothing to decode: the reader's problems say why
+        problems = all_problems(scan, [], required_splits) or [
+            Problem(str(scan.root), "no sequences found")
+        ]
+        raise DataProblemsError(dataset, scan.root, problems, on_bad_frame)
+    key = cache_key({**identity, "on_bad_frame": on_bad_frame}, height, width, interpolation)
     final = Path(cache_dir) / key
     if (final / "index.json").is_file():
         return FrameCache.open(final)
@@ -132,7 +154,16 @@ def build_frame_cache(
     tmp.mkdir()
     try:
         _write_cache(
-            tmp, sequences, height, width, INTERPOLATIONS[interpolation], threads, progress
+            tmp,
+            scan,
+            height,
+            width,
+            INTERPOLATIONS[interpolation],
+            on_bad_frame,
+            dataset,
+            required_splits,
+            threads,
+            progress,
         )
         try:
             os.replace(tmp, final)
@@ -147,45 +178,80 @@ def build_frame_cache(
 
 def _write_cache(
     out: Path,
-    sequences: list[Sequence],
+    scan: DatasetScan,
     height: int,
     width: int,
     interp: int,
+    on_bad_frame: str,
+    dataset: str,
+    required_splits: tuple[str, ...],
     threads: int | None,
     progress: bool,
 ) -> None:
+    sequences = scan.sequences
     total = sum(len(s) for s in sequences)
     frames = np.lib.format.open_memmap(
         out / "frames.npy", mode="w+", dtype=np.uint8, shape=(total, 3, height, width)
     )
     steering = np.full(total, np.nan, dtype=np.float32)
     stamps = np.zeros(total, dtype=np.float64)
-    maps = np.zeros((len(sequences), 2, height, width), dtype=np.float32)
-    entries = []
-    jobs = []
-    start = 0
-    for i, seq in enumerate(sequences):
+    starts, jobs, start = [], [], 0
+    for seq in sequences:
         n = len(seq)
         if seq.steering_deg is not None:
             steering[start : start + n] = seq.steering_deg
         stamps[start : start + n] = seq.timestamps_s
-        maps[i] = network_orientation_maps(seq.intrinsics, seq.crop, height, width, seq.distortion)
-        net = seq.crop.apply_to(seq.intrinsics).resize(width, height)
-        entries.append(
-            SequenceEntry(seq.name, seq.split, start, n, net.as_dict(), seq.labelled).__dict__
-        )
-        jobs += [(start + j, p, seq) for j, p in enumerate(seq.image_paths)]
+        starts.append(start)
+        jobs += [(start + j, seq, j) for j in range(n)]
         start += n
+    flagged = flagged_frames(scan.problems)
 
-    def work(job: tuple[int, Path, Sequence]) -> None:
-        idx, path, seq = job
-        frames[idx] = load_frame(path, seq, height, width, interp)
+    def work(job: tuple[int, Sequence, int]) -> Problem | None:
+        idx, seq, j = job
+        img, problem = read_checked_image(seq, j, flagged)
+        if img is not None:
+            frames[idx] = network_frame(img, seq, height, width, interp)
+        return problem
 
     workers = threads or min(4, os.cpu_count() or 1)
     with ThreadPoolExecutor(workers) as pool:
         it = pool.map(work, jobs)
-        for _ in tqdm(it, total=total, desc="caching frames", unit="frame", disable=not progress):
-            pass
+        found = list(
+            tqdm(it, total=total, desc="caching frames", unit="frame", disable=not progress)
+        )
+    problems = all_problems(scan, [p for p in found if p is not None], required_splits)
+    segments = resolve_problems(
+        dataset, scan.root, sequences, problems, on_bad_frame, required_splits
+    )
     frames.flush()
-    np.savez(out / "labels.npz", steering_deg=steering, timestamps_s=stamps, maps_rad=maps)
-    (out / "index.json").write_text(json.dumps({"version": CACHE_VERSION, "sequences": entries}))
+
+    entries, maps, dropped = [], [], total - sum(s.stop - s.start for s in segments)
+    seq_maps: dict[int, np.ndarray] = {}
+    for seg in segments:
+        seq = sequences[seg.index]
+        if seg.index not in seq_maps:
+            seq_maps[seg.index] = network_orientation_maps(
+                seq.intrinsics, seq.crop, height, width, seq.distortion
+            )
+        whole = seg.start == 0 and seg.stop == len(seq)
+        net = seq.crop.apply_to(seq.intrinsics).resize(width, height)
+        entry = SequenceEntry(
+            name=seq.name if whole else f"{seq.name}[{seg.start}:{seg.stop}]",
+            split=seq.split,
+            start=starts[seg.index] + seg.start,
+            length=seg.stop - seg.start,
+            intrinsics=net.as_dict(),
+            labelled=seq.labelled,
+            first_frame=seg.start,
+        )
+        entries.append(entry.__dict__)
+        maps.append(seq_maps[seg.index])
+    maps_arr = np.stack(maps) if maps else np.zeros((0, 2, height, width), np.float32)
+    np.savez(out / "labels.npz", steering_deg=steering, timestamps_s=stamps, maps_rad=maps_arr)
+    index = {
+        "version": CACHE_VERSION,
+        "sequences": entries,
+        "dropped_frames": dropped,
+        "skipped": [str(p) for p in dict.fromkeys(problems)],
+    }
+    (out / "index.json").write_text(json.dumps(index))

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import logging
 from pathlib import Path
 
 import lightning as L
@@ -12,9 +13,10 @@ from torch.utils.data import DataLoader, Dataset
 from steerlab.data.augment import ClipAugment, mirror_orientation_maps
 from steerlab.data.cache import FrameCache, build_frame_cache
 from steerlab.data.camera import ORIENTATION_NORMS, normalise_orientation_maps
-from steerlab.data.sequence import SPLITS
 from steerlab.data.sources import DatasetSource
 from steerlab.errors import ConfigError, DataError, check_choice, check_keys
+
+log = logging.getLogger("steerlab.data")
 
 
 class ClipDataset(Dataset):
@@ -105,13 +107,13 @@ class SequenceDataset(Dataset):
 
     def __getitem__(self, i: int) -> dict:
         sid, a, b, warm = self.items[i]
-        first = self.cache.sequences[sid].start
+        entry = self.cache.sequences[sid]
         return {
             "frames": torch.from_numpy(np.array(self.cache.frames[a:b])),
             "target": torch.from_numpy(self.cache.steering_deg[a:b].copy()),
             "maps": torch.from_numpy(self.maps[sid]),
             "seq": sid,
-            "frame0": a - first,
+            "frame0": a - entry.start + entry.first_frame,  # frame number in the reader's sequence
             "warmup": warm,
         }
 
@@ -170,17 +172,30 @@ class SteeringDataModule(L.LightningDataModule):
     # ------------------------------------------------------------------ building
     def _build(self) -> FrameCache:
         self.source.prepare()
-        splits = self.source.load()
-        sequences = [s for split in SPLITS for s in splits.get(split, [])]
-        return build_frame_cache(
-            sequences,
-            self.source.identity(),
+        scan = self.source.scan()
+        cache = build_frame_cache(
+            scan,
+            self.source.identity(scan),
             self.cache_dir,
             self.height,
             self.width,
             self.interpolation,
+            on_bad_frame=self.source.on_bad_frame,
+            dataset=self.source.name,
             progress=self.progress,
         )
+        return cache
+
+    def _report_dropped(self, cache: FrameCache) -> None:
+        if cache.dropped_frames:
+            log.warning(
+                "dataset %s: dropped %d bad frames (%d problems, dataset.on_bad_frame=skip); "
+                "sequences were split at them. First: %s",
+                self.source.name,
+                cache.dropped_frames,
+                len(cache.skipped),
+                cache.skipped[0] if cache.skipped else "-",
+            )
 
     def prepare_data(self) -> None:
         self._build()
@@ -189,6 +204,7 @@ class SteeringDataModule(L.LightningDataModule):
         if self.cache is not None:
             return
         self.cache = self._build()
+        self._report_dropped(self.cache)
         norm = self.orientation_norm
         self.maps = np.stack([normalise_orientation_maps(m, norm) for m in self.cache.maps_rad])
         self.mirrored_maps = None  # only needed when clips are mirrored
@@ -208,10 +224,10 @@ class SteeringDataModule(L.LightningDataModule):
         return self.cache.split(split)
 
     def split_steering(self, split: str) -> np.ndarray:
-        """All labels of a split (degrees)."""
+        """All labels of a split's labelled sequences (degrees)."""
         parts = [
             self.cache.steering_deg[s.start : s.start + s.length]
-            for s in (self.cache.sequences[i] for i in self.split_ids(split))
+            for s in (self.cache.sequences[i] for i in self._labelled(split))
         ]
         return np.concatenate(parts) if parts else np.zeros(0, np.float32)
 
@@ -253,4 +269,8 @@ class SteeringDataModule(L.LightningDataModule):
         return self.eval_dataloader("val")
 
     def test_dataloader(self) -> DataLoader:
-        return self.eval_dataloader("test")
+        # unlabelled test sequences (e.g. LiVi-Set's) are predicted; metrics use labelled ones
+        return self.eval_dataloader("test", labelled_only=False)
+
+    def has_labels(self, split: str) -> bool:
+        return bool(self._labelled(split))

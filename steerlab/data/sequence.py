@@ -19,7 +19,8 @@ class Sequence:
     ``intrinsics`` describe the raw images on disk; ``crop`` is applied before the resize to the
     network size. ``steering_deg`` is ``None`` for an unlabelled split (e.g. a test set without
     ground truth). ``extras`` holds optional per-frame signals (``speed_mps``, ``throttle``,
-    ``brake``), each an array as long as the sequence.
+    ``brake``), each an array as long as the sequence. ``sources`` optionally names, per frame,
+    the ``file:line`` that listed it, so a problem with its image can point at that line.
     """
 
     name: str
@@ -31,6 +32,7 @@ class Sequence:
     crop: Crop = field(default_factory=Crop)
     distortion: np.ndarray | None = None
     extras: dict[str, np.ndarray] = field(default_factory=dict)
+    sources: list[str] | None = None
 
     def __len__(self) -> int:
         return len(self.image_paths)

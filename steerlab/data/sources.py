@@ -1,20 +1,31 @@
-"""Data set sources: where sequences come from (``dataset=`` config group).
+"""Data set sources: where sequences come from (the ``dataset=`` config group).
 
-A source turns its configuration into ``{split: [Sequence, ...]}`` and says what identifies
-its data for the frame cache. ``SimSource`` generates the built-in simulator's data once into
-a folder keyed by its configuration; ``FolderSource`` reads steerlab's folder format.
+A source turns its configuration into a ``DatasetScan`` (sequences by split plus the problems
+its reader found) and says what identifies its data for the frame cache. Each reader-backed
+source takes exactly its reader function's keyword options (so ``dataset.<option>`` is checked
+against them), plus ``root`` and ``on_bad_frame``. ``SimSource`` generates the built-in
+simulator's data once into a folder keyed by its configuration and reads it as a folder.
 """
 
 from __future__ import annotations
 
 import hashlib
+import inspect
 import json
+from collections.abc import Callable
 from pathlib import Path
 
 from steerlab.data.camera import Crop
-from steerlab.data.readers.folder import dataset_fingerprint_files, read_folder_dataset
-from steerlab.data.sequence import Sequence
-from steerlab.errors import ConfigError, DataError, check_keys
+from steerlab.data.problems import DatasetScan, check_bad_frame_policy
+from steerlab.data.readers.folder import read_folder_dataset
+from steerlab.data.readers.livi import read_livi
+from steerlab.data.readers.pandora import read_pandora
+from steerlab.data.readers.udacity import read_udacity
+from steerlab.data.readers.udacity_sim import read_udacity_sim
+from steerlab.errors import ConfigError, DataError, check_choice, check_keys
+
+#: bump when a reader's output for the same files changes (invalidates frame caches)
+READER_VERSION = 2
 
 
 def _crop(crop: dict | Crop | None) -> Crop:
@@ -23,62 +34,115 @@ def _crop(crop: dict | Crop | None) -> Crop:
     if isinstance(crop, Crop):
         return crop
     check_keys("dataset.crop", crop, ("top", "bottom", "left", "right"))
-    return Crop(**{k: (None if v is None else int(v)) for k, v in crop.items()})
+    try:
+        return Crop(**{k: (None if v is None else int(v)) for k, v in crop.items()})
+    except (TypeError, ValueError):
+        raise ConfigError(f"dataset.crop={crop}: values must be integers or null") from None
+
+
+def fingerprint(scan: DatasetScan) -> str:
+    """Hash of (path, size, mtime) of every label/calibration file and image of the scan."""
+    h = hashlib.sha256()
+    for path in [*scan.files, *(p for s in scan.sequences for p in s.image_paths)]:
+        try:
+            st = Path(path).stat()
+            h.update(f"{path}\0{st.st_size}\0{st.st_mtime_ns}\n".encode())
+        except OSError:
+            h.update(f"{path}\0missing\n".encode())
+    return h.hexdigest()
 
 
 class DatasetSource:
-    """Base class: ``prepare()`` (may write), ``load()``, ``identity()`` (for the cache key)."""
+    """Base class: ``prepare()`` (may write), ``scan()``, ``identity(scan)`` (the cache key)."""
 
     name = "dataset"
     progress = True  # show progress bars while generating / caching
 
+    def __init__(self, root: str | Path | None, on_bad_frame: str = "error") -> None:
+        if root is None or str(root) in ("", "???"):
+            raise ConfigError(
+                f"dataset.root is not set: pass dataset={self.name} dataset.root=PATH"
+            )
+        self.root = Path(root).expanduser().resolve()
+        check_bad_frame_policy(on_bad_frame)
+        self.on_bad_frame = on_bad_frame
+
     def prepare(self) -> None:
         """Make the data exist (no-op for data that is already on disk)."""
 
-    def load(self) -> dict[str, list[Sequence]]:
+    def scan(self) -> DatasetScan:
         raise NotImplementedError
 
-    def identity(self) -> dict:
-        raise NotImplementedError
+    def options(self) -> dict:
+        """What besides the files decides the frames (crop, splits, camera choices)."""
+        return {}
+
+    def identity(self, scan: DatasetScan) -> dict:
+        return {
+            "reader": self.name,
+            "reader_version": READER_VERSION,
+            "root": str(self.root),
+            "options": self.options(),
+            "files": fingerprint(scan),
+        }
 
 
-class FolderSource(DatasetSource):
+class ReaderSource(DatasetSource):
+    """A source backed by a reader function ``reader(root, **options) -> DatasetScan``."""
+
+    reader: Callable[..., DatasetScan]
+
+    def __init__(self, root: str | Path | None, on_bad_frame: str = "error", **options) -> None:
+        super().__init__(root, on_bad_frame)
+        valid = [p for p in inspect.signature(type(self).reader).parameters if p != "root"]
+        check_keys(f"dataset={self.name}", options, ["root", "on_bad_frame", *valid])
+        if "crop" in options:
+            options["crop"] = _crop(options["crop"])
+        for key in ("split_ratios", "cameras"):
+            if isinstance(options.get(key), list):
+                options[key] = tuple(options[key])
+        self._options = options
+
+    def scan(self) -> DatasetScan:
+        return type(self).reader(self.root, **self._options)
+
+    def options(self) -> dict:
+        return {k: (v.__dict__ if isinstance(v, Crop) else v) for k, v in self._options.items()}
+
+
+class FolderSource(ReaderSource):
     """steerlab's folder format (see ``steerlab.data.readers.folder``)."""
 
     name = "folder"
+    reader = staticmethod(read_folder_dataset)
 
-    def __init__(
-        self,
-        root: str | Path,
-        crop: dict | Crop | None = None,
-        split_ratios: tuple[float, float, float] = (0.7, 0.15, 0.15),
-        split_seed: int = 0,
-    ) -> None:
-        if root is None or str(root) in ("", "???"):
-            raise ConfigError("dataset.root is not set: pass dataset.root=PATH")
-        self.root = Path(root).expanduser().resolve()
-        self.crop = _crop(crop)
-        self.split_ratios = tuple(float(r) for r in split_ratios)
-        if len(self.split_ratios) != 3 or min(self.split_ratios) < 0 or sum(self.split_ratios) <= 0:
-            raise ConfigError(
-                f"dataset.split_ratios={list(split_ratios)} must be 3 non-negative numbers "
-                "(train, val, test)"
-            )
-        self.split_seed = int(split_seed)
 
-    def load(self) -> dict[str, list[Sequence]]:
-        return read_folder_dataset(self.root, self.crop, self.split_ratios, self.split_seed)
+class LiviSource(ReaderSource):
+    """LiVi-Set prepared data (see ``steerlab.data.readers.livi``)."""
 
-    def identity(self) -> dict:
-        files = dataset_fingerprint_files(self.root)
-        digest = hashlib.sha256(json.dumps(files).encode()).hexdigest()
-        return {
-            "reader": self.name,
-            "root": str(self.root),
-            "files": digest,
-            "crop": self.crop.__dict__,
-            "split": [self.split_ratios, self.split_seed],
-        }
+    name = "livi"
+    reader = staticmethod(read_livi)
+
+
+class PandoraSource(ReaderSource):
+    """PandoraDriving (see ``steerlab.data.readers.pandora``)."""
+
+    name = "pandora"
+    reader = staticmethod(read_pandora)
+
+
+class UdacitySource(ReaderSource):
+    """Udacity challenge 2 exports (see ``steerlab.data.readers.udacity``)."""
+
+    name = "udacity"
+    reader = staticmethod(read_udacity)
+
+
+class UdacitySimSource(ReaderSource):
+    """Udacity simulator recordings (see ``steerlab.data.readers.udacity_sim``)."""
+
+    name = "udacity_sim"
+    reader = staticmethod(read_udacity_sim)
 
 
 class SimSource(FolderSource):
@@ -95,6 +159,7 @@ class SimSource(FolderSource):
         root: str | Path,
         crop: dict | Crop | None = None,
         sim: dict | None = None,
+        on_bad_frame: str = "error",
     ) -> None:
         from steerlab.sim.config import DEFAULT_CROP, SIM_VERSION, SimConfig
 
@@ -109,7 +174,8 @@ class SimSource(FolderSource):
         self.base = Path(root).expanduser().resolve()
         super().__init__(
             self.base / hashlib.sha256(blob).hexdigest()[:12],
-            DEFAULT_CROP if crop is None else crop,
+            on_bad_frame,
+            crop=DEFAULT_CROP if crop is None else crop,
         )
 
     def prepare(self) -> None:
@@ -126,3 +192,29 @@ class SimSource(FolderSource):
         except (OSError, DataError):
             if not (self.root / "dataset.yaml").is_file():  # not a concurrent job that won
                 raise
+
+
+#: ``dataset.name`` -> source class
+SOURCES: dict[str, type[DatasetSource]] = {
+    "sim": SimSource,
+    "folder": FolderSource,
+    "livi": LiviSource,
+    "pandora": PandoraSource,
+    "udacity": UdacitySource,
+    "udacity_sim": UdacitySimSource,
+}
+
+
+def source_from_config(dataset: dict) -> DatasetSource:
+    """The source a ``dataset:`` config block describes (its ``name`` picks the reader;
+    ``progress`` switches progress bars)."""
+    params = dict(dataset)
+    name = params.pop("name", None)
+    progress = bool(params.pop("progress", True))
+    check_choice("dataset.name", name, SOURCES)
+    try:
+        source = SOURCES[name](**params)
+    except TypeError as exc:
+        raise ConfigError(f"dataset={name}: {exc}") from None
+    source.progress = progress
+    return source

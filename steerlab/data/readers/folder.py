@@ -21,7 +21,6 @@ to), optional ``distortion: [k1, k2, p1, p2, k3]`` (OpenCV order).
 from __future__ import annotations
 
 import csv
-import os
 from collections.abc import Iterable, Mapping
 from pathlib import Path
 
@@ -30,6 +29,14 @@ import numpy as np
 import yaml
 
 from steerlab.data.camera import Crop, Intrinsics
+from steerlab.data.problems import DatasetScan, Problem
+from steerlab.data.readers.common import (
+    LabelParser,
+    check_split_ratios,
+    file_problem,
+    root_missing,
+    subdirs,
+)
 from steerlab.data.sequence import SPLITS, Sequence, split_by_ratio
 from steerlab.errors import DataError
 
@@ -42,7 +49,10 @@ OPTIONAL_SIGNALS = ("speed_mps", "throttle", "brake")
 
 # --------------------------------------------------------------------------- calibration files
 def read_calibration(path: Path) -> tuple[Intrinsics, np.ndarray | None]:
-    """Intrinsics and optional distortion coefficients from a calibration YAML."""
+    """Intrinsics and optional distortion coefficients from a calibration YAML.
+
+    Raises ``DataError`` naming the file; readers turn it into a ``Problem`` of the sequence.
+    """
     try:
         data = yaml.safe_load(Path(path).read_text())
     except FileNotFoundError:
@@ -69,7 +79,10 @@ def read_calibration(path: Path) -> tuple[Intrinsics, np.ndarray | None]:
         raise DataError(f"{path}: {exc}") from None
     dist = data.get("distortion")
     if dist is not None:
-        dist = np.asarray(dist, dtype=np.float64).reshape(-1)
+        try:
+            dist = np.asarray(dist, dtype=np.float64).reshape(-1)
+        except (TypeError, ValueError):
+            raise DataError(f"{path}: distortion must be a list of numbers") from None
         if dist.size not in (4, 5, 8, 12, 14):
             raise DataError(
                 f"{path}: distortion has {dist.size} values; OpenCV takes 4, 5, 8, 12 or 14 "
@@ -142,77 +155,82 @@ def _fmt(x) -> str:
 
 
 # --------------------------------------------------------------------------- reading
-def read_sequence(seq_dir: Path, split: str, name: str, crop: Crop) -> Sequence:
+def read_sequence(
+    seq_dir: Path, split: str, name: str, crop: Crop, problems: list[Problem]
+) -> Sequence | None:
+    """One sequence folder; problems are appended to ``problems`` (None if it is unreadable)."""
     seq_dir = Path(seq_dir)
-    intr, dist = read_calibration(seq_dir / CALIBRATION_FILE)
     path = seq_dir / FRAMES_FILE
-    if not path.is_file():
-        raise DataError(f"{path}: frames file not found")
-    with open(path, newline="") as fh:
+    try:
+        intr, dist = read_calibration(seq_dir / CALIBRATION_FILE)
+    except DataError as exc:
+        problems.append(file_problem(seq_dir / CALIBRATION_FILE, exc, name))
+        intr = dist = None
+    labels = LabelParser(path, name, problems)
+    with open(path, newline="", errors="replace") as fh:
         reader = csv.reader(fh)
         header = next(reader, None)
         if header is None:
-            raise DataError(f"{path}: empty file; expected a header line")
+            labels.problem("empty file; expected a header line")
+            return None
         header = [h.strip() for h in header]
         missing = [c for c in REQUIRED_COLUMNS if c not in header]
         if missing:
-            raise DataError(
-                f"{path}:1: header lacks {', '.join(missing)}; found {', '.join(header)}"
-            )
-        rows = []
-        for lineno, row in enumerate(reader, start=2):
-            if not row or all(not c.strip() for c in row):
-                continue
-            if len(row) != len(header):
-                raise DataError(f"{path}:{lineno}: {len(row)} fields, header has {len(header)}")
-            rows.append((lineno, dict(zip(header, (c.strip() for c in row), strict=True))))
+            labels.problem(f"header lacks {', '.join(missing)}; found {', '.join(header)}", line=1)
+            return None
+        rows: list[tuple[int, list[str]]] = [
+            (lineno, [c.strip() for c in row])
+            for lineno, row in enumerate(reader, start=2)
+            if row and any(c.strip() for c in row)
+        ]
     if not rows:
-        raise DataError(f"{path}: no frames")
+        labels.problem("no frames (only a header line)")
+        return None
+    col = {k: i for i, k in enumerate(header)}
+    lines = [lineno for lineno, _ in rows]
+    for i, (lineno, row) in enumerate(rows):
+        if len(row) != len(header):
+            labels.problem(f"{len(row)} fields, header has {len(header)}", lineno, [i])
+
+    def field(row: list[str], key: str) -> str:
+        j = col[key]
+        return row[j] if j < len(row) else ""
 
     def column(key: str) -> np.ndarray:
-        out = np.empty(len(rows), dtype=np.float64)
-        for i, (lineno, row) in enumerate(rows):
-            try:
-                out[i] = float(row[key])
-            except ValueError:
-                raise DataError(f"{path}:{lineno}: {key}={row[key]!r} is not a number") from None
-            if not np.isfinite(out[i]):
-                raise DataError(f"{path}:{lineno}: {key}={row[key]!r} is not finite")
-        return out
+        return np.array(
+            [labels.number(field(row, key), key, ln, i) for i, (ln, row) in enumerate(rows)]
+        )
 
     timestamps = column("timestamp_s")
-    bad = np.nonzero(np.diff(timestamps) <= 0)[0]
-    if bad.size:
-        lineno = rows[bad[0] + 1][0]
-        raise DataError(f"{path}:{lineno}: timestamp_s does not increase")
-    steering = column("steering_deg").astype(np.float32) if "steering_deg" in header else None
-    extras = {k: column(k).astype(np.float32) for k in OPTIONAL_SIGNALS if k in header}
-    images = [seq_dir / IMAGES_DIR / row["image"] for _, row in rows]
-    for (lineno, row), img in zip(rows, images, strict=True):
-        if not img.is_file():
-            raise DataError(f"{path}:{lineno}: image {row['image']!r} not found in {img.parent}")
+    labels.timestamps(timestamps, lines, "timestamp_s")
+    steering = column("steering_deg").astype(np.float32) if "steering_deg" in col else None
+    extras = {k: column(k).astype(np.float32) for k in OPTIONAL_SIGNALS if k in col}
+    if intr is None:
+        return None
     return Sequence(
         name=name,
         split=split,
-        image_paths=images,
+        image_paths=[seq_dir / IMAGES_DIR / field(row, "image") for _, row in rows],
         timestamps_s=timestamps,
         steering_deg=steering,
         intrinsics=intr,
         crop=crop,
         distortion=dist,
         extras=extras,
+        sources=[f"{path}:{ln}" for ln in lines],
     )
 
 
-def _sequence_dirs(folder: Path) -> list[Path]:
-    return sorted(
-        (p for p in folder.iterdir() if p.is_dir() and (p / FRAMES_FILE).is_file()),
-        key=lambda p: _natural_key(p.name),
-    )
-
-
-def _natural_key(name: str) -> tuple:
-    return (0, int(name), "") if name.isdigit() else (1, 0, name)
+def _sequence_dirs(folder: Path, problems: list[Problem], prefix: str) -> list[Path]:
+    out = []
+    for d in subdirs(folder):
+        if (d / FRAMES_FILE).is_file():
+            out.append(d)
+        else:
+            problems.append(
+                Problem(str(d / FRAMES_FILE), "frames file not found", None, prefix + d.name)
+            )
+    return out
 
 
 def read_folder_dataset(
@@ -220,37 +238,40 @@ def read_folder_dataset(
     crop: Crop = Crop(),
     split_ratios: tuple[float, float, float] = (0.7, 0.15, 0.15),
     split_seed: int = 0,
-) -> dict[str, list[Sequence]]:
-    """All sequences under ``root`` by split (``train``/``val``/``test``)."""
+) -> DatasetScan:
+    """All sequences under ``root`` by split (``train``/``val``/``test``), and their problems."""
+    split_ratios = check_split_ratios(split_ratios)
     root = Path(root)
-    if not root.is_dir():
-        raise DataError(f"dataset root {root} does not exist or is not a folder")
-    split_dirs = {s: root / s for s in SPLITS if (root / s).is_dir()}
+    problems: list[Problem] = []
     out: dict[str, list[Sequence]] = {s: [] for s in SPLITS}
+    scan = DatasetScan(root, out, problems)
+    if root_missing(root, problems):
+        return scan
+    split_dirs = {s: root / s for s in SPLITS if (root / s).is_dir()}
     if split_dirs:
-        for split, folder in split_dirs.items():
-            for d in _sequence_dirs(folder):
-                out[split].append(read_sequence(d, split, f"{split}/{d.name}", crop))
+        for split in SPLITS:
+            if split not in split_dirs:
+                problems.append(Problem(str(root / split), f"missing split folder {split}/"))
+                continue
+            for d in _sequence_dirs(split_dirs[split], problems, f"{split}/"):
+                scan.files += [d / FRAMES_FILE, d / CALIBRATION_FILE]
+                seq = read_sequence(d, split, f"{split}/{d.name}", crop, problems)
+                if seq is not None:
+                    out[split].append(seq)
     else:
-        dirs = {d.name: d for d in _sequence_dirs(root)}
+        dirs = {d.name: d for d in _sequence_dirs(root, problems, "")}
+        if not dirs:
+            problems.append(
+                Problem(
+                    str(root),
+                    f"no sequences found (expected <split>/<sequence>/{FRAMES_FILE} "
+                    f"or <sequence>/{FRAMES_FILE})",
+                )
+            )
         for split, names in split_by_ratio(list(dirs), split_ratios, split_seed).items():
-            out[split] = [read_sequence(dirs[n], split, n, crop) for n in names]
-    if not any(out.values()):
-        raise DataError(
-            f"{root}: no sequences found (expected <split>/<sequence>/{FRAMES_FILE} "
-            f"or <sequence>/{FRAMES_FILE})"
-        )
-    return out
-
-
-def dataset_fingerprint_files(root: Path) -> list[tuple[str, int, int]]:
-    """(relative path, size, mtime_ns) of every file under ``root``: what a cache key depends on."""
-    root = Path(root)
-    out = []
-    for dirpath, _, files in os.walk(root):
-        for f in files:
-            p = Path(dirpath) / f
-            st = p.stat()
-            out.append((str(p.relative_to(root)), st.st_size, st.st_mtime_ns))
-    out.sort()
-    return out
+            for n in names:
+                scan.files += [dirs[n] / FRAMES_FILE, dirs[n] / CALIBRATION_FILE]
+                seq = read_sequence(dirs[n], split, n, crop, problems)
+                if seq is not None:
+                    out[split].append(seq)
+    return scan
