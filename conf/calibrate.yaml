@@ -15,7 +15,7 @@ output: text         # text | json (one JSON object on stdout)
 
 hydra:
   run:
-    dir: ${oc.env:STEERLAB_ROOT,${hydra:runtime.cwd}}/outputs/calibrate/${now:%Y-%m-%d_%H-%M-%S}
+    dir: ${steerlab_root:}/outputs/calibrate/${now:%Y-%m-%d_%H-%M-%S}
   output_subdir: null
   job:
     chdir: false

@@ -12,6 +12,8 @@ defaults:
   - paths: default
   - hydra: default
   - optional experiment: null
+  - optional budget: null          # smoke | standard | paper: data size and epochs
+  - optional budget_data@_global_: ${budget}_${dataset}  # e.g. budget_data/standard_sim.yaml
   - optional debug: null
   - optional debug_data@_global_: ${debug}_${dataset}   # e.g. debug_data/smoke_sim.yaml
 

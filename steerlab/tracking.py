@@ -2,16 +2,30 @@
 
 MLflow metric names may not contain '@', so ``val/acc@5`` is stored as ``val/acc_at_5``
 (``mlflow_metric_name``); everywhere else (console, checkpoints, Lightning) the name keeps '@'.
+
+Parallel sweeps (``-m hydra/launcher=joblib``, SLURM) share one SQLite store. MLflow creates
+the store's tables, and Lightning the experiment, on first use without any lock between
+processes, so two jobs starting together can race. ``prepare_store`` does both once, under a
+file lock beside the database; the Hydra callback ``PrepareMLflowStore`` calls it before a
+multirun's jobs start, and every ``SteerlabMLFlowLogger`` calls it again (a no-op once done).
+Writes after that are serialised by SQLite itself: MLflow sets ``PRAGMA busy_timeout = 20000``
+(20 s) on every session it opens.
 """
 
 from __future__ import annotations
 
+import logging
+import multiprocessing
 import os
 import re
 from pathlib import Path
 from typing import Any
 
+from hydra.experimental.callback import Callback
 from lightning.pytorch.loggers import MLFlowLogger
+from omegaconf import DictConfig, OmegaConf
+
+log = logging.getLogger(__name__)
 
 DEFAULT_STORE = "outputs/mlflow.db"
 
@@ -37,14 +51,116 @@ def resolve_tracking_uri(uri: str | None = None) -> str:
     return uri
 
 
+def sqlite_path(uri: str) -> Path | None:
+    """The database file of a ``sqlite:///`` URI (None for any other store)."""
+    prefix = "sqlite:///"
+    return Path(uri[len(prefix) :].split("?", 1)[0]) if uri.startswith(prefix) else None
+
+
+def artifact_uri(location: str | Path | None) -> str | None:
+    """An artifact location as MLflow stores it: a local path becomes an absolute file URI."""
+    if location and "://" not in str(location):
+        return Path(location).resolve().as_uri()
+    return str(location) if location else None
+
+
+def prepare_store(
+    tracking_uri: str | None = None,
+    experiment_name: str = "Default",
+    artifact_location: str | Path | None = None,
+    lock_timeout_s: float = 120.0,
+) -> str:
+    """Create the store's schema and the experiment if absent; return the experiment's id.
+
+    Idempotent, and safe to call from several threads or processes at once: for a SQLite store
+    the work is done under a file lock (``<database>.lock``). An experiment that exists keeps
+    its artifact location; a deleted one is left as it is (MLflow refuses to reuse its name).
+    """
+    from filelock import FileLock
+
+    uri = resolve_tracking_uri(tracking_uri)
+    db = sqlite_path(uri)
+    if db is None:
+        return _get_or_create_experiment(uri, experiment_name, artifact_location)
+    with FileLock(f"{db}.lock", timeout=lock_timeout_s):
+        return _get_or_create_experiment(uri, experiment_name, artifact_location)
+
+
+def _get_or_create_experiment(uri: str, name: str, artifact_location: str | Path | None) -> str:
+    from mlflow import MlflowClient
+    from mlflow.exceptions import MlflowException
+
+    client = MlflowClient(uri)  # a SQLite store's tables are created here, when absent
+    exp = client.get_experiment_by_name(name)
+    if exp is not None:
+        return exp.experiment_id
+    try:
+        return client.create_experiment(name, artifact_location=artifact_uri(artifact_location))
+    except MlflowException as exc:  # created meanwhile by another client (a server store)
+        if exc.error_code != "RESOURCE_ALREADY_EXISTS":
+            raise
+        return client.get_experiment_by_name(name).experiment_id
+
+
+def mlflow_logger_configs(config: DictConfig) -> list[DictConfig]:
+    """The MLflow loggers among ``config.logger`` (none with ``logger=none`` or ``csv``)."""
+    loggers = OmegaConf.select(config, "logger") or {}
+    return [lg for lg in loggers.values() if "MLFlowLogger" in str(lg.get("_target_", ""))]
+
+
+class PrepareMLflowStore(Callback):
+    """Hydra callback: prepare the MLflow store once before a multirun's jobs start.
+
+    Registered in ``conf/hydra/default.yaml``. Reads the store, experiment and artifact
+    location from the composed logger config (``paths.mlflow_uri``, which
+    ``MLFLOW_TRACKING_URI`` overrides, and ``task_name`` by default), exactly as the jobs will
+    resolve them. With ``logger=none`` or ``csv`` it does nothing. Options that the sweep
+    itself varies (e.g. ``experiment=table1,table2``) are prepared by each job's logger.
+    """
+
+    def on_multirun_start(self, config: DictConfig, **kwargs: Any) -> None:
+        for lcfg in mlflow_logger_configs(config):
+            uri = OmegaConf.select(lcfg, "tracking_uri")
+            name = OmegaConf.select(lcfg, "experiment_name") or "lightning_logs"
+            artifacts = OmegaConf.select(lcfg, "artifact_location")
+            exp_id = prepare_store(uri, name, artifacts)
+            log.info(
+                "MLflow store %s: experiment %s (id %s)", resolve_tracking_uri(uri), name, exp_id
+            )
+
+
+class StandardStartMethod(Callback):
+    """Hydra callback: give a job in a joblib (loky) worker the standard process start method.
+
+    A loky worker process reports ``multiprocessing.get_start_method() == "loky"``, and the
+    children that any stdlib pool in the job starts (the simulator's forkserver pool, DataLoader
+    workers) inherit that name but cannot resolve it: they die and the pool restarts them
+    forever. Reset to the platform default before the job runs; elsewhere a no-op.
+    """
+
+    def on_job_start(self, config: DictConfig, **kwargs: Any) -> None:
+        method = multiprocessing.get_start_method(allow_none=True)
+        if method is not None and method not in multiprocessing.get_all_start_methods():
+            multiprocessing.set_start_method(None, force=True)
+
+
 class SteerlabMLFlowLogger(MLFlowLogger):
-    """``MLFlowLogger`` with steerlab's metric-name mapping and a resolved SQLite store."""
+    """``MLFlowLogger`` with steerlab's metric-name mapping and a resolved SQLite store.
+
+    The store and the experiment are prepared (``prepare_store``) when the logger is made, so
+    parallel jobs never race to create them.
+    """
 
     def __init__(self, tracking_uri: str | None = None, **kwargs: Any) -> None:
-        artifacts = kwargs.get("artifact_location")
-        if artifacts and "://" not in str(artifacts):
-            kwargs["artifact_location"] = Path(artifacts).resolve().as_uri()
-        super().__init__(tracking_uri=resolve_tracking_uri(tracking_uri), **kwargs)
+        kwargs["artifact_location"] = artifact_uri(kwargs.get("artifact_location"))
+        tracking_uri = resolve_tracking_uri(tracking_uri)
+        if kwargs.get("run_id") is None:
+            prepare_store(
+                tracking_uri,
+                kwargs.get("experiment_name", "lightning_logs"),
+                kwargs["artifact_location"],
+            )
+        super().__init__(tracking_uri=tracking_uri, **kwargs)
 
     def log_metrics(self, metrics: dict[str, float], step: int | None = None) -> None:
         super().log_metrics({mlflow_metric_name(k): v for k, v in metrics.items()}, step)

@@ -82,6 +82,15 @@ def build_module(cfg: DictConfig) -> SteeringModule:
     )
 
 
+def _choice(group: str) -> str:
+    """The option chosen for a config group in this Hydra run ("-" outside Hydra or if none)."""
+    from hydra.core.hydra_config import HydraConfig
+
+    if not HydraConfig.initialized():
+        return "-"
+    return str(HydraConfig.get().runtime.choices.get(group) or "-")
+
+
 def run_name(cfg: DictConfig, source: DatasetSource) -> str:
     return cfg.run_name or f"{source.name}-{cfg.loss.name}-{cfg.fusion.at}-s{cfg.seed}"
 
@@ -132,6 +141,8 @@ def train(cfg: DictConfig) -> dict[str, float]:
                 "loss": cfg.loss.name,
                 "fusion": cfg.fusion.at,
                 "seed": cfg.seed,
+                "budget": _choice("budget"),
+                "experiment": _choice("experiment"),
                 "output_dir": str(out_dir),
             }
         )

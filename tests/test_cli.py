@@ -143,3 +143,29 @@ def test_bad_frames_skipped_on_request(tmp_path):
     client = mlflow.MlflowClient(f"sqlite:///{tmp_path}/outputs/mlflow.db")
     arts = {a.path for a in client.list_artifacts(run.info.run_id, "data")}
     assert arts == {"data/data_problems.txt"}
+
+
+@pytest.mark.slow
+def test_multirun_from_a_plain_shell_puts_outputs_in_the_current_folder(tmp_path, sim_root):
+    # no paths.root_dir and no STEERLAB_ROOT: the sweep folder must still resolve (it is
+    # computed before Hydra has a run, where ${hydra:runtime.cwd} does not exist)
+    env = {k: v for k, v in os.environ.items() if k not in ("MLFLOW_TRACKING_URI", "STEERLAB_ROOT")}
+    proc = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "steerlab.train",
+            "-m",
+            "debug=smoke",
+            "loss=mae,mse",
+            f"dataset.root={sim_root}",
+        ],
+        cwd=tmp_path,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    assert len(list((tmp_path / "outputs" / "multiruns").glob("*/[01]"))) == 2
+    assert len(runs_in_store(tmp_path)) == 2

@@ -6,3 +6,10 @@ sweep:
   subdir: ${hydra.job.num}
 job:
   chdir: false
+# Multiruns: the MLflow store (schema, experiment) is prepared once before parallel jobs start;
+# jobs in joblib workers get the standard multiprocessing start method (steerlab/tracking.py).
+callbacks:
+  prepare_mlflow_store:
+    _target_: steerlab.tracking.PrepareMLflowStore
+  standard_start_method:
+    _target_: steerlab.tracking.StandardStartMethod

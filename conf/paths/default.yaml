@@ -1,5 +1,5 @@
 # Everything steerlab writes goes under root_dir/outputs (git-ignored).
-root_dir: ${oc.env:STEERLAB_ROOT,${hydra:runtime.cwd}}
+root_dir: ${steerlab_root:}   # $STEERLAB_ROOT, else the current directory
 outputs_dir: ${paths.root_dir}/outputs
 data_dir: ${paths.outputs_dir}/data          # generated simulator data
 cache_dir: ${paths.outputs_dir}/cache        # decoded, cropped, resized frame caches

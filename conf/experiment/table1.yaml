@@ -1,0 +1,12 @@
+# @package _global_
+# The paper's Table 1: RGB input, the four losses, 3 seeds.
+#   python -m steerlab.train -m experiment=table1 [budget=smoke|standard|paper] [dataset=...]
+#   python -m steerlab.report experiment=table1
+defaults:
+  - override /fusion: none
+task_name: table1          # the MLflow experiment the runs go to
+hydra:
+  sweeper:
+    params:
+      loss: mae,mse,steeringloss,steeringloss2
+      seed: 0,1,2

@@ -1,0 +1,11 @@
+# @package _global_
+# The paper's Table 2: SteeringLoss2, RGB vs RGB + orientation maps at the input, 3 seeds.
+#   python -m steerlab.train -m experiment=table2 ; python -m steerlab.report experiment=table2
+defaults:
+  - override /loss: steeringloss2
+task_name: table2
+hydra:
+  sweeper:
+    params:
+      fusion: none,input
+      seed: 0,1,2

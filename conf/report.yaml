@@ -1,0 +1,35 @@
+# Experiment report:
+#   python -m steerlab.report experiment=table1 [budget=NAME] [dataset=NAME|A,B]
+#                             [tracking_uri=URI] [out=DIR] [partial=true] [summary_run=false]
+# Reads the training runs of an experiment (conf/experiment/<name>.yaml) from MLflow and writes
+# the paper's table (accuracy at 5 deg, SD) and an extended table as Markdown, LaTeX and CSV,
+# the figures (PNG) and one self-contained HTML page to `out`, prints the paper table, and logs
+# everything to a summary run named `report` in the same MLflow experiment (replacing the
+# previous summary run of the same selection). Missing, failed or unfinished runs are listed
+# and their cells say so; a bad option, an unknown experiment or an experiment without
+# training runs exits 2 with one `steerlab: error:` line.
+#
+# `experiment`, `budget` and `dataset` are also config groups of the training command, so on
+# the command line they are read by steerlab.report.main and stored under `report.` here.
+defaults:
+  - paths: default
+  - override hydra/job_logging: none
+  - override hydra/hydra_logging: none
+  - _self_
+
+report:
+  experiment: ???    # table1 | table2 | table3 (a file in conf/experiment/)
+  budget: null       # the runs' budget tag (smoke | standard | paper | - for none); null = the
+                     # only budget present (several present: an error listing them)
+  dataset: null      # one data set name or a list, e.g. livi,pandora; null = all present
+tracking_uri: ${paths.mlflow_uri}     # MLFLOW_TRACKING_URI, else outputs/mlflow.db
+out: ${paths.outputs_dir}/reports/${report.experiment}   # relative = to the current directory
+partial: false       # true: incomplete cells show the mean over the finished seeds (flagged)
+summary_run: true    # log the outputs to the MLflow summary run `report`
+
+hydra:
+  run:
+    dir: .           # Hydra writes nothing here (no logs, no .hydra/); `out` is made by the report
+  output_subdir: null
+  job:
+    chdir: false

@@ -1,0 +1,180 @@
+"""A real ``mlflow server`` over a steerlab-style SQLite store, queried through its REST API."""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import socket
+import subprocess
+import sys
+import time
+import urllib.error
+import urllib.parse
+import urllib.request
+from pathlib import Path
+
+import mlflow
+import pytest
+
+#: seconds to wait for /health: the server took 18 s to start here (2 busy CPU cores)
+START_TIMEOUT_S = 120
+RUNS = [  # loss, fusion, seed, test/acc_at_5, test/sd
+    ("mae", "none", 0, 0.61, 3.5),
+    ("steeringloss2", "none", 0, 0.72, 4.25),
+    ("steeringloss2", "input", 1, 0.75, 4.5),
+]
+
+
+def _fill_store(db: Path) -> dict[str, tuple]:
+    client = mlflow.MlflowClient(f"sqlite:///{db}")
+    exp_id = client.create_experiment("table1", artifact_location=(db.parent / "arts").as_uri())
+    client.create_experiment("table2")  # another experiment, whose runs must not show up
+    runs = {}
+    for loss, fusion, seed, acc, sd in RUNS:
+        tags = {"loss": loss, "fusion": fusion, "seed": str(seed)}
+        run = client.create_run(exp_id, tags=tags, run_name=f"sim-{loss}-{fusion}-s{seed}")
+        client.log_param(run.info.run_id, "loss/name", loss)
+        client.log_metric(run.info.run_id, "test/acc_at_5", acc)
+        client.log_metric(run.info.run_id, "test/sd", sd)
+        client.set_terminated(run.info.run_id)
+        runs[run.info.run_id] = (loss, fusion, seed, acc, sd)
+    return runs
+
+
+def _free_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def _mlflow_command() -> list[str]:
+    exe = Path(sys.executable).with_name("mlflow")
+    return [str(exe)] if exe.exists() else [shutil.which("mlflow") or "mlflow"]
+
+
+def _get(url: str, timeout: float = 10) -> tuple[int, bytes]:
+    with urllib.request.urlopen(url, timeout=timeout) as resp:
+        return resp.status, resp.read()
+
+
+def _api(base: str, endpoint: str, body: dict | None = None, **query: str) -> dict:
+    url = f"{base}/api/2.0/mlflow/{endpoint}"
+    if query:
+        url += "?" + urllib.parse.urlencode(query)
+    data = None if body is None else json.dumps(body).encode()
+    req = urllib.request.Request(url, data=data, headers={"Content-Type": "application/json"})
+    with urllib.request.urlopen(req, timeout=30) as resp:
+        return json.loads(resp.read())
+
+
+@pytest.fixture(scope="module")
+def server(tmp_path_factory):
+    """``(base_url, runs)``: an ``mlflow server`` on a free port over a filled store."""
+    tmp_path = tmp_path_factory.mktemp("mlflow_server")
+    db = tmp_path / "mlflow.db"
+    runs = _fill_store(db)
+    port = _free_port()
+    base = f"http://127.0.0.1:{port}"
+    log = (tmp_path / "server.log").open("w")
+    env = {k: v for k, v in os.environ.items() if k != "MLFLOW_TRACKING_URI"}
+    proc = subprocess.Popen(
+        [
+            *_mlflow_command(),
+            "server",
+            "--backend-store-uri",
+            f"sqlite:///{db}",
+            "--default-artifact-root",
+            (tmp_path / "arts").as_uri(),
+            "--host",
+            "127.0.0.1",
+            "--port",
+            str(port),
+            "--workers",
+            "1",
+        ],
+        cwd=tmp_path,
+        env=env,
+        stdout=log,
+        stderr=subprocess.STDOUT,
+        start_new_session=True,  # its workers are stopped with it
+    )
+    try:
+        deadline = time.monotonic() + START_TIMEOUT_S
+        while True:
+            if proc.poll() is not None:
+                pytest.fail(f"mlflow server exited ({proc.returncode}):\n{_tail(tmp_path)}")
+            try:
+                if _get(f"{base}/health", timeout=2)[0] == 200:
+                    print(
+                        f"mlflow server up in {START_TIMEOUT_S - deadline + time.monotonic():.1f} s"
+                    )
+                    break
+            except (urllib.error.URLError, ConnectionError, TimeoutError):
+                pass
+            if time.monotonic() > deadline:
+                pytest.fail(f"mlflow server not up after {START_TIMEOUT_S} s:\n{_tail(tmp_path)}")
+            time.sleep(0.25)
+        yield base, runs
+    finally:
+        _stop(proc)
+        log.close()
+
+
+def _tail(tmp_path: Path) -> str:
+    return (tmp_path / "server.log").read_text()[-3000:]
+
+
+def _stop(proc: subprocess.Popen) -> None:
+    if proc.poll() is not None:
+        return
+    try:
+        os.killpg(proc.pid, 15)  # the server's own process group (start_new_session)
+        proc.wait(20)
+    except subprocess.TimeoutExpired:
+        os.killpg(proc.pid, 9)
+        proc.wait(20)
+    except ProcessLookupError:
+        pass
+
+
+@pytest.mark.slow
+def test_runs_found_through_the_rest_api(server):
+    base, runs = server
+    exp = _api(base, "experiments/get-by-name", experiment_name="table1")["experiment"]
+    found = _api(
+        base,
+        "runs/search",
+        {"experiment_ids": [exp["experiment_id"]], "max_results": 100},
+    )["runs"]
+    assert {r["info"]["run_id"] for r in found} == set(runs)
+    for r in found:
+        loss, fusion, seed, acc, sd = runs[r["info"]["run_id"]]
+        assert r["info"]["status"] == "FINISHED"
+        tags = {t["key"]: t["value"] for t in r["data"]["tags"]}
+        assert (tags["loss"], tags["fusion"], tags["seed"]) == (loss, fusion, str(seed))
+        params = {p["key"]: p["value"] for p in r["data"]["params"]}
+        assert params == {"loss/name": loss}
+        metrics = {m["key"]: m["value"] for m in r["data"]["metrics"]}
+        assert metrics == pytest.approx({"test/acc_at_5": acc, "test/sd": sd})
+
+    # the search language through the same API: one loss, best accuracy first
+    best = _api(
+        base,
+        "runs/search",
+        {
+            "experiment_ids": [exp["experiment_id"]],
+            "filter": "tags.loss = 'steeringloss2' and metrics.`test/acc_at_5` > 0.7",
+            "order_by": ["metrics.`test/acc_at_5` DESC"],
+        },
+    )["runs"]
+    assert [runs[r["info"]["run_id"]][1] for r in best] == ["input", "none"]
+
+
+@pytest.mark.slow
+def test_unknown_experiment_is_a_404(server):
+    base, _ = server
+    with pytest.raises(urllib.error.HTTPError) as err:
+        _api(base, "experiments/get-by-name", experiment_name="table9")
+    assert err.value.code == 404
+    assert json.loads(err.value.read())["error_code"] == "RESOURCE_DOES_NOT_EXIST"

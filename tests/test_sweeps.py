@@ -1,0 +1,165 @@
+"""Parallel sweeps into one MLflow SQLite store, and the launcher configs (joblib, SLURM)."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+import threading
+from concurrent.futures import ProcessPoolExecutor
+from multiprocessing import get_context
+from pathlib import Path
+
+import mlflow
+import pytest
+from hydra import compose, initialize_config_dir
+from omegaconf import OmegaConf
+
+from steerlab.tracking import PrepareMLflowStore, StandardStartMethod, prepare_store
+
+CONF_DIR = Path(__file__).resolve().parents[1] / "conf"
+LOSSES = ["mae", "mse", "steeringloss", "steeringloss2"]
+
+
+def _experiments(uri: str) -> dict[str, str]:
+    return {e.name: e.experiment_id for e in mlflow.MlflowClient(uri).search_experiments()}
+
+
+def test_prepare_store_creates_schema_and_experiment_once(tmp_path):
+    uri = f"sqlite:///{tmp_path}/store/mlflow.db"
+    exp_id = prepare_store(uri, "train", tmp_path / "arts")
+    assert prepare_store(uri, "train", tmp_path / "arts") == exp_id  # idempotent
+    assert _experiments(uri) == {"Default": "0", "train": exp_id}
+    exp = mlflow.MlflowClient(uri).get_experiment(exp_id)
+    assert exp.artifact_location == (tmp_path / "arts").as_uri()
+
+
+def test_prepare_store_from_threads_at_once(tmp_path):
+    uri = f"sqlite:///{tmp_path}/mlflow.db"
+    ids, errors = [], []
+    barrier = threading.Barrier(4)
+
+    def work() -> None:
+        barrier.wait()
+        try:
+            ids.append(prepare_store(uri, "train"))
+        except Exception as exc:  # reported below, not lost in the thread
+            errors.append(exc)
+
+    threads = [threading.Thread(target=work) for _ in range(4)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join(60)
+    assert errors == [] and len(set(ids)) == 1 and len(ids) == 4
+    assert set(_experiments(uri)) == {"Default", "train"}
+
+
+@pytest.mark.slow  # each process imports Lightning and MLflow (10-30 s on 2 cores)
+def test_prepare_store_from_processes_at_once(tmp_path):
+    # fresh interpreters (spawn), as parallel sweep jobs are: each creates its own engine
+    uri = f"sqlite:///{tmp_path}/mlflow.db"
+    with ProcessPoolExecutor(3, mp_context=get_context("spawn")) as pool:
+        ids = list(pool.map(prepare_store, [uri] * 3, ["table1"] * 3))
+    assert len(set(ids)) == 1
+    assert set(_experiments(uri)) == {"Default", "table1"}
+
+
+def _compose(*overrides: str):
+    with initialize_config_dir(str(CONF_DIR), version_base="1.3"):
+        return compose("train", overrides=list(overrides), return_hydra_config=True)
+
+
+def test_callback_prepares_the_store_the_jobs_use(tmp_path, monkeypatch):
+    monkeypatch.delenv("MLFLOW_TRACKING_URI", raising=False)
+    cfg = _compose(f"paths.root_dir={tmp_path}", "experiment=table1")
+    callbacks = {c._target_ for c in cfg.hydra.callbacks.values()}
+    assert callbacks == {
+        "steerlab.tracking.PrepareMLflowStore",
+        "steerlab.tracking.StandardStartMethod",
+    }
+    PrepareMLflowStore().on_multirun_start(cfg)
+    uri = f"sqlite:///{tmp_path}/outputs/mlflow.db"
+    exp = mlflow.MlflowClient(uri).get_experiment_by_name("table1")
+    assert exp.artifact_location == (tmp_path / "outputs" / "mlartifacts").as_uri()
+
+
+def test_callback_follows_mlflow_tracking_uri(tmp_path, monkeypatch):
+    monkeypatch.setenv("MLFLOW_TRACKING_URI", f"sqlite:///{tmp_path}/elsewhere.db")
+    PrepareMLflowStore().on_multirun_start(_compose(f"paths.root_dir={tmp_path}"))
+    assert "train" in _experiments(f"sqlite:///{tmp_path}/elsewhere.db")
+    assert not (tmp_path / "outputs" / "mlflow.db").exists()
+
+
+@pytest.mark.parametrize("logger", ["none", "csv"])
+def test_callback_does_nothing_without_mlflow(tmp_path, monkeypatch, logger):
+    monkeypatch.delenv("MLFLOW_TRACKING_URI", raising=False)
+    PrepareMLflowStore().on_multirun_start(
+        _compose(f"paths.root_dir={tmp_path}", f"logger={logger}")
+    )
+    assert not (tmp_path / "outputs").exists()
+
+
+def _forkserver_pool_in_loky_worker() -> tuple[str | None, list[int]]:
+    import multiprocessing
+
+    before = multiprocessing.get_start_method(allow_none=True)
+    StandardStartMethod().on_job_start(None, task_function=None)
+    # what steerlab.sim.generate does with dataset.sim.workers > 1; without the reset the
+    # pool's children die on the start method "loky" and are restarted forever
+    with multiprocessing.get_context("forkserver").Pool(1) as pool:
+        return before, pool.map_async(abs, [-1, -2]).get(timeout=120)
+
+
+def test_jobs_in_loky_workers_can_start_process_pools():
+    from joblib import Parallel, delayed
+
+    ((before, result),) = Parallel(n_jobs=2, backend="loky")(
+        [delayed(_forkserver_pool_in_loky_worker)()]
+    )
+    assert before in ("loky", None)  # None: a reused worker, already reset
+    assert result == [1, 2]
+
+
+def test_slurm_launcher_config():
+    pytest.importorskip("hydra_plugins.hydra_submitit_launcher")
+    launcher = _compose("hydra/launcher=slurm").hydra.launcher
+    assert launcher._target_ == (
+        "hydra_plugins.hydra_submitit_launcher.submitit_launcher.SlurmLauncher"
+    )
+    assert launcher.gpus_per_node == 1 and launcher.tasks_per_node == 1
+    assert launcher.partition is None
+    assert launcher.timeout_min > 0 and launcher.cpus_per_task >= 1 and launcher.mem_gb >= 1
+    # the submitit fields the file does not set keep their defaults
+    assert OmegaConf.select(launcher, "additional_parameters") == {}
+
+
+@pytest.mark.slow
+def test_parallel_joblib_sweep_writes_every_run_to_one_store(tmp_path):
+    env = {k: v for k, v in os.environ.items() if k != "MLFLOW_TRACKING_URI"}
+    env["STEERLAB_ROOT"] = str(tmp_path)
+    proc = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "steerlab.train",
+            "-m",
+            "hydra/launcher=joblib",
+            "hydra.launcher.n_jobs=2",
+            "debug=smoke",
+            f"loss={','.join(LOSSES)}",
+        ],
+        cwd=tmp_path,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
+    output = proc.stdout + proc.stderr
+    assert proc.returncode == 0, output[-3000:]
+    assert "locked" not in output.lower()
+    client = mlflow.MlflowClient(f"sqlite:///{tmp_path}/outputs/mlflow.db")
+    runs = client.search_runs([client.get_experiment_by_name("train").experiment_id])
+    assert sorted(r.data.tags["loss"] for r in runs) == LOSSES
+    assert {r.info.status for r in runs} == {"FINISHED"}
+    assert all("test/acc_at_5" in r.data.metrics for r in runs)
