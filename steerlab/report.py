@@ -73,6 +73,7 @@ import yaml
 from omegaconf import DictConfig, ListConfig, OmegaConf
 
 from steerlab.errors import ConfigError, DataError, check_choice, exit_on_user_error
+from steerlab.metric_names import mlflow_metric_name
 
 CONF_DIR = Path(__file__).resolve().parents[1] / "conf"
 
@@ -299,14 +300,6 @@ def _grid(experiment: str | dict[str, Any]) -> dict[str, Any]:
 
 
 # --------------------------------------------------------------------------- reading MLflow
-# steerlab.tracking holds these rules but imports Lightning (and torch), many seconds for a
-# command that only reads the store; tests/test_report.py checks that both agree.
-def mlflow_metric_name(name: str) -> str:
-    """The name under which steerlab stores a metric in MLflow (``acc@5`` -> ``acc_at_5``), as
-    ``steerlab.tracking.mlflow_metric_name``."""
-    return re.sub(r"[^A-Za-z0-9_/. :-]", "_", name.replace("@", "_at_"))
-
-
 def _store_uri(tracking_uri: str | None) -> str:
     """``tracking_uri``, else ``$MLFLOW_TRACKING_URI``, else ``outputs/mlflow.db``, with a
     relative SQLite path made absolute (as ``steerlab.tracking.resolve_tracking_uri``) and a

@@ -17,7 +17,6 @@ from __future__ import annotations
 import logging
 import multiprocessing
 import os
-import re
 from pathlib import Path
 from typing import Any
 
@@ -25,14 +24,11 @@ from hydra.experimental.callback import Callback
 from lightning.pytorch.loggers import MLFlowLogger
 from omegaconf import DictConfig, OmegaConf
 
+from steerlab.metric_names import mlflow_metric_name
+
 log = logging.getLogger(__name__)
 
 DEFAULT_STORE = "outputs/mlflow.db"
-
-
-def mlflow_metric_name(name: str) -> str:
-    """The name under which steerlab stores a metric in MLflow (``acc@5`` -> ``acc_at_5``)."""
-    return re.sub(r"[^A-Za-z0-9_/. :-]", "_", name.replace("@", "_at_"))
 
 
 def resolve_tracking_uri(uri: str | None = None) -> str:

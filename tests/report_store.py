@@ -18,7 +18,7 @@ import numpy as np
 from mlflow import MlflowClient
 from mlflow.entities import Metric, Param, RunTag
 
-from steerlab.report import mlflow_metric_name
+from steerlab.metric_names import mlflow_metric_name
 
 #: the fixed group of each paper experiment (what its ``override /group:`` sets)
 FIXED = {"loss": {"fusion": "none"}, "fusion": {"loss": "steeringloss2"}}

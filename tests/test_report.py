@@ -8,7 +8,6 @@ exactly 2.0 %, and the SD column is 6 + i +- 1.00 deg.
 
 from __future__ import annotations
 
-import ast
 import json
 import math
 import re
@@ -122,20 +121,9 @@ def test_expected_grid_comes_from_the_experiment_configs():
         R.expected_grid("table9")
 
 
-def test_metric_names_agree_with_steerlab_tracking():
-    # steerlab.report keeps its own copy (steerlab.tracking imports Lightning): compare it with
-    # the function compiled from tracking.py's source, without importing Lightning here.
-    source = (R.CONF_DIR.parent / "steerlab" / "tracking.py").read_text()
-    (fn,) = [
-        n
-        for n in ast.parse(source).body
-        if isinstance(n, ast.FunctionDef) and n.name == "mlflow_metric_name"
-    ]
-    namespace = {"re": re}
-    exec(compile(ast.Module([fn], type_ignores=[]), "tracking.py", "exec"), namespace)
-    mlflow_metric_name = namespace["mlflow_metric_name"]
-    for name in ("test/acc@5", "test/acc@5_y20-inf", "baseline_zero/test/sd", "val/acc@1"):
-        assert R.mlflow_metric_name(name) == mlflow_metric_name(name)
+def test_metric_names_are_steerlabs_mlflow_names():
+    assert R.mlflow_metric_name("test/acc@5_y20-inf") == "test/acc_at_5_y20-inf"
+    assert R.mlflow_metric_name("val/acc@1") == "val/acc_at_1"
 
 
 # --------------------------------------------------------------------------- tables
