@@ -255,3 +255,17 @@ def test_udacity_sim_file_name_clock():
     b = image_timestamp_s("C:\\x\\IMG\\left_2016_12_01_13_30_49_004.jpg")
     assert b - a == pytest.approx(0.717)
     assert image_timestamp_s("frame_0001.jpg") is None
+
+
+def test_udacity_problems_name_the_sequence_they_belong_to_in_split_folders(tmp_path):
+    for i, split in enumerate(("train", "val", "test")):
+        write_udacity_recording(tmp_path / split / f"HMB_{i}", 6, seed=i, shuffle=False)
+    csv = tmp_path / "train" / "HMB_0" / "interpolated.csv"
+    lines = csv.read_text().splitlines()
+    row = lines[8].split(",")  # a center_camera row (after the header and 6 left rows)
+    row[6] = "abc"
+    lines[8] = ",".join(row)
+    csv.write_text("\n".join(lines) + "\n")
+    scan = read_udacity(tmp_path)
+    (problem,) = scan.problems
+    assert problem.sequence == "train/HMB_0" == scan.splits["train"][0].name  # so skip can drop it

@@ -440,38 +440,18 @@ def test_cli_user_errors_exit_2_with_one_line(store, tmp_path, args, message):
 @pytest.mark.slow
 def test_smoke_experiment_then_report_prints_its_rows(tmp_path, sim_root):
     """The real thing, end to end: a smoke-budget sweep of table 2, then its report."""
-    import os
-    import subprocess
-    import sys
-
-    env = {**os.environ, "STEERLAB_ROOT": str(tmp_path)}
-    env.pop("MLFLOW_TRACKING_URI", None)
-    train = subprocess.run(
-        [
-            sys.executable,
-            "-m",
-            "steerlab.train",
-            "-m",
-            "experiment=table2",
-            "budget=smoke",
-            f"dataset.root={sim_root}",
-            "dataset.progress=false",
-        ],
-        cwd=tmp_path,
-        env=env,
-        capture_output=True,
-        text=True,
+    train = run_command(
+        "train",
+        tmp_path,
+        "-m",
+        "experiment=table2",
+        "budget=smoke",
+        f"dataset.root={sim_root}",
+        "dataset.progress=false",
         timeout=900,
     )
     assert train.returncode == 0, train.stderr[-3000:]
-    rep = subprocess.run(
-        [sys.executable, "-m", "steerlab.report", "experiment=table2"],
-        cwd=tmp_path,
-        env=env,
-        capture_output=True,
-        text=True,
-        timeout=300,
-    )
+    rep = run_command("report", tmp_path, "experiment=table2", timeout=300)
     assert rep.returncode == 0, rep.stderr[-3000:]
     for row in ("| RGB |", "| RGB + orientations |", "(n=3)"):
         assert row in rep.stdout, rep.stdout

@@ -198,7 +198,8 @@ class SteeringDataModule(L.LightningDataModule):
             )
 
     def prepare_data(self) -> None:
-        self._build()
+        if self.cache is None:  # Lightning calls it again in fit(); the cache is already open
+            self._build()
 
     def setup(self, stage: str | None = None) -> None:
         if self.cache is not None:

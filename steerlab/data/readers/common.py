@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Iterable
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -116,17 +117,26 @@ def check_split_ratios(ratios) -> tuple[float, float, float]:
     return out  # type: ignore[return-value]
 
 
+def move_to_split(seqs: list[Sequence], split: str, problems: list[Problem]) -> None:
+    """Put ``seqs`` in ``split``, named ``<split>/<name>``; their problems follow the new names."""
+    renames = {}
+    for seq in seqs:
+        renames[seq.name] = f"{split}/{seq.name}"
+        seq.split, seq.name = split, renames[seq.name]
+    problems[:] = [replace(p, sequence=renames.get(p.sequence, p.sequence)) for p in problems]
+
+
 def assign_splits(
-    groups: dict[str, list[Sequence]], ratios: tuple[float, float, float], seed: int
+    groups: dict[str, list[Sequence]],
+    ratios: tuple[float, float, float],
+    seed: int,
+    problems: list[Problem],
 ) -> dict[str, list[Sequence]]:
     """Whole groups (a recording and its cameras, or a chunk) to splits by a seeded ratio."""
     out: dict[str, list[Sequence]] = {s: [] for s in SPLITS}
     for split, names in split_by_ratio(list(groups), ratios, seed).items():
-        for name in names:
-            for seq in groups[name]:
-                seq.split = split
-                seq.name = f"{split}/{seq.name}"
-                out[split].append(seq)
+        out[split] = [seq for name in names for seq in groups[name]]
+        move_to_split(out[split], split, problems)
     return out
 
 

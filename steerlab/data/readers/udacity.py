@@ -20,6 +20,7 @@ seeded ratio (into train and val only when an evaluation folder provides the tes
 from __future__ import annotations
 
 import csv
+import functools
 import math
 from pathlib import Path
 
@@ -32,6 +33,7 @@ from steerlab.data.readers.common import (
     assign_splits,
     camera_from_options,
     check_split_ratios,
+    move_to_split,
     new_scan,
     root_missing,
     split_dirs_if_any,
@@ -81,6 +83,7 @@ def read_udacity(
     scan = new_scan(root, calibration)
     problems = scan.problems
 
+    @functools.cache  # one camera per image size (reads the calibration file once)
     def camera(width: int, height: int):
         return camera_from_options(calibration, hfov_deg, width, height)
 
@@ -90,9 +93,9 @@ def read_udacity(
     if split_dirs is not None:
         for split, folder in split_dirs.items():
             for rec in _recordings(folder):
-                for seq in _read_recording(rec, cams, offsets, problems, scan.files):
-                    seq.split, seq.name = split, f"{split}/{seq.name}"
-                    scan.splits[split].append(seq)
+                seqs = _read_recording(rec, cams, offsets, problems, scan.files)
+                move_to_split(seqs, split, problems)
+                scan.splits[split] += seqs
     else:
         recordings = _recordings(root)
         if not recordings:
@@ -109,16 +112,9 @@ def read_udacity(
                 groups[rec.name] = seqs
         if evaluation:
             ratios = (ratios[0], ratios[1], 0.0)
-        scan.splits = assign_splits(groups, ratios, split_seed)
-        for seq in evaluation:
-            seq.split, seq.name = "test", f"test/{seq.name}"
-            scan.splits["test"].append(seq)
-        # problems were recorded under the recording-level names; re-address them
-        renamed = {s.name.split("/", 1)[1]: s.name for s in scan.sequences}
-        problems[:] = [
-            Problem(p.path, p.message, p.line, renamed.get(p.sequence, p.sequence), p.frames)
-            for p in problems
-        ]
+        scan.splits = assign_splits(groups, ratios, split_seed, problems)
+        move_to_split(evaluation, "test", problems)
+        scan.splits["test"] += evaluation
     for seq in scan.sequences:
         seq.intrinsics, seq.distortion = camera(seq.intrinsics.width, seq.intrinsics.height)
         seq.crop = crop

@@ -121,12 +121,7 @@ def read_udacity_sim(
     groups: dict[str, list[Sequence]] = {}
     for rec in recordings:
         groups.update(read(rec, ""))
-    scan.splits = assign_splits(groups, ratios, split_seed)
-    renamed = {s.name.split("/", 1)[1]: s.name for s in scan.sequences}
-    problems[:] = [
-        Problem(p.path, p.message, p.line, renamed.get(p.sequence, p.sequence), p.frames)
-        for p in problems
-    ]
+    scan.splits = assign_splits(groups, ratios, split_seed, problems)
     return scan
 
 
