@@ -3,11 +3,13 @@
 #                             [tracking_uri=URI] [out=DIR] [partial=true] [summary_run=false]
 # Reads the training runs of an experiment (conf/experiment/<name>.yaml) from MLflow and writes
 # the paper's table (accuracy at 5 deg, SD) and an extended table as Markdown, LaTeX and CSV,
-# the figures (PNG) and one self-contained HTML page to `out`, prints the paper table, and logs
-# everything to a summary run named `report` in the same MLflow experiment (replacing the
-# previous summary run of the same selection). Missing, failed or unfinished runs are listed
-# and their cells say so; a bad option, an unknown experiment or an experiment without
-# training runs exits 2 with one `steerlab: error:` line.
+# for experiments whose runs drove in closed loop (closed_loop, camera_shift) also the
+# closed-loop table (open-loop accuracy beside autonomy, interventions/km, lateral offset, ...),
+# the figures (PNG) and one self-contained HTML page to `out`, prints the paper table (and the
+# closed-loop table), and logs everything to a summary run named `report` in the same MLflow
+# experiment (replacing the previous summary run of the same selection). Missing, failed or
+# unfinished runs are listed and their cells say so; a bad option, an unknown experiment or an
+# experiment without training runs exits 2 with one `steerlab: error:` line.
 #
 # `experiment`, `budget` and `dataset` are also config groups of the training command, so on
 # the command line they are read by steerlab.report.main and stored under `report.` here.
@@ -18,7 +20,7 @@ defaults:
   - _self_
 
 report:
-  experiment: ???    # table1 | table2 | table3 (a file in conf/experiment/)
+  experiment: ???    # table1 | table2 | table3 | closed_loop | camera_shift (conf/experiment/)
   budget: null       # the runs' budget tag (smoke | standard | paper | - for none); null = the
                      # only budget present (several present: an error listing them)
   dataset: null      # one data set name or a list, e.g. livi,pandora; null = all present

@@ -10,6 +10,7 @@ defaults:
   - logger: mlflow
   - callbacks: default
   - paths: default
+  - closed_loop: default   # closed_loop.enabled=true drives the model after testing it
   - hydra: default
   - optional experiment: null
   - optional budget: null          # smoke | standard | paper: data size and epochs

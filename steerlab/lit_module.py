@@ -43,6 +43,9 @@ class SteeringModule(L.LightningModule):
     after a linear warm-up over ``warmup_steps`` optimiser steps (0: none), which keeps Adam's
     first large steps from collapsing the un-normalised network to a constant prediction.
     ``eval_context``: LSTM context (frames) of evaluation predictions, or ``None`` for stateful.
+    ``preprocess``: how frames were prepared for the network (data set, crop, size,
+    interpolation, orientation normalisation, simulator config); stored in the checkpoint so
+    that ``steerlab.drive`` feeds a model exactly what it was trained on.
     """
 
     def __init__(
@@ -52,6 +55,7 @@ class SteeringModule(L.LightningModule):
         optimizer: dict | None = None,
         scheduler: dict | None = None,
         eval_context: int | None = 16,
+        preprocess: dict | None = None,
     ) -> None:
         super().__init__()
         self.save_hyperparameters(logger=False)

@@ -69,3 +69,55 @@ def plot_steering_distribution(
     fig.savefig(out, dpi=110)
     plt.close(fig)
     return Path(out)
+
+
+def plot_trajectory(world, results: dict, out: Path, title: str = "") -> Path:
+    """Top-down view of drives on one road: road edges, the planned path, obstacles, and each
+    policy's trajectory (``results``: name -> ``EpisodeResult``) with its interventions."""
+    road, scene = world.road, world.scene
+    s_all = np.concatenate([r.s_m for r in results.values() if r.s_m.size] or [np.zeros(1)])
+    lo, hi = float(s_all.min()) - 10, float(s_all.max()) + 10
+    s = np.arange(max(lo, 0.0), min(hi, road.length_m), 1.0)
+    fig, ax = plt.subplots(figsize=(9, 6))
+    half = scene.section.asphalt_half_m
+    for off, style in ((-half, "k-"), (half, "k-"), (0.0, "k:")):
+        pts = np.array([road.point_at(v, off) for v in s])
+        ax.plot(pts[:, 0], pts[:, 1], style, lw=0.8)
+    plan = np.array([road.point_at(v, scene.plan(v)) for v in s])
+    ax.plot(plan[:, 0], plan[:, 1], "--", color="0.5", lw=1, label="planned path")
+    for o in scene.obstacles:
+        if not lo - 20 <= o.s_m <= hi:
+            continue
+        x, y, th = scene.obstacle_pose(o)
+        c, sn = np.cos(th), np.sin(th)
+        a, b = o.length_m / 2, o.width_m / 2
+        corners = np.array([[-a, -b], [a, -b], [a, b], [-a, b], [-a, -b]])
+        ax.fill(
+            x + corners[:, 0] * c - corners[:, 1] * sn,
+            y + corners[:, 0] * sn + corners[:, 1] * c,
+            color="tab:orange",
+            alpha=0.8,
+        )
+    for name, r in results.items():
+        (line,) = ax.plot(r.x_m, r.y_m, lw=1.3, label=f"{name} ({r.interventions} interventions)")
+        for frame, kind in r.events:
+            f = min(frame, r.x_m.size - 1)
+            ax.plot(
+                r.x_m[f],
+                r.y_m[f],
+                "x" if kind == "lane" else "o",
+                color=line.get_color(),
+                ms=8,
+                mew=2,
+            )
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.invert_yaxis()  # world y points south: keep north up
+    ax.set_xlabel("x (m, east)")
+    ax.set_ylabel("y (m, south)")
+    ax.set_title(title or "trajectories (x: lane departure, o: collision)")
+    ax.legend(loc="best", fontsize=8)
+    fig.tight_layout()
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out, dpi=110)
+    plt.close(fig)
+    return out

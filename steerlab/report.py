@@ -4,6 +4,7 @@ Command line (Hydra, ``conf/report.yaml``)::
 
     python -m steerlab.report experiment=table1 [budget=standard] [dataset=livi|[livi,pandora]]
                               [tracking_uri=URI] [out=DIR] [partial=true] [summary_run=false]
+    python -m steerlab.report experiment=closed_loop      # or camera_shift: + the closed-loop table
 
 Library (plain Python, e.g. in a notebook)::
 
@@ -14,6 +15,8 @@ Library (plain Python, e.g. in a notebook)::
 What is expected comes from the experiment's config, ``conf/experiment/<name>.yaml``: the sweep
 grid ``hydra.sweeper.params`` (e.g. ``loss: mae,mse,steeringloss,steeringloss2`` and
 ``seed: 0,1,2``) and the groups it fixes (``override /fusion: none``); see ``expected_grid``.
+A grid sweeps ``loss`` or ``fusion`` (table1..3, camera_shift) or both (closed_loop: one row per
+combination, the first key written the outer loop, labelled e.g. "RGB · SteeringLoss2").
 The runs are those of the MLflow experiment named by its ``task_name`` whose tags (``dataset``,
 ``loss``, ``fusion``, ``seed``, ``budget``, ``experiment``) place them in that grid.
 
@@ -42,9 +45,16 @@ Rules (they never average silently over what happened to finish):
   MLflow experiment, with the paper table as an MLflow table (``paper_table.json``). A report
   of the same selection deletes the previous summary run first (MLflow's soft delete; ``mlflow
   gc`` purges it), so there is one summary run per selection. ``load_runs`` ignores these runs.
+* The closed-loop table (``closed_loop_table``) exists when the selected runs drove (metric
+  ``drive/overall/autonomy``, logged by ``steerlab.train`` with ``closed_loop.enabled=true``):
+  per grid row the open-loop val/test acc@5 (%) and test MAE (deg) beside the closed-loop
+  autonomy (%), interventions/km, mean and max |lateral| (m), collisions, whiteness (deg/s) and
+  the autonomy of each driven scenario, with the same cell rules; reference rows: the expert
+  driver, zero steering (``drive/expert/...``, ``drive/zero/...``) and the all-zeros baseline.
 
-Files written to ``out``: ``paper_table.{md,tex,csv}``, ``extended_table.{md,tex,csv}`` (CSV in
-long form: one line per cell with mean, std, n, expected, status and paper value), ``runs.csv``
+Files written to ``out``: ``paper_table.{md,tex,csv}``, ``extended_table.{md,tex,csv}``,
+``closed_loop_table.{md,tex,csv}`` (only when there is one; CSV in long form: one line per cell
+with mean, std, n, expected, status and paper value), ``runs.csv``
 (every expected run and its status), ``trace_<dataset>.png``, ``steering_distribution.png`` and
 ``report.html`` (self-contained: figures as ``data:`` URIs, inline CSS, no scripts, opens
 offline). ``html_dom_ids`` lists the element ids a browser test can look for.
@@ -143,7 +153,22 @@ ROW_LABELS = {
     },
     "fusion": {"none": "none (RGB)"},
 }
-EXPERIMENT_ROW_LABELS = {"table2": {"none": "RGB", "input": "RGB + orientations"}}
+#: the parts of a row label where a grid sweeps both loss and fusion ("RGB · SteeringLoss2")
+COMBINED_LABELS = {
+    "loss": ROW_LABELS["loss"],
+    "fusion": {
+        "none": "RGB",
+        "input": "orientations at input",
+        **{f"conv{k}": f"orientations after conv{k}" for k in range(1, 6)},
+    },
+}
+EXPERIMENT_ROW_LABELS = {
+    "table2": {"none": "RGB", "input": "RGB + orientations"},
+    "camera_shift": COMBINED_LABELS["fusion"],
+}
+#: joins the parts of a two-key row: its label ("RGB · MAE") and its tag values ("none+mae")
+LABEL_JOIN = " · "
+ROW_JOIN = "+"
 
 # The paper's published values: Wan, Song, Lu, "Incorporating Orientations into End-to-end
 # Driving Model for Steering Control", Tables 1-3 (accuracy at 5 degrees in %, SD of the
@@ -235,9 +260,14 @@ def expected_grid(experiment: str, conf_dir: Path = CONF_DIR) -> dict[str, Any]:
     """What ``python -m steerlab.train -m experiment=<experiment>`` runs, from its config file.
 
     Returns ``{"experiment", "mlflow_experiment" (its task_name), "title" (the file's first
-    comment), "row_key" ("loss" or "fusion"), "rows" (tag values, in sweep order), "labels"
-    (row -> display name), "seeds" (ints), "fixed" (the other group's tag value, e.g.
-    {"fusion": "none"}), "datasets" (tag values if the sweep names data sets, else None)}``.
+    comment), "row_keys" (the swept groups, as written: ["loss"], ["fusion"] or, for
+    closed_loop, ["fusion", "loss"]), "row_key" (them joined by ``+``: "loss", "fusion",
+    "fusion+loss"), "rows" (row names, in sweep order: the tag value, or the tag values joined
+    by ``+`` for two keys, e.g. "none+steeringloss2"; the first key is the outer loop, as in
+    Hydra's basic sweeper), "row_tags" (row -> {group: tag value}), "labels" (row -> display
+    name, "RGB · SteeringLoss2" for two keys), "seeds" (ints), "fixed" (the tag value of a
+    group that is not swept, e.g. {"fusion": "none"}), "datasets" (tag values if the sweep
+    names data sets, else None)}``. A run is in row ``r`` when all of ``row_tags[r]`` match.
     """
     conf_dir = Path(conf_dir)
     check_choice("experiment", experiment, list_experiments(conf_dir))
@@ -263,20 +293,32 @@ def expected_grid(experiment: str, conf_dir: Path = CONF_DIR) -> dict[str, Any]:
     datasets = values.pop("dataset", None)
     if datasets is not None:
         datasets = [_tag_value(conf_dir, "dataset", d) for d in datasets]
-    if len(values) != 1 or next(iter(values)) not in ROW_GROUPS:
+    if not values or any(k not in ROW_GROUPS for k in values):
         raise ConfigError(
-            f"{path.name}: a report needs exactly one of {', '.join(ROW_GROUPS)} swept "
-            f"(besides seed and dataset); hydra.sweeper.params sweeps {sorted(values) or 'none'}"
+            f"{path.name}: a report needs {' and/or '.join(ROW_GROUPS)} swept (besides seed and "
+            f"dataset) and nothing else; hydra.sweeper.params sweeps {sorted(values) or 'none'}"
         )
-    row_key, options = next(iter(values.items()))
-    rows = [_tag_value(conf_dir, row_key, o) for o in options]
+    row_keys = list(values)
+    tag_values = [[_tag_value(conf_dir, k, o) for o in values[k]] for k in row_keys]
+    row_tags = {
+        ROW_JOIN.join(combo): dict(zip(row_keys, combo, strict=True))
+        for combo in itertools.product(*tag_values)
+    }
+    rows = list(row_tags)
     fixed = {
-        g: _tag_value(conf_dir, g, chosen[g]) for g in ROW_GROUPS if g != row_key and g in chosen
+        g: _tag_value(conf_dir, g, chosen[g]) for g in ROW_GROUPS if g not in values and g in chosen
     }
-    labels = {
-        r: EXPERIMENT_ROW_LABELS.get(experiment, {}).get(r) or ROW_LABELS[row_key].get(r) or r
-        for r in rows
-    }
+    if len(row_keys) == 1:
+        (row_key,) = row_keys
+        labels = {
+            r: EXPERIMENT_ROW_LABELS.get(experiment, {}).get(r) or ROW_LABELS[row_key].get(r) or r
+            for r in rows
+        }
+    else:
+        labels = {
+            r: LABEL_JOIN.join(COMBINED_LABELS[k].get(v) or v for k, v in row_tags[r].items())
+            for r in rows
+        }
     comments = [
         line.lstrip("#").strip()
         for line in text.splitlines()
@@ -286,8 +328,10 @@ def expected_grid(experiment: str, conf_dir: Path = CONF_DIR) -> dict[str, Any]:
         "experiment": experiment,
         "mlflow_experiment": str(doc.get("task_name", "train")),
         "title": comments[0] if comments else experiment,
-        "row_key": row_key,
+        "row_keys": row_keys,
+        "row_key": ROW_JOIN.join(row_keys),
         "rows": rows,
+        "row_tags": row_tags,
         "labels": labels,
         "seeds": seeds,
         "fixed": fixed,
@@ -297,6 +341,19 @@ def expected_grid(experiment: str, conf_dir: Path = CONF_DIR) -> dict[str, Any]:
 
 def _grid(experiment: str | dict[str, Any]) -> dict[str, Any]:
     return expected_grid(experiment) if isinstance(experiment, str) else experiment
+
+
+def row_tags(grid: dict[str, Any], row: str) -> dict[str, str]:
+    """The tags a run of grid row ``row`` carries for the swept groups (``{"loss": "mae"}``,
+    ``{"fusion": "none", "loss": "mae"}``)."""
+    if "row_tags" in grid:
+        return dict(grid["row_tags"][row])
+    return {grid["row_key"]: row}
+
+
+def _row_header(grid: dict[str, Any]) -> str:
+    """The header of a table's row-label column: ``loss``, ``fusion``, ``fusion · loss``."""
+    return LABEL_JOIN.join(grid.get("row_keys") or [grid["row_key"]])
 
 
 # --------------------------------------------------------------------------- reading MLflow
@@ -454,7 +511,7 @@ def dataset_label(name: str) -> str:
 
 def run_label(grid: dict[str, Any], dataset: str, row: str, seed: int) -> str:
     """The run name ``steerlab.train`` gives that run: ``<dataset>-<loss>-<fusion>-s<seed>``."""
-    key = {**grid["fixed"], grid["row_key"]: row}
+    key = {**grid["fixed"], **row_tags(grid, row)}
     return f"{dataset}-{key.get('loss', '?')}-{key.get('fusion', '?')}-s{seed}"
 
 
@@ -527,9 +584,10 @@ def _outside_grid(grid: dict[str, Any], run: Any) -> str:
     for key, value in grid["fixed"].items():
         if getattr(run, key) != value:
             return f"{key}={getattr(run, key)}, the experiment fixes {key}={value}"
-    row = getattr(run, grid["row_key"])
-    if row not in grid["rows"]:
-        return f"{grid['row_key']}={row} is not in the grid"
+    keys = list(row_tags(grid, grid["rows"][0])) if grid["rows"] else []
+    found = {k: getattr(run, k) for k in keys}
+    if not any(row_tags(grid, r) == found for r in grid["rows"]):
+        return ", ".join(f"{k}={v}" for k, v in found.items()) + " is not in the grid"
     if pd.isna(run.seed) or int(run.seed) not in grid["seeds"]:
         return f"seed={run.seed} is not in the grid"
     if grid["datasets"] and run.dataset not in grid["datasets"]:
@@ -539,10 +597,12 @@ def _outside_grid(grid: dict[str, Any], run: Any) -> str:
 
 def _status(grid: dict, runs: pd.DataFrame, datasets: list[str]) -> tuple[pd.DataFrame, list]:
     lines, notes = [], []
-    key = grid["row_key"]
     for dataset, row, seed in itertools.product(datasets, grid["rows"], grid["seeds"]):
         label = run_label(grid, dataset, row, seed)
-        mine = runs[(runs["dataset"] == dataset) & (runs[key] == row) & (runs["seed"] == seed)]
+        keep = (runs["dataset"] == dataset) & (runs["seed"] == seed)
+        for key, value in row_tags(grid, row).items():
+            keep &= runs[key] == value
+        mine = runs[keep]
         line = {"dataset": dataset, "row": row, "seed": seed, "run_name": label}
         if mine.empty:
             lines.append({**line, "status": "missing", "mlflow_status": "", "run_id": None})
@@ -685,12 +745,45 @@ class ReportTable:
         raise KeyError(key)
 
 
+def _leaf(metric: str) -> str:
+    """The metric's own name without its stage/policy prefix (``drive/overall/autonomy`` ->
+    ``autonomy``, ``val/acc@5`` -> ``acc@5``)."""
+    return metric.rsplit("/", 1)[-1]
+
+
+def _is_percent(metric: str) -> bool:
+    leaf = _leaf(metric)
+    return leaf.startswith("acc") or leaf == "autonomy"
+
+
+#: units of the closed-loop metrics (``steerlab.closed_loop.METRIC_KEYS``) as displayed
+DRIVE_UNITS = {
+    "km": "km",
+    "interventions": "count",
+    "interventions_per_km": "1/km",
+    "autonomy": "%",
+    "mean_abs_lateral_m": "m",
+    "max_abs_lateral_m": "m",
+    "collisions": "count",
+    "lane_departures": "count",
+    "whiteness_deg_s": "deg/s",
+    "elapsed_s": "s",
+}
+
+
 def _unit(metric: str) -> str:
-    return "%" if metric.startswith("acc") else "deg"
+    if _is_percent(metric):
+        return "%"
+    return DRIVE_UNITS.get(_leaf(metric), "deg") if metric.startswith("drive/") else "deg"
 
 
 def _fmt(metric: str, value: float) -> str:
-    return f"{value:.1f}" if metric.startswith("acc") else f"{value:.2f}"
+    """Accuracy and autonomy (%) with 1 decimal, metres with 3, everything else with 2."""
+    if _is_percent(metric):
+        return f"{value:.1f}"
+    if _unit(metric) == "m":
+        return f"{value:.3f}"
+    return f"{value:.2f}"
 
 
 def _paper_text(metric: str, value: float | None) -> str:
@@ -705,7 +798,7 @@ def _values(runs: pd.DataFrame, name: str, metric: str) -> list[float]:
     col = mlflow_metric_name(f"{name}/{metric}") if name else mlflow_metric_name(metric)
     if col not in runs:
         return []
-    scale = 100.0 if metric.startswith("acc") else 1.0
+    scale = 100.0 if _is_percent(metric) else 1.0
     v = pd.to_numeric(runs[col], errors="coerce").to_numpy(dtype=float)
     return [float(x) * scale for x in v if np.isfinite(x)]
 
@@ -719,7 +812,11 @@ def _stats_cell(metric: str, values: list[float], status: str, expected: int) ->
     return Cell(f"{text} (n={len(values)})", status, mean, std, len(values), expected)
 
 
-def _grid_cell(sel: Selection, dataset: str, row: str, metric: str, partial: bool) -> Cell:
+def _grid_cell(
+    sel: Selection, dataset: str, row: str, metric: str, partial: bool, prefix: str = "test"
+) -> Cell:
+    """The cell of a grid row: ``prefix/metric`` (``prefix=""``: ``metric`` is the whole name)
+    over the row's seeds, or ``k/n seeds`` / ``missing``."""
     st = sel.status[(sel.status["dataset"] == dataset) & (sel.status["row"] == row)]
     expected = len(st)
     finished = int((st["status"] == "finished").sum())
@@ -728,7 +825,8 @@ def _grid_cell(sel: Selection, dataset: str, row: str, metric: str, partial: boo
         if present == 0:
             return Cell("missing", "missing", expected=expected)
         return Cell(f"{finished}/{expected} seeds", "incomplete", n=0, expected=expected)
-    cell = _stats_cell(metric, _values(sel.chosen(dataset, row), "test", metric), "ok", expected)
+    values = _values(sel.chosen(dataset, row), prefix, metric)
+    cell = _stats_cell(metric, values, "ok", expected)
     if finished < expected:
         cell.text += f" [{finished}/{expected} seeds]"
         cell.status = "partial"
@@ -776,7 +874,7 @@ def _paper_table(sel: Selection, partial: bool) -> ReportTable:
         "paper",
         grid["experiment"],
         grid["title"],
-        [grid["row_key"]],
+        [_row_header(grid)],
         cols,
         rows,
         [CELL_NOTE, PAPER_NOTE],
@@ -813,10 +911,146 @@ def _extended_table(sel: Selection, partial: bool) -> ReportTable:
         "extended",
         grid["experiment"],
         grid["title"],
-        ["data set", grid["row_key"]],
+        ["data set", _row_header(grid)],
         cols,
         rows,
         [CELL_NOTE],
+        sel.problems,
+    )
+
+
+# --------------------------------------------------------------------------- closed loop
+#: the metric whose presence makes a closed-loop table (``steerlab.train`` with
+#: ``closed_loop.enabled=true`` logs it)
+DRIVE_MARKER = "drive/overall/autonomy"
+#: the simulator's driving scenarios in the order of ``conf/closed_loop/default.yaml``
+DRIVE_SCENARIOS = ("highway", "rural", "urban", "obstacles")
+#: ``drive/<x>/...`` that are not scenarios of the model's driving
+DRIVE_NOT_SCENARIOS = ("overall", "expert", "zero")
+#: the closed-loop table's columns: (key, metric (steerlab name), header, source)
+#: source: "open" (a stage metric of the model), "drive" (``drive/overall/<m>`` of the model)
+CLOSED_LOOP_OPEN = (
+    ("val:acc@5", "val/acc@5", "val acc@5 (%)"),
+    ("test:acc@5", "test/acc@5", "test acc@5 (%)"),
+    ("test:mae", "test/mae", "test MAE (deg)"),
+)
+CLOSED_LOOP_DRIVE = (
+    ("autonomy", "autonomy (%)"),
+    ("interventions_per_km", "interventions/km"),
+    ("mean_abs_lateral_m", "mean |lateral| (m)"),
+    ("max_abs_lateral_m", "max |lateral| (m)"),
+    ("collisions", "collisions"),
+    ("whiteness_deg_s", "whiteness (deg/s)"),
+)
+CLOSED_LOOP_NOTE = (
+    "Cells: mean ± std over seeds (sample std, ddof=1; no std when n=1), n = values averaged; "
+    "'k/n seeds': only k of the n expected runs finished; 'missing': no run (see the list). "
+    "Open loop: val acc@5 on the validation split (its cameras), test acc@5 and MAE on the test "
+    "split (%: share of frames with |error| < 5 deg; deg). Closed loop, the tested weights "
+    "driving held-out roads (through the test camera): autonomy = 1 - interventions x 6 s / "
+    "elapsed time, in % (overall and per scenario); interventions (lane departures and "
+    "collisions) per km driven; mean and max |distance from the planned path|, m; collisions "
+    "per run (the count summed over its episodes), mean over seeds; whiteness: RMS rate of "
+    "change of the steering, deg/s. "
+    "Reference rows: the expert driver and zero steering on the same roads "
+    "(drive/expert, drive/zero), the all-zeros baseline on the test split (baseline_zero); "
+    "each averaged over all finished runs."
+)
+
+
+def _drive_columns(runs: pd.DataFrame) -> list[str]:
+    """The MLflow columns of ``runs`` that hold a value."""
+    return [c for c in runs.columns if str(c).startswith("drive/") and runs[c].notna().any()]
+
+
+def has_drive_metrics(runs: pd.DataFrame) -> bool:
+    """Whether any of ``runs`` has a closed-loop metric (``drive/overall/autonomy``)."""
+    col = mlflow_metric_name(DRIVE_MARKER)
+    return col in runs and bool(pd.to_numeric(runs[col], errors="coerce").notna().any())
+
+
+def driven_scenarios(runs: pd.DataFrame) -> list[str]:
+    """The scenarios the runs' models drove (``drive/<scenario>/autonomy``), the simulator's
+    order first, others after in alphabetical order."""
+    found = set()
+    for col in _drive_columns(runs):
+        parts = str(col).split("/")
+        if len(parts) == 3 and parts[2] == "autonomy" and parts[1] not in DRIVE_NOT_SCENARIOS:
+            found.add(parts[1])
+    return [s for s in DRIVE_SCENARIOS if s in found] + sorted(found - set(DRIVE_SCENARIOS))
+
+
+def closed_loop_table(
+    experiment: str | dict[str, Any],
+    runs: pd.DataFrame,
+    *,
+    budget: str | None = None,
+    datasets: Sequence[str] | None = None,
+    partial: bool = False,
+) -> ReportTable | None:
+    """The closed-loop table (name ``closed_loop``), or None when none of the selected runs
+    drove (no ``drive/overall/autonomy``, e.g. table1..3).
+
+    Per data set whose runs drove: one row per grid row with the open-loop ``val acc@5 (%)``,
+    ``test acc@5 (%)``, ``test MAE (deg)`` and the closed-loop ``autonomy (%)``,
+    ``interventions/km``, ``mean |lateral| (m)``, ``max |lateral| (m)``, ``collisions`` (per
+    run), ``whiteness (deg/s)`` and ``autonomy <scenario> (%)`` of each driven scenario (mean ±
+    std over seeds, the paper table's cell rules); then the reference rows ``expert driver``
+    (``drive/expert/...``), ``zero steering`` (``drive/zero/...``) and the open-loop
+    ``all-zeros baseline`` (``baseline_zero/...``), each over all finished runs.
+    """
+    return _closed_loop_table(select(experiment, runs, budget, datasets), partial)
+
+
+def _closed_loop_table(sel: Selection, partial: bool) -> ReportTable | None:
+    if not has_drive_metrics(sel.runs):
+        return None
+    grid = sel.grid
+    scenarios = driven_scenarios(sel.runs)
+    # (column, its metric in each reference row: {row key: steerlab name}); a grid row's cell
+    # is the column's metric
+    specs: list[tuple[Column, dict[str, str]]] = []
+    for key, metric, header in CLOSED_LOOP_OPEN:
+        specs.append((Column(key, metric, header), {"baseline": f"baseline_zero/{metric}"}))
+    drive = [(m, h, "overall") for m, h in CLOSED_LOOP_DRIVE]
+    drive += [("autonomy", f"autonomy {sc} (%)", sc) for sc in scenarios]
+    for m, header, where in drive:
+        metric = f"drive/{where}/{m}"
+        key = metric.removeprefix("drive/").replace("/", ":")
+        refs = {p: f"drive/{p}/{where}/{m}" for p in ("expert", "zero")}
+        specs.append((Column(key, metric, header), refs))
+    cols = [c for c, _ in specs]
+    references = (
+        ("expert", "expert driver"),
+        ("zero", "zero steering"),
+        ("baseline", "all-zeros baseline"),
+    )
+    rows = []
+    col = mlflow_metric_name(DRIVE_MARKER)
+    drove = sel.runs[pd.to_numeric(sel.runs[col], errors="coerce").notna()]
+    for d in [d for d in sel.datasets if (drove["dataset"] == d).any()]:
+        for r in grid["rows"]:
+            cells = {c.key: _grid_cell(sel, d, r, c.metric, partial, prefix="") for c in cols}
+            labels = [dataset_label(d), grid["labels"][r]]
+            rows.append(Row(f"closed_loop-{_slug(d)}-{_slug(r)}", r, labels, "run", cells, d))
+        done = sel.chosen(d)
+        for ref, label in references:
+            cells = {
+                c.key: _stats_cell(c.metric, _values(done, "", refs[ref]), "ref", 0)
+                if ref in refs
+                else Cell("-", "ref")
+                for c, refs in specs
+            }
+            row_id = f"closed_loop-{_slug(d)}-{ref}"
+            rows.append(Row(row_id, ref, [dataset_label(d), label], "baseline", cells, d))
+    return ReportTable(
+        "closed_loop",
+        grid["experiment"],
+        grid["title"],
+        ["data set", _row_header(grid)],
+        cols,
+        rows,
+        [CLOSED_LOOP_NOTE],
         sel.problems,
     )
 
@@ -876,9 +1110,11 @@ def to_latex(table: ReportTable) -> str:
     out += [f"\\begin{{tabular}}{{{spec}}}", r"\toprule"]
     out.append(" & ".join(_latex(h) for h in head) + r" \\")
     out.append(r"\midrule")
+    previous = None
     for row, cells in zip(table.rows, table.body(), strict=True):
-        if row.kind == "baseline":
+        if row.kind == "baseline" and previous != "baseline":
             out.append(r"\midrule")
+        previous = row.kind
         out.append(" & ".join(_latex(c) for c in cells) + r" \\")
     out += [r"\bottomrule", r"\end{tabular}"]
     return "\n".join(out) + "\n"
@@ -1061,14 +1297,21 @@ def _figure_id(name: str) -> str:
     return f"fig-{_slug(Path(name).stem)}"
 
 
+#: the id of the HTML section holding the closed-loop table
+CLOSED_LOOP_SECTION = "closed-loop"
+
+
 def html_report(
     paper: ReportTable,
     extended: ReportTable,
     figures: dict[str, Path],
     meta: dict[str, str] | None = None,
+    closed_loop: ReportTable | None = None,
 ) -> str:
-    """One self-contained HTML page: both tables, the problem list, the figures as ``data:``
-    URIs; inline CSS, no scripts, no external references (``html_dom_ids`` names its ids)."""
+    """One self-contained HTML page: the tables (the closed-loop table, when there is one, in
+    ``<section id="closed-loop">`` after the paper table), the problem list, the figures as
+    ``data:`` URIs; inline CSS, no scripts, no external references (``html_dom_ids`` names its
+    ids)."""
     esc = html.escape
     problems = paper.problems
     bad = [p for p in problems if p.kind in Problem.INCOMPLETE]
@@ -1097,6 +1340,13 @@ def html_report(
         )
         parts.append(f'<ul id="problems">{items}</ul>')
     parts += ["<h2>Paper table</h2>", _html_table(paper)]
+    if closed_loop is not None:
+        parts += [
+            f'<section id="{CLOSED_LOOP_SECTION}">',
+            "<h2>Closed-loop table</h2>",
+            _html_table(closed_loop),
+            "</section>",
+        ]
     parts += ["<h2>Extended table</h2>", _html_table(extended)]
     parts.append("<h2>Figures</h2>")
     for name, path in figures.items():
@@ -1111,12 +1361,20 @@ def html_report(
     return "\n".join(parts) + "\n"
 
 
-def html_dom_ids(paper: ReportTable, extended: ReportTable, figures: Iterable[str]) -> dict:
+def html_dom_ids(
+    paper: ReportTable,
+    extended: ReportTable,
+    figures: Iterable[str],
+    closed_loop: ReportTable | None = None,
+) -> dict:
     """The element ids ``html_report`` writes, for a (browser) test to look for::
 
     {"tables": ["paper-table", "extended-table"], "status": "report-status",
      "rows": {"paper-table": [...], "extended-table": [...]},  # <tr id=...>
      "figures": [...], "images": [...]}  # <figure id="fig-X">, <img id="img-X" src="data:...">
+
+    With a closed-loop table, "tables" and "rows" also hold ``closed_loop-table`` (after
+    ``paper-table``) and ``"sections": ["closed-loop"]`` names its ``<section>`` (else []).
 
     Rows carry ``class="run-row|baseline-row complete|incomplete"`` and ``data-row``; cells
     ``class="cell <status>"`` (``Cell.status``) with ``data-dataset`` and ``data-metric``;
@@ -1124,13 +1382,12 @@ def html_dom_ids(paper: ReportTable, extended: ReportTable, figures: Iterable[st
     ``<li class="problem <kind>">``.
     """
     figs = [_figure_id(n) for n in figures]
+    tables = [paper, extended] if closed_loop is None else [paper, closed_loop, extended]
     return {
-        "tables": [f"{paper.name}-table", f"{extended.name}-table"],
+        "tables": [f"{t.name}-table" for t in tables],
         "status": "report-status",
-        "rows": {
-            f"{paper.name}-table": [r.id for r in paper.rows],
-            f"{extended.name}-table": [r.id for r in extended.rows],
-        },
+        "rows": {f"{t.name}-table": [r.id for r in t.rows] for t in tables},
+        "sections": [] if closed_loop is None else [CLOSED_LOOP_SECTION],
         "figures": figs,
         "images": [f"img-{f[4:]}" for f in figs],
     }
@@ -1153,10 +1410,12 @@ def log_summary_run(
     table: ReportTable,
     selection: str,
     tags: dict[str, str] | None = None,
+    tables: Iterable[ReportTable] = (),
 ) -> str:
     """Log ``files`` and ``table`` (``paper_table.json``, an MLflow table) to a new run named
     ``report`` (tags ``steerlab.report=true``, ``steerlab.report.selection=<selection>``) in the
-    MLflow experiment, after deleting the earlier summary runs of the same selection.
+    MLflow experiment, after deleting the earlier summary runs of the same selection; each of
+    ``tables`` (e.g. the closed-loop table) too, as ``<name>_table.json``.
     Returns the new run's id."""
     from mlflow.entities import Param
 
@@ -1183,6 +1442,8 @@ def log_summary_run(
         for path in files:
             client.log_artifact(run_id, str(path))
         client.log_table(run_id, data=table.frame(), artifact_file="paper_table.json")
+        for extra in tables:
+            client.log_table(run_id, data=extra.frame(), artifact_file=f"{extra.name}_table.json")
     except Exception:
         client.set_terminated(run_id, "FAILED")
         raise
@@ -1203,6 +1464,8 @@ class Report:
     tracking_uri: str
     out: Path
     summary_run_id: str | None = None
+    #: the closed-loop table; None when no run drove (``closed_loop_table``)
+    closed_loop: ReportTable | None = None
 
     @property
     def complete(self) -> bool:
@@ -1214,7 +1477,7 @@ class Report:
 
     def dom_ids(self) -> dict:
         """The element ids of ``report.html`` (see ``html_dom_ids``)."""
-        return html_dom_ids(self.paper, self.extended, self.figures)
+        return html_dom_ids(self.paper, self.extended, self.figures, self.closed_loop)
 
 
 def make_report(
@@ -1247,11 +1510,13 @@ def make_report(
             + (f" ({outside} runs outside it, e.g. {sel.problems[-1]})" if outside else "")
         )
     paper, extended = _paper_table(sel, partial), _extended_table(sel, partial)
+    closed_loop = _closed_loop_table(sel, partial)
+    tables = [paper, extended] if closed_loop is None else [paper, extended, closed_loop]
 
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     files: list[Path] = []
-    for table in (paper, extended):
+    for table in tables:
         for ext, text in (("md", to_markdown(table)), ("tex", to_latex(table))):
             path = out / f"{table.name}_table.{ext}"
             path.write_text(text)
@@ -1282,9 +1547,9 @@ def make_report(
         "generated": datetime.now(UTC).strftime("%Y-%m-%d %H:%M UTC"),
     }
     page = out / "report.html"
-    page.write_text(html_report(paper, extended, figures, meta), encoding="utf-8")
+    page.write_text(html_report(paper, extended, figures, meta, closed_loop), encoding="utf-8")
     files.append(page)
-    report = Report(sel, paper, extended, figures, files, uri, out)
+    report = Report(sel, paper, extended, figures, files, uri, out, closed_loop=closed_loop)
     if summary_run:
         selection = f"budget={sel.budget};datasets={','.join(datasets) if datasets else 'all'}"
         report.summary_run_id = log_summary_run(
@@ -1294,12 +1559,14 @@ def make_report(
             paper,
             selection,
             tags={"experiment": experiment, "budget": sel.budget or "-"},
+            tables=[] if closed_loop is None else [closed_loop],
         )
     return report
 
 
 def summary_text(report: Report) -> str:
-    """What the command prints: the paper table, what is incomplete, where the files went."""
+    """What the command prints: the paper table (and the closed-loop table, when there is
+    one), what is incomplete, where the files went."""
     sel = report.selection
     n_done = int((sel.status["status"] == "finished").sum())
     lines = [
@@ -1309,6 +1576,9 @@ def summary_text(report: Report) -> str:
         "",
         to_markdown(report.paper, problems=False).rstrip(),
     ]
+    if report.closed_loop is not None:
+        closed = to_markdown(report.closed_loop, problems=False).rstrip()
+        lines += ["", "Closed-loop table:", "", closed]
     bad = [p for p in report.problems if p.kind in Problem.INCOMPLETE]
     notes = [p for p in report.problems if p.kind not in Problem.INCOMPLETE]
     if bad:

@@ -79,7 +79,22 @@ def build_module(cfg: DictConfig) -> SteeringModule:
         optimizer=model.get("optimizer"),
         scheduler=model.get("scheduler"),
         eval_context=cfg.data.eval_context,
+        preprocess=preprocess_info(cfg),
     )
+
+
+def preprocess_info(cfg: DictConfig) -> dict:
+    """What the checkpoint must remember of the data: see ``SteeringModule``'s ``preprocess``."""
+    ds = OmegaConf.to_container(cfg.dataset, resolve=True)
+    return {
+        "dataset": ds.get("name"),
+        "crop": ds.get("crop"),
+        "height": int(cfg.data.height),
+        "width": int(cfg.data.width),
+        "interpolation": str(cfg.data.interpolation),
+        "orientation_norm": str(cfg.fusion.norm),
+        "sim": ds.get("sim") if ds.get("name") == "sim" else None,
+    }
 
 
 def _choice(group: str) -> str:
@@ -164,6 +179,8 @@ def train(cfg: DictConfig) -> dict[str, float]:
 
     if trainer.is_global_zero:
         _write_artifacts(cfg, trainer, module, dm, metrics, out_dir, name, mlflow)
+        if cfg.closed_loop.enabled:
+            metrics.update(_drive(cfg, module, out_dir, name, mlflow))
     log.info("data %.1fs, fit %.1fs, total %.1fs", t_data, t_fit, time.perf_counter() - t0)
     return metrics
 
@@ -230,6 +247,23 @@ def _write_artifacts(cfg, trainer, module, dm, metrics, out_dir, name, mlflow) -
     print(f"\nrun folder: {out_dir}")
     if mlflow is not None:
         print(f"MLflow: run {mlflow.run_id} ({name}) in {mlflow._tracking_uri}")
+
+
+def _drive(cfg, module, out_dir: Path, name: str, mlflow) -> dict[str, float]:
+    """Closed-loop driving of the tested (best) weights; metrics ``drive/...`` into the run."""
+    from steerlab.drive import drive_metrics, format_text, run_closed_loop
+
+    cl = OmegaConf.to_container(cfg.closed_loop, resolve=True)
+    t0 = time.perf_counter()
+    report = run_closed_loop(module.net, preprocess_info(cfg), cl, out_dir / "drive", name)
+    metrics = drive_metrics(report)
+    if mlflow is not None:
+        mlflow.log_metrics(metrics)
+        for path in report["artifacts"]:
+            mlflow.log_artifact(Path(path), "drive")
+    print(f"\nClosed loop ({time.perf_counter() - t0:.0f} s, {out_dir / 'drive'}):")
+    print(format_text(report))
+    return metrics
 
 
 @hydra.main(version_base="1.3", config_path=str(CONF_DIR), config_name="train")

@@ -1,8 +1,9 @@
 """An MLflow store filled with runs shaped like ``steerlab.train``'s, for the report tests.
 
 ``fill_store`` writes no checkpoints and trains nothing: each run gets the tags, a few params,
-the test/val/baseline metrics ``metrics_fn`` returns (steerlab names, '@' mapped to '_at_' as
-``steerlab.tracking`` does), and a small ``predictions/predictions_test.csv`` artifact.
+the test/val/baseline (and closed-loop ``drive/...``, see ``drive_metrics``) metrics
+``metrics_fn`` returns (steerlab names, '@' mapped to '_at_' as ``steerlab.tracking`` does), and
+a small ``predictions/predictions_test.csv`` artifact.
 """
 
 from __future__ import annotations
@@ -20,8 +21,9 @@ from mlflow.entities import Metric, Param, RunTag
 
 from steerlab.metric_names import mlflow_metric_name
 
-#: the fixed group of each paper experiment (what its ``override /group:`` sets)
-FIXED = {"loss": {"fusion": "none"}, "fusion": {"loss": "steeringloss2"}}
+#: the fixed group of each paper experiment (what its ``override /group:`` sets); a grid that
+#: sweeps both (closed_loop) fixes none
+FIXED = {"loss": {"fusion": "none"}, "fusion": {"loss": "steeringloss2"}, "fusion+loss": {}}
 
 
 _TEMPLATE: list[Path] = []
@@ -59,6 +61,22 @@ def split_frames(dataset: str, lengths: Sequence[int] = (30, 30)) -> list[tuple[
     return rows
 
 
+def drive_metrics(
+    model: dict[str, dict[str, float]],
+    expert: dict[str, dict[str, float]] | None = None,
+    zero: dict[str, dict[str, float]] | None = None,
+) -> dict[str, float]:
+    """Closed-loop metrics under the names ``steerlab.drive.drive_metrics`` gives them: each
+    argument maps ``"overall"`` or a scenario to ``{metric: value}``; the model's become
+    ``drive/<where>/<metric>``, the expert's ``drive/expert/<where>/<metric>``, zero steering's
+    ``drive/zero/<where>/<metric>``."""
+    out = {}
+    for prefix, by_where in (("drive", model), ("drive/expert", expert), ("drive/zero", zero)):
+        for where, values in (by_where or {}).items():
+            out.update({f"{prefix}/{where}/{k}": float(v) for k, v in values.items()})
+    return out
+
+
 def write_predictions(path: Path, frames: list[tuple[str, int, float]], gain: float, bias: float):
     """``predictions_test.csv`` as ``steerlab.evaluation.write_predictions_csv`` writes it."""
     with open(path, "w", newline="") as fh:
@@ -86,13 +104,18 @@ def fill_store(
     predictions: bool = True,
     start_ms: int = 1_700_000_000_000,
 ) -> dict[str, str]:
-    """Create one run per (dataset, row, seed) of ``grid`` (``{"loss": [...], "seed": [...]}``
-    or ``{"fusion": [...], "seed": [...]}``) in the MLflow experiment ``experiment``.
+    """Create one run per (dataset, row, seed) of ``grid`` (``{"loss": [...], "seed": [...]}``,
+    ``{"fusion": [...], "seed": [...]}``, or both groups: ``{"fusion": [...], "loss": [...],
+    "seed": [...]}``, the rows being their combinations, the first key outer) in the MLflow
+    experiment ``experiment``.
 
-    ``metrics_fn(run)`` gets ``{"dataset", "loss", "fusion", "seed", "row_index"}`` and returns
-    metrics by steerlab name (``test/acc@5``, ``baseline_zero/test/sd``, ...). Run names in
-    ``leave_out`` are not created, those in ``failed`` end FAILED, those in ``running`` stay
-    RUNNING. Returns ``{run name: run id}``. Runs start 1 s apart in grid order.
+    ``metrics_fn(run)`` gets ``{"dataset", "loss", "fusion", "seed", "row_index",
+    "index"}`` (``row_index``: the row's position in the grid; ``index``: each swept group's
+    position, e.g. ``{"fusion": 2, "loss": 1}``) and returns metrics by steerlab name
+    (``test/acc@5``, ``baseline_zero/test/sd``, ``drive/overall/autonomy``, ...; a value of
+    None is not logged). Run names in ``leave_out`` are not created, those in ``failed`` end
+    FAILED, those in ``running`` stay RUNNING. Returns ``{run name: run id}``. Runs start 1 s
+    apart in grid order.
     """
     client = MlflowClient(tracking_uri)
     exp = client.get_experiment_by_name(experiment)
@@ -101,13 +124,21 @@ def fill_store(
         exp_id = client.create_experiment(experiment, artifact_location=Path(root).as_uri())
     else:
         exp_id = exp.experiment_id
-    (row_key,) = [k for k in grid if k != "seed"]
-    fixed = fixed if fixed is not None else FIXED[row_key]
+    row_keys = [k for k in grid if k != "seed"]
+    fixed = fixed if fixed is not None else FIXED["+".join(row_keys)]
+    rows = list(itertools.product(*(enumerate(grid[key]) for key in row_keys)))
     ids: dict[str, str] = {}
-    combos = itertools.product(datasets, enumerate(grid[row_key]), grid["seed"])
+    combos = itertools.product(datasets, enumerate(rows), grid["seed"])
     with tempfile.TemporaryDirectory() as tmp:
         for k, (dataset, (i, row), seed) in enumerate(combos):
-            spec = {**fixed, row_key: row, "dataset": dataset, "seed": int(seed), "row_index": i}
+            spec = {
+                **fixed,
+                **{key: value for key, (_, value) in zip(row_keys, row, strict=True)},
+                "dataset": dataset,
+                "seed": int(seed),
+                "row_index": i,
+                "index": {key: j for key, (j, _) in zip(row_keys, row, strict=True)},
+            }
             name = run_name(dataset, spec["loss"], spec["fusion"], seed)
             if name in leave_out:
                 continue
@@ -136,6 +167,7 @@ def fill_store(
                 metrics=[
                     Metric(mlflow_metric_name(m), float(v), start_ms + 1000 * k, 0)
                     for m, v in metrics.items()
+                    if v is not None
                 ],
                 params=[Param(p, v) for p, v in params.items()],
                 tags=[RunTag("best_checkpoint", f"/outputs/multiruns/x/{k}/best.ckpt")],

@@ -277,7 +277,7 @@ def test_step_api_closed_loop_with_expert():
         assert st.on_road
         assert abs(world.lateral_offset_m) < 1.0
     assert st.time_s == pytest.approx(20.0)
-    assert 1.0 < st.speed_mps <= world.config.speed_mps_range[1] + 1e-6
+    assert 1.0 < st.speed_mps <= world.config.top_speed_mps() + 1e-6
     with pytest.raises(ValueError):
         world.step(float("nan"))
 

@@ -7,3 +7,8 @@ trainer:
 data:
   seq_len: 8
   num_workers: 0
+closed_loop:          # experiments that drive (closed_loop, camera_shift): a short drive
+  scenarios: [rural, obstacles]
+  episodes: 1
+  distance_m: 120.0
+  video_max_frames: 40

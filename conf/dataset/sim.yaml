@@ -8,6 +8,7 @@ on_bad_frame: error     # error: stop and list every problem | skip: drop bad fr
 crop: {top: 56, bottom: 128, left: 0, right: 320}
 # steerlab.sim.SimConfig fields (angles in degrees, lengths in metres, speeds in m/s)
 sim:
+  scenario: rural   # rural | highway | urban | obstacles | mixed (steerlab/sim/scenario.py)
   seed: 0
   n_train: 100
   n_val: 20
@@ -15,4 +16,7 @@ sim:
   frames_per_sequence: 80       # 8 s at 10 Hz; many short sequences = many roads and cameras
   principal_offset_frac: 0.03   # max |cx - centre| / width (and cy / height)
   hfov_deg_range: [50.0, 80.0]  # horizontal field of view per sequence, degrees
+  # a held-out camera for the test split and for driving (camera-shift experiments):
+  test_hfov_deg_range: null         # degrees, e.g. [85.0, 90.0]; null = as train/val
+  test_principal_shift_frac: null   # fixed (cx, cy) offset / (width, height), e.g. [0.08, 0.0]
   workers: 2   # processes generating sequences (does not change the data)

@@ -14,3 +14,8 @@ trainer:
 callbacks:
   progress_bar:
     refresh_rate: 0
+closed_loop:             # used by steerlab.drive and by training with closed_loop.enabled
+  scenarios: [rural, obstacles]
+  episodes: 1
+  distance_m: 120.0
+  video_max_frames: 40

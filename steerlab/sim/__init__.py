@@ -12,6 +12,9 @@ Typical use::
     generate_dataset(SimConfig(workers=2), Path("data/sim"))   # under `if __name__ == "__main__":`
     world = SimWorld(SimConfig(), seed=3)
     img = world.observe(); state = world.step(world.expert_steering())
+    SimWorld(SimConfig(scenario="obstacles"), seed=3).obstacles   # boxes the expert avoids
+
+Scenario presets (``SimConfig.scenario``): see ``steerlab.sim.scenario``.
 """
 
 from steerlab.sim.appearance import Appearance, sample_appearance
@@ -27,7 +30,16 @@ from steerlab.sim.generate import (
 )
 from steerlab.sim.render import Pose, Renderer
 from steerlab.sim.rig import CameraRig, default_rig, sample_rig
-from steerlab.sim.road import LANE_CENTRE_M, Road, RoadField, generate_road
+from steerlab.sim.road import (
+    LANE_CENTRE_M,
+    CrossSection,
+    Road,
+    RoadField,
+    RoadProfile,
+    generate_road,
+)
+from steerlab.sim.scenario import SCENARIO_CHOICES, SCENARIOS, Scenario
+from steerlab.sim.scene import Obstacle, Scene, SideRoad
 from steerlab.sim.vehicle import BicycleModel, VehicleState
 from steerlab.sim.world import SimWorld, WorldState, sequence_seed
 
@@ -38,11 +50,19 @@ __all__ = [
     "Appearance",
     "BicycleModel",
     "CameraRig",
+    "CrossSection",
     "ExpertDriver",
+    "Obstacle",
     "Pose",
     "Renderer",
     "Road",
     "RoadField",
+    "RoadProfile",
+    "SCENARIOS",
+    "SCENARIO_CHOICES",
+    "Scenario",
+    "Scene",
+    "SideRoad",
     "SimConfig",
     "SimWorld",
     "VehicleState",

@@ -25,6 +25,10 @@ class Appearance:
     ``track_darkness``: how much darker the worn wheel tracks of each lane are.
     ``marking_wear``: 1 = fresh paint. ``texture_strength``: 0 = flat colours (for tests).
     ``texture_seed``: where in the shared noise textures this sequence's ground samples.
+    ``weather``: the name it was drawn as (clear, overcast, dusk, wet). ``wetness``: 0 (dry)
+    .. 1: the asphalt mirrors the sky, most at grazing angles (glare). ``shadow_darkness``:
+    how much light a shadow takes away (0: overcast, none). ``tree_shadows``: cover of dappled
+    shadows of roadside trees on the ground (0: none).
     """
 
     sky_zenith: RGB = (0.30, 0.48, 0.80)
@@ -46,6 +50,10 @@ class Appearance:
     tint: RGB = (1.0, 1.0, 1.0)
     texture_strength: float = 1.0
     texture_seed: int = 0
+    weather: str = "clear"
+    wetness: float = 0.0
+    shadow_darkness: float = 0.45
+    tree_shadows: float = 0.0
 
     @classmethod
     def plain(cls) -> Appearance:
@@ -111,6 +119,62 @@ def sample_appearance(rng: np.random.Generator) -> Appearance:
         tint=tuple(float(t) for t in tint / tint.mean()),
         texture_strength=float(rng.uniform(0.7, 1.3)),
         texture_seed=int(rng.integers(2**31)),
+    )
+
+
+def sample_weather_appearance(
+    rng: np.random.Generator,
+    weights: tuple[float, float, float, float],
+    tree_shadow_prob: float = 0.0,
+) -> Appearance:
+    """A look for one sequence of a scenario: weather drawn from ``weights`` (clear, overcast,
+    dusk, wet), then ``sample_appearance``'s colours adjusted to it."""
+    from dataclasses import replace
+
+    names = ("clear", "overcast", "dusk", "wet")
+    p = np.asarray(weights, dtype=float)
+    weather = names[int(rng.choice(4, p=p / p.sum()))]
+    base = sample_appearance(rng)
+    trees = float(rng.uniform(0.3, 0.8)) if rng.random() < tree_shadow_prob else 0.0
+    if weather == "clear":
+        return replace(base, weather="clear", shadow_darkness=0.45, tree_shadows=trees)
+    if weather == "overcast":
+        g = rng.uniform(0.55, 0.75)
+        return replace(
+            base,
+            weather="overcast",
+            sky_zenith=(g * 0.94, g * 0.96, g),
+            sky_horizon=(min(g + 0.12, 0.95),) * 3,
+            fog_distance_m=float(rng.uniform(400.0, 1200.0)),
+            cloudiness=0.0,
+            shadow_darkness=0.12,
+            tree_shadows=0.0,
+        )
+    if weather == "dusk":
+        return replace(
+            base,
+            weather="dusk",
+            sky_zenith=(0.12, 0.16, 0.36),
+            sky_horizon=(0.95, 0.58, 0.32),
+            fog_distance_m=float(rng.uniform(700.0, 2000.0)),
+            brightness=float(rng.uniform(0.35, 0.6)),
+            tint=(1.15, 0.97, 0.82),
+            shadow_darkness=0.3,
+            tree_shadows=trees * 0.5,
+        )
+    g = rng.uniform(0.5, 0.7)
+    a = base.asphalt
+    return replace(
+        base,
+        weather="wet",
+        sky_zenith=(g * 0.93, g * 0.95, g),
+        sky_horizon=(min(g + 0.15, 0.95),) * 3,
+        fog_distance_m=float(rng.uniform(300.0, 900.0)),
+        cloudiness=0.0,
+        asphalt=(a[0] * 0.6, a[1] * 0.6, a[2] * 0.62),
+        wetness=float(rng.uniform(0.5, 1.0)),
+        shadow_darkness=0.1,
+        tree_shadows=0.0,
     )
 
 

@@ -18,7 +18,7 @@ from dataclasses import asdict, dataclass, fields
 from steerlab.errors import ConfigError
 
 #: Version of the generator; bumped whenever the same config would produce different data.
-SIM_VERSION = 2
+SIM_VERSION = 3
 
 #: Crop (Python slice bounds: rows ``top:bottom``, columns ``left:right``) of the default
 #: 320x160 raw image that removes most of the sky and of the hood for the default rig ranges,
@@ -46,6 +46,19 @@ def _check_range(name: str, value, lo: float, hi: float, unit: str) -> tuple[flo
     return (a, b)
 
 
+def _check_shift(value) -> tuple[float, float]:
+    try:
+        du, dv = (float(v) for v in value)
+    except (TypeError, ValueError):
+        du = dv = float("nan")
+    if not (math.isfinite(du) and math.isfinite(dv) and abs(du) <= 0.25 and abs(dv) <= 0.25):
+        raise ConfigError(
+            f"SimConfig.test_principal_shift_frac={value!r} is not valid: need a (du, dv) pair, "
+            "fractions of the width and height in [-0.25, 0.25]"
+        )
+    return (du, dv)
+
+
 def _check_number(name: str, value, lo: float, hi: float, unit: str, integer: bool = False):
     ok = isinstance(value, (int, float)) and not isinstance(value, bool)
     if integer:
@@ -62,6 +75,9 @@ def _check_number(name: str, value, lo: float, hi: float, unit: str, integer: bo
 class SimConfig:
     """Everything that determines a generated data set (same config => same bytes on disk).
 
+    World
+        ``scenario``: the preset of roads, lanes, speeds, obstacles, intersections and weather
+        (``steerlab.sim.scenario``: rural | highway | urban | obstacles | mixed).
     Data set size
         ``seed``: master seed; each sequence's road, rig, lighting and driver are derived from
         ``(seed, split, index)``, so e.g. adding train sequences leaves val/test unchanged.
@@ -73,11 +89,15 @@ class SimConfig:
         ``principal_offset_frac``: max |cx - centre| / width and |cy - centre| / height (0.03:
         about PandoraDriving's 2.6% offset; an RGB-only model reads a shifted principal point
         as a heading error, so large offsets are for camera-shift experiments).
+        ``test_hfov_deg_range`` / ``test_principal_shift_frac``: a held-out camera for the test
+        split (and for ``steerlab.drive``): its FOV range, and a fixed principal-point offset
+        ``(du / width, dv / height)``; None = the same cameras as train and val.
         ``mount_height_m_range``: camera height above the road (m).
         ``pitch_deg_range``: camera pitch, **positive = tilted down** (degrees).
     Vehicle and driver
         ``wheelbase_m``: bicycle-model wheelbase (m); ``steering_ratio``: steering-wheel angle /
-        road-wheel angle. ``speed_mps_range``: cruise speed per sequence (m/s); the car slows
+        road-wheel angle. ``speed_mps_range``: cruise speed per sequence (m/s; None = the
+        scenario's range); the car slows
         below it for curves (``lateral_accel_mps2_range``: the comfortable lateral
         acceleration a driver accepts, m/s^2). ``steering_noise_deg``: standard deviation of
         the driver's slow steering-wheel noise (degrees). ``recoveries_per_min``: mean rate of
@@ -87,6 +107,7 @@ class SimConfig:
         ``jpeg_quality``: 1..100; ``workers``: processes generating sequences in parallel.
     """
 
+    scenario: str = "rural"
     seed: int = 0
     n_train: int = 24
     n_val: int = 4
@@ -97,11 +118,13 @@ class SimConfig:
     height: int = 160
     hfov_deg_range: tuple[float, float] = (50.0, 80.0)
     principal_offset_frac: float = 0.03
+    test_hfov_deg_range: tuple[float, float] | None = None
+    test_principal_shift_frac: tuple[float, float] | None = None
     mount_height_m_range: tuple[float, float] = (1.2, 1.7)
     pitch_deg_range: tuple[float, float] = (1.0, 5.0)
     wheelbase_m: float = 2.7
     steering_ratio: float = 15.0
-    speed_mps_range: tuple[float, float] = (8.0, 20.0)
+    speed_mps_range: tuple[float, float] | None = None
     lateral_accel_mps2_range: tuple[float, float] = (2.0, 3.5)
     steering_noise_deg: float = 0.8
     recoveries_per_min: float = 2.0
@@ -112,6 +135,18 @@ class SimConfig:
 
     def __post_init__(self) -> None:
         set_ = object.__setattr__
+        from steerlab.errors import check_choice
+        from steerlab.sim.scenario import SCENARIO_CHOICES
+
+        check_choice("SimConfig.scenario", self.scenario, SCENARIO_CHOICES)
+        if self.test_hfov_deg_range is not None:
+            set_(
+                self,
+                "test_hfov_deg_range",
+                _check_range("test_hfov_deg_range", self.test_hfov_deg_range, 20, 120, "degrees"),
+            )
+        if self.test_principal_shift_frac is not None:
+            set_(self, "test_principal_shift_frac", _check_shift(self.test_principal_shift_frac))
         set_(self, "seed", _check_number("seed", self.seed, 0, 2**63 - 1, "integer", True))
         for name in ("n_train", "n_val", "n_test"):
             set_(
@@ -167,11 +202,12 @@ class SimConfig:
             "steering_ratio",
             _check_number("steering_ratio", self.steering_ratio, 5.0, 30.0, "wheel/road-wheel"),
         )
-        set_(
-            self,
-            "speed_mps_range",
-            _check_range("speed_mps_range", self.speed_mps_range, 1.0, 40.0, "m/s"),
-        )
+        if self.speed_mps_range is not None:
+            set_(
+                self,
+                "speed_mps_range",
+                _check_range("speed_mps_range", self.speed_mps_range, 1.0, 40.0, "m/s"),
+            )
         set_(
             self,
             "lateral_accel_mps2_range",
@@ -226,9 +262,23 @@ class SimConfig:
         """Time between frames (s)."""
         return 1.0 / self.fps
 
+    @property
+    def has_test_rig(self) -> bool:
+        """Whether the test split (and driving) uses a held-out camera."""
+        return self.test_hfov_deg_range is not None or self.test_principal_shift_frac is not None
+
+    def top_speed_mps(self) -> float:
+        """The highest cruise speed any sequence may draw (m/s)."""
+        if self.speed_mps_range is not None:
+            return self.speed_mps_range[1]
+        from steerlab.sim.scenario import MIXED, SCENARIOS
+
+        names = MIXED if self.scenario == "mixed" else (self.scenario,)
+        return max(SCENARIOS[n].speed_mps_range[1] for n in names)
+
     def road_length_m(self) -> float:
         """Road length that covers a whole sequence at top speed plus the visible distance."""
-        drive = self.frames_per_sequence * self.dt_s * self.speed_mps_range[1] * 1.1
+        drive = self.frames_per_sequence * self.dt_s * self.top_speed_mps() * 1.1
         return drive + 400.0
 
     def to_dict(self) -> dict:

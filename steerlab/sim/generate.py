@@ -19,7 +19,13 @@ acceleration); ``applied_steering_deg`` (label + perturbation: the command the c
 ``perturbation_deg``; ``recovery`` (0/1); ``lateral_offset_m`` (rear axle from the lane centre,
 + = right); ``heading_error_deg`` (+ = car points right of the road); ``road_curvature_1pm``
 (+ = bends right); ``s_m`` (arc length); ``x_m``, ``y_m``, ``heading_deg`` (the pose, world
-frame of ``steerlab.sim.road``).
+frame of ``steerlab.sim.road``); ``planned_offset_m`` (the expert's path from the centreline:
+the lane centre, or around an obstacle), ``path_error_m`` (from that path), ``collision``
+(0/1). ``calibration.yaml``'s ``sim:`` block names the sequence's scenario, weather, lane
+width and obstacles.
+
+The test split is rendered through the held-out camera when the config has one
+(``SimConfig.test_hfov_deg_range`` / ``test_principal_shift_frac``).
 """
 
 from __future__ import annotations
@@ -46,9 +52,13 @@ DATASET_FILE = "dataset.yaml"
 SPLIT_NAMES = ("train", "val", "test")
 
 
-def simulate_sequence(config: SimConfig, seed: int) -> tuple[SimWorld, dict[str, list], list[Pose]]:
-    """Drive one episode with the expert (no rendering): the world, per-frame columns, poses."""
-    world = SimWorld(config, seed)
+def simulate_sequence(
+    config: SimConfig, seed: int, test_rig: bool = False
+) -> tuple[SimWorld, dict[str, list], list[Pose]]:
+    """Drive one episode with the expert (no rendering): the world, per-frame columns, poses.
+
+    ``test_rig``: use the config's held-out test camera (if it has one)."""
+    world = SimWorld(config, seed, test_rig=test_rig)
     driver = ExpertDriver(
         world.driver_rng,
         world.model,
@@ -74,6 +84,9 @@ def simulate_sequence(config: SimConfig, seed: int) -> tuple[SimWorld, dict[str,
         "x_m",
         "y_m",
         "heading_deg",
+        "planned_offset_m",
+        "path_error_m",
+        "collision",
     ]
     cols: dict[str, list] = {k: [] for k in names}
     poses: list[Pose] = []
@@ -104,6 +117,9 @@ def simulate_sequence(config: SimConfig, seed: int) -> tuple[SimWorld, dict[str,
             "x_m": st.x_m,
             "y_m": st.y_m,
             "heading_deg": math.degrees(st.heading_rad),
+            "planned_offset_m": st.planned_offset_m,
+            "path_error_m": st.path_error_m,
+            "collision": int(st.collision),
         }
         for k, v in row.items():
             cols[k].append(v if isinstance(v, int) else float(v))
@@ -117,9 +133,10 @@ def write_simulated_sequence(
     seed: int,
     seq_dir: Path,
     on_frame: Callable[[], None] | None = None,
+    test_rig: bool = False,
 ) -> Path:
     """Simulate, render and write one sequence to ``seq_dir``."""
-    world, cols, poses = simulate_sequence(config, seed)
+    world, cols, poses = simulate_sequence(config, seed, test_rig)
     renderer = world.renderer
 
     def images():
@@ -135,6 +152,11 @@ def write_simulated_sequence(
             "sequence_seed": int(seed),
             "version": SIM_VERSION,
             "hfov_deg": round(rig.hfov_deg, 6),
+            "scenario": world.scenario.name,
+            "weather": world.appearance.weather,
+            "lane_width_m": round(world.section.lane_width_m, 6),
+            "obstacles": len(world.obstacles),
+            "held_out_camera": bool(test_rig and config.has_test_rig),
         },
     }
     return write_sequence(
@@ -200,7 +222,7 @@ def _init_worker(progress_queue) -> None:
 
 
 def _work(args) -> str:
-    config, seq_dir, seed = args
+    config, seq_dir, seed, test_rig = args
     count = [0]
 
     def tick():
@@ -209,7 +231,7 @@ def _work(args) -> str:
             _PROGRESS_QUEUE.put(count[0])
             count[0] = 0
 
-    write_simulated_sequence(config, seed, Path(seq_dir), tick)
+    write_simulated_sequence(config, seed, Path(seq_dir), tick, test_rig)
     if count[0]:
         _PROGRESS_QUEUE.put(count[0])
     return str(seq_dir)
@@ -236,7 +258,10 @@ def generate_dataset(
     tmp = out_dir.parent / f"{out_dir.name}.tmp-{os.getpid()}"
     if tmp.exists():
         shutil.rmtree(tmp)
-    tasks = [(config, tmp / split / f"seq_{i:04d}", seed) for split, i, seed in _tasks(config)]
+    tasks = [
+        (config, tmp / split / f"seq_{i:04d}", seed, split == "test")
+        for split, i, seed in _tasks(config)
+    ]
     total = len(tasks) * config.frames_per_sequence
     try:
         tmp.mkdir(parents=True)
@@ -244,8 +269,10 @@ def generate_dataset(
             (tmp / split).mkdir()
         with tqdm(total=total, unit="frame", desc="simulating", disable=not progress) as bar:
             if config.workers <= 1 or len(tasks) <= 1:
-                for cfg, seq_dir, seed in tasks:
-                    write_simulated_sequence(cfg, seed, seq_dir, lambda: bar.update(1))
+                for cfg, seq_dir, seed, test_rig in tasks:
+                    write_simulated_sequence(
+                        cfg, seed, seq_dir, lambda: bar.update(1), test_rig=test_rig
+                    )
             else:
                 _run_pool(tasks, config.workers, bar)
         (tmp / DATASET_FILE).write_text(yaml.safe_dump(_dataset_info(config), sort_keys=False))
@@ -272,7 +299,9 @@ def _run_pool(tasks, workers: int, bar) -> None:
     progress_queue = ctx.Queue()
     n = min(workers, len(tasks))
     with ctx.Pool(n, initializer=_init_worker, initargs=(progress_queue,)) as pool:
-        result = pool.map_async(_work, [(c, str(d), s) for c, d, s in tasks], chunksize=1)
+        result = pool.map_async(
+            _work, [(c, str(d), s, held) for c, d, s, held in tasks], chunksize=1
+        )
         while True:
             try:
                 bar.update(progress_queue.get(timeout=0.1))

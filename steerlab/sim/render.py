@@ -36,6 +36,7 @@ from steerlab.sim.appearance import (
     ground_texture,
 )
 from steerlab.sim.rig import CameraRig
+from steerlab.sim.scene import Scene
 
 _MAX_RANGE_M = 5000.0
 _CLOUD_HEIGHT_M = 1500.0
@@ -75,6 +76,13 @@ class _Layers:
     elev: np.ndarray  # (sky_rows - hill_rows, W) elevation of each ray (rad)
     far_col: np.ndarray  # (3,) lit colours of the far hills and the near tree line
     near_col: np.ndarray
+    ray_fwd: np.ndarray  # (H, W) each pixel's ray in car axes (not normalised), for obstacles
+    ray_right: np.ndarray
+    ray_up: np.ndarray
+    ray_norm: np.ndarray
+    hood_alpha: np.ndarray  # (H, W)
+    hood_over: np.ndarray  # (3, H, W) hood colour * alpha
+    reflect: np.ndarray | None  # (Hb, W) share of the sky a wet road mirrors (None: dry)
 
 
 class Renderer:
@@ -85,10 +93,18 @@ class Renderer:
     first time that road is rendered); ``render`` is then a deterministic function of the pose.
     """
 
-    def __init__(self, road: rd.Road, rig: CameraRig, appearance: Appearance | None = None):
+    def __init__(
+        self,
+        road: rd.Road,
+        rig: CameraRig,
+        appearance: Appearance | None = None,
+        scene: Scene | None = None,
+    ):
         self.road = road
         self.rig = rig
         self.look = appearance or Appearance()
+        self.scene = scene
+        self.section = scene.section if scene is not None else rd.CrossSection()
         self.field = road.field
         rng = np.random.default_rng(self.look.texture_seed)
         self._tex = ground_texture()
@@ -101,6 +117,9 @@ class Renderer:
         palette = [look.grass_a, look.grass_b, look.shoulder, look.asphalt, look.marking]
         self._palette = (np.asarray(palette, np.float64) * self.light).astype(np.float32)
         self._layers = self._precompute()
+        self._sky_colour = (np.asarray(self.look.sky_horizon, np.float64) * self.light).astype(
+            np.float32
+        )
 
     @property
     def size(self) -> tuple[int, int]:
@@ -186,6 +205,10 @@ class Renderer:
         fade_coarse = np.clip(1.0 - fp / 5.0, 0, 1) * strength
         fog = 1.0 - np.exp(-dist / look.fog_distance_m)
         a = alpha[sl]
+        reflect = None
+        if look.wetness > 0:
+            grazing = np.exp(-np.maximum(-elev_all[sl], 0.0) / 0.05)
+            reflect = (look.wetness * (0.06 + 0.55 * grazing)).astype(np.float32)
         keep = (1 - fog) * (1 - a)
         over = haze * (fog * (1 - a))[..., None] + hood_rgb[sl] * a[..., None]
         f32 = np.float32
@@ -209,6 +232,15 @@ class Renderer:
             elev=elev_all[hill_rows:r0].astype(f32),
             far_col=far_col.astype(f32),
             near_col=near_col.astype(f32),
+            ray_fwd=dfwd.astype(f32),
+            ray_right=dright.astype(f32),
+            ray_up=dup.astype(f32),
+            ray_norm=norm.astype(f32),
+            hood_alpha=alpha.astype(f32),
+            hood_over=np.ascontiguousarray(
+                np.moveaxis(hood_rgb * alpha[..., None], -1, 0), dtype=f32
+            ),
+            reflect=reflect,
         )
 
     def _hood(self, w: int, h: int) -> tuple[np.ndarray, np.ndarray]:
@@ -261,6 +293,8 @@ class Renderer:
             self._sky(img[:, : L.sky_rows], x, y, psi)
         if L.r1 > L.r0:
             self._ground(img[:, L.r0 : L.r1], x, y, psi)
+        if self.scene is not None and self.scene.obstacles:
+            self._obstacles(img, x, y, psi)
         planes = cv2.convertScaleAbs(img.reshape(3 * img.shape[1], img.shape[2]), alpha=255.0)
         h = img.shape[1]
         return cv2.merge([planes[:h], planes[h : 2 * h], planes[2 * h :]])
@@ -306,10 +340,16 @@ class Renderer:
         ad = np.abs(d)
         hd = _footprint(d) * f32(0.5)
         inv = f32(0.5) / hd
-        road = _box(ad, hd, inv, -rd.ASPHALT_HALF_WIDTH_M, rd.ASPHALT_HALF_WIDTH_M)
-        paved = _box(ad, hd, inv, -rd.SHOULDER_HALF_WIDTH_M, rd.SHOULDER_HALF_WIDTH_M)
+        sec = self.section
+        road = _box(ad, hd, inv, -sec.asphalt_half_m, sec.asphalt_half_m)
+        paved = _box(ad, hd, inv, -sec.shoulder_half_m, sec.shoulder_half_m)
         lw = rd.LINE_WIDTH_M / 2
-        edge = _box(ad, hd, inv, rd.EDGE_LINE_OFFSET_M - lw, rd.EDGE_LINE_OFFSET_M + lw)
+        edge = _box(ad, hd, inv, sec.edge_line_m - lw, sec.edge_line_m + lw)
+        side = self._side_roads(xw, yw, hd, inv, x, y)
+        if side is not None:
+            road = np.maximum(road, side)
+            paved = np.maximum(paved, side)
+            edge *= _F32(1) - side
         centre = _box(d, hd, inv, -lw, lw)
         centre *= _dash(arc, _footprint(arc) * f32(0.5))
         mark = np.minimum((edge + centre) * f32(look.marking_wear), f32(1))
@@ -336,27 +376,213 @@ class Renderer:
             shade_g = shade_v = shade_a
             mix = np.full_like(d, f32(0.5))
         if look.track_darkness > 0:
-            t1 = (ad - f32(rd.LANE_CENTRE_M - 0.8)) * f32(1 / 0.35)
-            t2 = (ad - f32(rd.LANE_CENTRE_M + 0.8)) * f32(1 / 0.35)
+            t1 = (ad - f32(sec.lane_centre_m - 0.8)) * f32(1 / 0.35)
+            t2 = (ad - f32(sec.lane_centre_m + 0.8)) * f32(1 / 0.35)
             dark = f32(look.track_darkness / max(look.asphalt[0], 0.05))
             shade_a = shade_a - dark * (np.exp(-t1 * t1) + np.exp(-t2 * t2))
+        # Light: shadows of trees (world-anchored patches) and of obstacles.
+        lit = None
+        if look.tree_shadows > 0 and look.texture_strength > 0:
+            cover = np.clip((tex[..., 3] - f32(1.2 - 1.6 * look.tree_shadows)) * f32(1.5), 0, 1)
+            cover *= np.clip((ad - f32(sec.lane_width_m * 0.3)) * f32(0.25), 0, 1)
+            lit = f32(1) - f32(look.shadow_darkness) * cover
+        if self.scene is not None and self.scene.obstacles and look.shadow_darkness > 0:
+            shade = self._obstacle_shadows(xw, yw, arc, x, y)
+            if shade is not None:
+                dark = f32(1) - f32(look.shadow_darkness) * shade
+                lit = dark if lit is None else lit * dark
         # Each pixel mixes five palette colours; fog and hood are precomputed in keep/over.
         base = (f32(1) - mark) * L.keep
+        if lit is not None:
+            base = base * lit
         grass = (f32(1) - paved) * shade_g * base
         weights = (
             grass * (f32(1) - mix),
             grass * mix,
             (paved - road) * shade_v * base,
             road * shade_a * base,
-            mark * L.keep,
+            mark * L.keep if lit is None else mark * L.keep * lit,
         )
         pal = self._palette
+        mirror = None
+        if L.reflect is not None:
+            mirror = road * L.reflect * L.keep * (f32(1) - mark)
         for ch in range(3):
             plane = out[ch]
             np.multiply(weights[0], pal[0, ch], out=plane)
             for i in range(1, 5):
                 plane += weights[i] * pal[i, ch]
+            if mirror is not None:
+                plane += mirror * self._sky_colour[ch]
             plane += L.over[ch]
+
+    # ------------------------------------------------------------------ scene content
+    def _side_roads(self, xw, yw, hd, inv, x: float, y: float) -> np.ndarray | None:
+        """Coverage (Hb, W) of the side roads near the car, or None if there are none."""
+        if self.scene is None or not self.scene.side_roads:
+            return None
+        s_car, _ = self.road.project(x, y, s_hint=getattr(self, "_s_hint", None))
+        self._s_hint = s_car
+        out = None
+        f32 = _F32
+        for sr in self.scene.side_roads:
+            if abs(sr.s_m - s_car) > 350.0:
+                continue
+            px, py = self.road.point_at(sr.s_m)
+            phi = self.road.pose_at(sr.s_m)[2] + math.radians(sr.angle_deg)
+            c, s = f32(math.cos(phi)), f32(math.sin(phi))
+            rx, ry = xw - f32(px), yw - f32(py)
+            across = np.abs(-rx * s + ry * c)
+            along = np.abs(rx * c + ry * s)
+            cover = _box(across, hd, inv, -sr.width_m / 2, sr.width_m / 2)
+            cover *= along < f32(300.0)
+            out = cover if out is None else np.maximum(out, cover)
+        return out
+
+    def _obstacle_shadows(self, xw, yw, arc, x: float, y: float) -> np.ndarray | None:
+        """How much of the sun each ground point (Hb, W) loses to obstacles (0..1), or None."""
+        scene = self.scene
+        s_car = getattr(self, "_s_hint", None)
+        s_car, _ = self.road.project(x, y, s_hint=s_car)
+        self._s_hint = s_car
+        near = scene.near(s_car, 30.0, 150.0)
+        if not near:
+            return None
+        f32 = _F32
+        reach = 1.0 / math.tan(max(scene.sun_elevation_rad, 0.15))
+        sx, sy = -math.cos(scene.sun_azimuth_rad), -math.sin(scene.sun_azimuth_rad)
+        out = None
+        for o in near:
+            ox, oy, th = scene.obstacle_pose(o)
+            c, s = math.cos(th), math.sin(th)
+            rx, ry = xw - f32(ox), yw - f32(oy)
+            pu = rx * f32(c) + ry * f32(s)
+            pv = -rx * f32(s) + ry * f32(c)
+            ou = f32(o.height_m * reach * (sx * c + sy * s))
+            ov = f32(o.height_m * reach * (-sx * s + sy * c))
+            lo = np.zeros_like(pu)
+            hi = np.ones_like(pu)
+            for p, off, half in ((pu, ou, o.length_m / 2), (pv, ov, o.width_m / 2)):
+                if abs(off) < 1e-4:
+                    inside = np.abs(p) <= f32(half)
+                    hi = np.where(inside, hi, f32(-1))
+                else:
+                    t1 = (p - f32(half)) / off
+                    t2 = (p + f32(half)) / off
+                    lo = np.maximum(lo, np.minimum(t1, t2))
+                    hi = np.minimum(hi, np.maximum(t1, t2))
+            cover = (hi >= lo).astype(np.float32)
+            out = cover if out is None else np.maximum(out, cover)
+        return out
+
+    def _obstacles(self, img: np.ndarray, x: float, y: float, psi: float) -> None:
+        """Draw the visible obstacles into ``img`` (3, H, W), far to near, under the hood."""
+        scene, rig, L, f32 = self.scene, self.rig, self._layers, _F32
+        s_car, _ = self.road.project(x, y, s_hint=getattr(self, "_s_hint", None))
+        self._s_hint = s_car
+        near = scene.near(s_car, 30.0, 250.0)
+        if not near:
+            return
+        cpsi, spsi = math.cos(psi), math.sin(psi)
+        cam_x = x + rig.forward_m * cpsi
+        cam_y = y + rig.forward_m * spsi
+        cam_z = rig.height_m
+        w, h = self.size
+        items = []
+        for o in near:
+            ox, oy, th = scene.obstacle_pose(o)
+            items.append(((ox - cam_x) ** 2 + (oy - cam_y) ** 2, o, ox, oy, th))
+        items.sort(key=lambda it: -it[0])
+        sun = (
+            math.cos(scene.sun_azimuth_rad) * math.cos(scene.sun_elevation_rad),
+            math.sin(scene.sun_azimuth_rad) * math.cos(scene.sun_elevation_rad),
+            math.sin(scene.sun_elevation_rad),
+        )
+        haze = np.asarray(self.look.sky_horizon, np.float64) * self.light
+        for _, o, ox, oy, th in items:
+            c, s = math.cos(th), math.sin(th)
+            a, b, hh = o.length_m / 2, o.width_m / 2, o.height_m
+            # Screen bounding box from the 8 corners.
+            cu = np.array([-a, a, a, -a] * 2)
+            cv_ = np.array([-b, -b, b, b] * 2)
+            cz = np.array([0.0] * 4 + [hh] * 4)
+            wx = ox + cu * c - cv_ * s - cam_x
+            wy = oy + cu * s + cv_ * c - cam_y
+            fwd = wx * cpsi + wy * spsi
+            right = -wx * spsi + wy * cpsi
+            u, v, zc = rig.project(fwd, right, cz - cam_z)
+            if np.all(zc <= 0.05):
+                continue
+            if np.any(zc <= 0.05):
+                c0, c1, r0, r1 = 0, w, 0, h
+            else:
+                c0 = max(int(math.floor(u.min())), 0)
+                c1 = min(int(math.ceil(u.max())) + 1, w)
+                r0 = max(int(math.floor(v.min())), 0)
+                r1 = min(int(math.ceil(v.max())) + 1, h)
+            if c1 <= c0 or r1 <= r0:
+                continue
+            sl = (slice(r0, r1), slice(c0, c1))
+            df, dr, du = L.ray_fwd[sl], L.ray_right[sl], L.ray_up[sl]
+            # Rays in world axes, then in the obstacle's axes (along, across, up).
+            dx = df * f32(cpsi) - dr * f32(spsi)
+            dy = df * f32(spsi) + dr * f32(cpsi)
+            ru = dx * f32(c) + dy * f32(s)
+            rv = -dx * f32(s) + dy * f32(c)
+            pu = (cam_x - ox) * c + (cam_y - oy) * s
+            pv = -(cam_x - ox) * s + (cam_y - oy) * c
+            tmin = np.zeros_like(ru)
+            tmax = np.full_like(ru, f32(1e6))
+            face = np.zeros(ru.shape, np.int8)
+            for k, (p0, dirn, lo, hi) in enumerate(
+                ((pu, ru, -a, a), (pv, rv, -b, b), (cam_z, du, 0.0, hh))
+            ):
+                inv = f32(1) / np.where(np.abs(dirn) < 1e-9, f32(1e-9), dirn)
+                t1 = (f32(lo) - f32(p0)) * inv
+                t2 = (f32(hi) - f32(p0)) * inv
+                near_t = np.minimum(t1, t2)
+                face = np.where(near_t > tmin, np.int8(k), face)
+                tmin = np.maximum(tmin, near_t)
+                tmax = np.minimum(tmax, np.maximum(t1, t2))
+            hit = (tmax >= tmin) & (tmin > 0)
+            if not hit.any():
+                continue
+            # Lambert shading per face, from the sun and a sky ambient term.
+            normals = (
+                (math.copysign(1.0, pu) * c, math.copysign(1.0, pu) * s, 0.0),
+                (-math.copysign(1.0, pv) * s, math.copysign(1.0, pv) * c, 0.0),
+                (0.0, 0.0, 1.0),
+            )
+            sun_k = 1.0 - 0.6 * (1.0 - self.look.shadow_darkness / 0.45)
+            shade = np.array(
+                [
+                    0.5
+                    + 0.15 * n[2]
+                    + 0.5 * sun_k * max(0.0, sum(ni * si for ni, si in zip(n, sun, strict=True)))
+                    for n in normals
+                ],
+                np.float32,
+            )[face]
+            zhit = f32(cam_z) + tmin * du
+            albedo = np.ones_like(shade)
+            if o.kind in ("parked_car", "stalled_car"):
+                frac = zhit / f32(hh)
+                albedo = np.where(frac < 0.3, f32(0.25), albedo)  # wheels and shadowed sill
+                albedo = np.where((frac > 0.62) & (frac < 0.95) & (face != 2), f32(0.3), albedo)
+            elif o.kind == "road_works":
+                along = f32(pu) + tmin * ru
+                stripe = (np.floor((along + zhit) * f32(2.0)).astype(np.int32) & 1) == 1
+                albedo = np.where(stripe & (face != 2), f32(1.9), albedo)
+            fog = f32(1) - np.exp(-tmin * L.ray_norm[sl] / f32(self.look.fog_distance_m))
+            keep = (f32(1) - fog) * (f32(1) - L.hood_alpha[sl])
+            mask = hit.astype(np.float32)
+            col = np.asarray(o.colour, np.float64) * self.light
+            for ch in range(3):
+                colour = np.minimum(albedo * f32(col[ch]), f32(1)) * shade
+                pix = colour * keep + f32(haze[ch]) * fog * (f32(1) - L.hood_alpha[sl])
+                pix = pix + L.hood_over[ch][sl]
+                region = img[ch][sl]
+                region += (pix - region) * mask
 
 
 def _wrap(a: np.ndarray, period: int) -> np.ndarray:

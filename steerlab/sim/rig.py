@@ -90,15 +90,20 @@ def sample_rig(
     principal_offset_frac: float,
     mount_height_m_range: tuple[float, float],
     pitch_deg_range: tuple[float, float],
+    principal_shift_frac: tuple[float, float] | None = None,
 ) -> CameraRig:
     """A random rig: square pixels, FOV and principal-point offset, height, pitch, hood.
 
     The ranges are ``SimConfig``'s fields of the same names (their defaults live there only).
+    ``principal_shift_frac``: a fixed principal-point offset ``(du / width, dv / height)``
+    instead of the random one (a held-out camera); the same random numbers are drawn.
     """
     hfov = rng.uniform(*hfov_deg_range)
     base = Intrinsics.from_hfov(hfov, width, height)
     du = rng.uniform(-principal_offset_frac, principal_offset_frac) * width
     dv = rng.uniform(-principal_offset_frac, principal_offset_frac) * height
+    if principal_shift_frac is not None:
+        du, dv = principal_shift_frac[0] * width, principal_shift_frac[1] * height
     intr = Intrinsics(base.fx, base.fy, base.cx + du, base.cy + dv, width, height)
     pitch = rng.uniform(*pitch_deg_range)
     # The hood's front edge sits at a fraction of the way from the optical axis to the bottom

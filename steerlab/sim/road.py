@@ -21,6 +21,7 @@ sharp curves (radius 25-80 m) bending either way, joined by linear curvature ram
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 from functools import cached_property
 
 import numpy as np
@@ -39,6 +40,50 @@ ROAD_STEP_M = 0.25
 
 GENTLE_RADIUS_M = (150.0, 600.0)
 SHARP_RADIUS_M = (25.0, 80.0)
+
+
+@dataclass(frozen=True)
+class CrossSection:
+    """Lateral layout of a two-lane road (offsets from the centreline, metres, + = right).
+
+    The default is the layout described in the module docstring (3.5 m lanes); scenarios draw
+    other lane widths, and everything else (lines, asphalt, shoulder) follows from it.
+    """
+
+    lane_width_m: float = LANE_WIDTH_M
+
+    @property
+    def lane_centre_m(self) -> float:
+        """Centre of the right lane (where cars drive)."""
+        return self.lane_width_m / 2
+
+    @property
+    def edge_line_m(self) -> float:
+        return self.lane_width_m - 0.15
+
+    @property
+    def asphalt_half_m(self) -> float:
+        return self.lane_width_m + 0.1
+
+    @property
+    def shoulder_half_m(self) -> float:
+        return self.lane_width_m + 0.7
+
+
+@dataclass(frozen=True)
+class RoadProfile:
+    """How ``generate_road`` draws segments: shares by count and radius ranges (log-uniform).
+
+    The default is the classic mix of the module docstring.
+    """
+
+    straight_share: float = 0.45
+    gentle_share: float = 0.40
+    straight_m: tuple[float, float] = (60.0, 300.0)
+    gentle_radius_m: tuple[float, float] = GENTLE_RADIUS_M
+    gentle_turn_deg: tuple[float, float] = (10.0, 50.0)
+    sharp_radius_m: tuple[float, float] = SHARP_RADIUS_M
+    sharp_turn_deg: tuple[float, float] = (40.0, 110.0)
 
 
 class Road:
@@ -195,7 +240,10 @@ class Road:
 
 
 def generate_road(
-    rng: np.random.Generator, length_m: float, start_straight_m: float = 60.0
+    rng: np.random.Generator,
+    length_m: float,
+    start_straight_m: float = 60.0,
+    profile: RoadProfile | None = None,
 ) -> Road:
     """A random road at least ``length_m`` long, starting with ``start_straight_m`` of straight.
 
@@ -203,8 +251,10 @@ def generate_road(
     10-50 degrees), 15 % sharp curves (radius 25-80 m, turning 40-110 degrees; radii
     log-uniform), either direction
     (biased so the road does not wind back on itself). Consecutive segments are joined by a
-    linear curvature ramp (20-40 m, longer for large curvature changes).
+    linear curvature ramp (20-40 m, longer for large curvature changes). ``profile`` changes
+    the shares and ranges (scenarios); the default draws exactly the mix above.
     """
+    p = profile or RoadProfile()
     knots_s = [0.0, start_straight_m]
     knots_k = [0.0, 0.0]
     s = start_straight_m
@@ -212,15 +262,15 @@ def generate_road(
     heading = 0.0
     while s < length_m + 50.0:
         u = rng.random()
-        if u < 0.45:
-            new_k, const_len = 0.0, rng.uniform(60.0, 300.0)
+        if u < p.straight_share:
+            new_k, const_len = 0.0, rng.uniform(*p.straight_m)
         else:
-            if u < 0.85:
-                radius = _log_uniform(rng, *GENTLE_RADIUS_M)
-                turn = math.radians(rng.uniform(10.0, 50.0))
+            if u < p.straight_share + p.gentle_share:
+                radius = _log_uniform(rng, *p.gentle_radius_m)
+                turn = math.radians(rng.uniform(*p.gentle_turn_deg))
             else:
-                radius = _log_uniform(rng, *SHARP_RADIUS_M)
-                turn = math.radians(rng.uniform(40.0, 110.0))
+                radius = _log_uniform(rng, *p.sharp_radius_m)
+                turn = math.radians(rng.uniform(*p.sharp_turn_deg))
             sign = 1.0 if rng.random() < 0.5 else -1.0
             if abs(heading) > math.radians(60.0) and rng.random() < 0.8:
                 sign = -math.copysign(1.0, heading)

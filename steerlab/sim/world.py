@@ -23,11 +23,13 @@ import numpy as np
 from steerlab.data.sequence import SPLITS
 from steerlab.errors import check_choice
 from steerlab.sim import road as rd
-from steerlab.sim.appearance import Appearance, sample_appearance
+from steerlab.sim.appearance import Appearance, sample_appearance, sample_weather_appearance
 from steerlab.sim.config import SimConfig
-from steerlab.sim.expert import pure_pursuit_wheel_deg
+from steerlab.sim.expert import lookahead_m, pure_pursuit_wheel_deg
 from steerlab.sim.render import Pose, Renderer
 from steerlab.sim.rig import CameraRig, sample_rig
+from steerlab.sim.scenario import Scenario, pick_scenario
+from steerlab.sim.scene import Obstacle, Scene, place_obstacles, place_side_roads
 from steerlab.sim.vehicle import BicycleModel, VehicleState
 
 #: Substeps of the vehicle integration per frame.
@@ -55,7 +57,10 @@ class WorldState:
 
     ``steering_deg``: the steering-wheel angle applied at this instant (after the actuator's
     rate limit). ``lateral_offset_m``: rear axle from the centre of the right lane (+ = right);
-    ``road_offset_m``: from the road centreline. ``heading_error_deg``: car heading minus road
+    ``road_offset_m``: from the road centreline; ``planned_offset_m``: where the expert's path
+    (the lane centre, or around an obstacle) is, from the centreline; ``path_error_m``:
+    ``road_offset_m - planned_offset_m``. ``collision``: the car's footprint overlaps an
+    obstacle. ``heading_error_deg``: car heading minus road
     direction (+ = pointing right). ``curvature_1pm``: road curvature at ``s_m`` (+ = bends
     right). ``on_road``: the rear axle is on the asphalt. ``done``: the end of the road is near
     or the car is lost (more than 40 m from the road).
@@ -75,6 +80,9 @@ class WorldState:
     curvature_1pm: float
     on_road: bool
     done: bool
+    planned_offset_m: float = 0.0
+    path_error_m: float = 0.0
+    collision: bool = False
 
     @property
     def pose(self) -> Pose:
@@ -90,8 +98,11 @@ class SimWorld:
         seed: int = 0,
         *,
         road_length_m: float | None = None,
+        test_rig: bool = False,
     ):
+        """``test_rig``: draw the camera from the config's held-out test rig, if it has one."""
         self.config = config or SimConfig()
+        self.test_rig = bool(test_rig)
         self.model = BicycleModel(self.config.wheelbase_m, self.config.steering_ratio)
         self.road_length_m = road_length_m or self.config.road_length_m()
         self.reset(seed)
@@ -107,11 +118,14 @@ class SimWorld:
         lateral_offset_m: float | None = None,
         heading_error_deg: float | None = None,
         speed_mps: float | None = None,
+        scene: Scene | None = None,
     ) -> WorldState:
         """Start an episode from ``seed`` (the previous seed if None); return the first state.
 
-        ``road``/``rig``/``appearance`` replace what the seed would draw; ``lateral_offset_m``
-        (from the lane centre, + = right), ``heading_error_deg`` and ``speed_mps`` set the start.
+        ``road``/``rig``/``appearance`` replace what the seed would draw, and so does ``scene``
+        (obstacles, side roads, lane width, sun; its road is the episode's road).
+        ``lateral_offset_m`` (from the planned path, + = right), ``heading_error_deg`` and
+        ``speed_mps`` set the start.
         """
         if seed is not None:
             self.seed = int(seed)
@@ -120,22 +134,40 @@ class SimWorld:
         r_road, r_rig, r_look, r_speed, r_init, r_driver = (
             np.random.default_rng(s) for s in ss.spawn(6)
         )
+        r_scenario, r_scene, r_section = (np.random.default_rng(s) for s in ss.spawn(3))
         self.driver_rng = r_driver
-        self.road = road if road is not None else rd.generate_road(r_road, self.road_length_m)
+        self.scenario: Scenario = pick_scenario(cfg.scenario, r_scenario)
+        sc = self.scenario
+        if scene is not None:
+            road = scene.road
+        self.road = (
+            road
+            if road is not None
+            else rd.generate_road(r_road, self.road_length_m, profile=sc.profile)
+        )
+        held_out = self.test_rig and cfg.has_test_rig
         self.rig = rig or sample_rig(
             r_rig,
             cfg.width,
             cfg.height,
-            cfg.hfov_deg_range,
+            cfg.test_hfov_deg_range if held_out and cfg.test_hfov_deg_range else cfg.hfov_deg_range,
             cfg.principal_offset_frac,
             cfg.mount_height_m_range,
             cfg.pitch_deg_range,
+            principal_shift_frac=cfg.test_principal_shift_frac if held_out else None,
         )
-        self.appearance = appearance or sample_appearance(r_look)
+        if appearance is not None:
+            self.appearance = appearance
+        elif sc.weather is None:
+            self.appearance = sample_appearance(r_look)
+        else:
+            self.appearance = sample_weather_appearance(r_look, sc.weather, sc.tree_shadows)
+        speed_range = cfg.speed_mps_range or sc.speed_mps_range
+        self.scene = scene or self._make_scene(r_scene, r_section, speed_range[1])
         self._renderer: Renderer | None = None
         # Speed behaviour of this episode's driver.
         self._speed_rng = r_speed
-        lo, hi = cfg.speed_mps_range
+        lo, hi = speed_range
         self.cruise_base = float(r_speed.uniform(lo, hi))
         self._cruise_wander = 0.0
         self.lat_accel = float(r_speed.uniform(*cfg.lateral_accel_mps2_range))
@@ -151,7 +183,7 @@ class SimWorld:
             else float(np.clip(r_init.normal(0, 1.5), -4, 4))
         )
         s0 = START_S_M
-        x, y = self.road.point_at(s0, rd.LANE_CENTRE_M + off)
+        x, y = self.road.point_at(s0, self.scene.plan(s0) + off)
         _, _, th = self.road.pose_at(s0)
         self.time_s = 0.0
         self._s = s0
@@ -166,8 +198,44 @@ class SimWorld:
     def renderer(self) -> Renderer:
         """The episode's renderer (built on first use)."""
         if self._renderer is None:
-            self._renderer = Renderer(self.road, self.rig, self.appearance)
+            self._renderer = Renderer(self.road, self.rig, self.appearance, self.scene)
         return self._renderer
+
+    def _make_scene(self, r_scene, r_section, design_speed: float) -> Scene:
+        sc, road = self.scenario, self.road
+        lo, hi = sc.lane_width_m_range
+        section = rd.CrossSection(float(r_section.uniform(lo, hi)) if hi > lo else lo)
+        end = road.length_m - END_MARGIN_M + 100.0
+        obstacles = place_obstacles(
+            r_scene,
+            road,
+            section,
+            sc.obstacles_per_km,
+            dict(sc.obstacle_kinds),
+            START_S_M + 60.0,
+            end,
+            min_gap_m=max(40.0, 5.0 * design_speed),
+        )
+        sides = place_side_roads(r_scene, sc.side_roads_per_km, START_S_M + 40.0, end)
+        dusk = self.appearance.weather == "dusk"
+        elev = r_scene.uniform(0.1, 0.25) if dusk else r_scene.uniform(0.35, 1.1)
+        return Scene(
+            road,
+            section,
+            obstacles,
+            sides,
+            sun_azimuth_rad=float(r_scene.uniform(-math.pi, math.pi)),
+            sun_elevation_rad=float(elev),
+            design_speed_mps=design_speed,
+        )
+
+    @property
+    def section(self) -> rd.CrossSection:
+        return self.scene.section
+
+    @property
+    def obstacles(self) -> list[Obstacle]:
+        return self.scene.obstacles
 
     @property
     def intrinsics(self):
@@ -191,8 +259,10 @@ class SimWorld:
         return self.renderer.render(self._state.pose)
 
     def expert_steering(self) -> float:
-        """Noise-free pure-pursuit steering-wheel angle (deg, + = right) for the current state."""
-        return pure_pursuit_wheel_deg(self.road, self.model, self.vehicle, self._s)
+        """Noise-free pure-pursuit steering-wheel angle (deg, + = right) along the planned path
+        (the lane centre, moved around obstacles) for the current state."""
+        target = self.scene.plan(self._s + lookahead_m(self.vehicle.speed_mps))
+        return pure_pursuit_wheel_deg(self.road, self.model, self.vehicle, self._s, target)
 
     def step(self, steering_deg: float) -> WorldState:
         """Command the steering-wheel angle (deg, + = right) for the next ``1 / fps`` seconds."""
@@ -206,6 +276,17 @@ class SimWorld:
         self._state = self._make_state()
         return self._state
 
+    def place_on_path(self, s_m: float) -> WorldState:
+        """Put the car on the planned path at arc length ``s_m``, heading along the road, with
+        the wheel where the expert would hold it (an intervention's reset); speed is kept."""
+        x, y = self.road.point_at(s_m, self.scene.plan(s_m))
+        th = self.road.pose_at(s_m)[2]
+        self._s = s_m
+        self.vehicle = replace(self.vehicle, x_m=x, y_m=y, heading_rad=th)
+        self.vehicle = replace(self.vehicle, wheel_deg=self.expert_steering())
+        self._state = self._make_state()
+        return self._state
+
     # ------------------------------------------------------------------ helpers
     def _make_state(self) -> WorldState:
         v = self.vehicle
@@ -213,6 +294,11 @@ class SimWorld:
         self._s = s
         _, _, th = self.road.pose_at(s)
         herr = math.degrees(math.remainder(v.heading_rad - th, 2 * math.pi))
+        sec = self.scene.section
+        plan = self.scene.plan(s)
+        hit = bool(self.scene.obstacles) and (
+            self.scene.collision(v.x_m, v.y_m, v.heading_rad, s) is not None
+        )
         return WorldState(
             time_s=self.time_s,
             x_m=v.x_m,
@@ -222,12 +308,15 @@ class SimWorld:
             steering_deg=v.wheel_deg,
             accel_mps2=v.accel_mps2,
             s_m=s,
-            lateral_offset_m=d - rd.LANE_CENTRE_M,
+            lateral_offset_m=d - sec.lane_centre_m,
             road_offset_m=d,
             heading_error_deg=herr,
             curvature_1pm=self.road.curvature_at(s),
-            on_road=abs(d) <= rd.ASPHALT_HALF_WIDTH_M,
+            on_road=abs(d) <= sec.asphalt_half_m,
             done=s >= self.road.length_m - END_MARGIN_M or abs(d) > LOST_OFFSET_M,
+            planned_offset_m=plan,
+            path_error_m=d - plan,
+            collision=hit,
         )
 
     def _cruise(self, dt: float) -> float:
@@ -237,7 +326,7 @@ class SimWorld:
         self._cruise_wander = a * self._cruise_wander + math.sqrt(1 - a * a) * sigma * float(
             self._speed_rng.normal()
         )
-        lo, hi = self.config.speed_mps_range
+        lo, hi = self.config.speed_mps_range or self.scenario.speed_mps_range
         return min(max(self.cruise_base + self._cruise_wander, lo), hi)
 
     def _speed_target(self, s: float, cruise: float) -> float:

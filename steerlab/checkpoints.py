@@ -1,0 +1,66 @@
+"""Loading a trained ``SteeringNet`` from a Lightning checkpoint, safely.
+
+``torch.load(..., weights_only=True)`` unpickles tensors and plain containers only, so a
+checkpoint file cannot run code when it is opened. The network's architecture and the data
+preparation (``preprocess``: crop, input size, interpolation, orientation normalisation, the
+simulator config) come from the checkpoint's hyper-parameters; checkpoints written before
+they were stored fall back to the run folder's ``config.yaml``.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from steerlab.errors import ConfigError
+
+
+def load_steering_checkpoint(path: str | Path, device: str = "cpu"):
+    """``(SteeringNet in eval mode, preprocess dict)`` of a steerlab training checkpoint."""
+    import pickle
+
+    import torch
+
+    from steerlab.models import SteeringNet
+
+    path = Path(path)
+    if not path.is_file():
+        raise ConfigError(f"ckpt={path}: no such checkpoint file")
+    try:
+        ckpt = torch.load(path, map_location=device, weights_only=True)
+    except (pickle.UnpicklingError, RuntimeError, EOFError, ValueError) as e:
+        first = str(e).strip().splitlines()[0] if str(e).strip() else type(e).__name__
+        raise ConfigError(
+            f"ckpt={path}: not a loadable steerlab checkpoint (refused to unpickle anything but "
+            f"weights: {first})"
+        ) from None
+    hp = ckpt.get("hyper_parameters") if isinstance(ckpt, dict) else None
+    if not isinstance(hp, dict) or "net" not in hp or "state_dict" not in ckpt:
+        raise ConfigError(
+            f"ckpt={path}: not a steerlab training checkpoint (no net hyper-parameters)"
+        )
+    net = SteeringNet(**(hp.get("net") or {}))
+    state = {k[len("net.") :]: v for k, v in ckpt["state_dict"].items() if k.startswith("net.")}
+    net.load_state_dict(state)
+    preprocess = hp.get("preprocess") or _preprocess_from_run_folder(path, net)
+    return net.eval().to(device), preprocess
+
+
+def _preprocess_from_run_folder(ckpt: Path, net) -> dict:
+    import yaml
+
+    for folder in (ckpt.parent, ckpt.parent.parent):
+        cfg_file = folder / "config.yaml"
+        if cfg_file.is_file():
+            cfg = yaml.safe_load(cfg_file.read_text()) or {}
+            ds, data = cfg.get("dataset") or {}, cfg.get("data") or {}
+            return {
+                "dataset": ds.get("name"),
+                "crop": ds.get("crop"),
+                "height": int(data.get("height", 66)),
+                "width": int(data.get("width", 200)),
+                "interpolation": data.get("interpolation", "area"),
+                "orientation_norm": (cfg.get("fusion") or {}).get("norm", "scale"),
+                "sim": ds.get("sim") if ds.get("name") == "sim" else None,
+            }
+    h, w = net.encoder.input_size
+    return {"dataset": None, "crop": None, "height": h, "width": w}

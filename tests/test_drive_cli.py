@@ -1,0 +1,120 @@
+"""``python -m steerlab.drive`` and training with ``closed_loop.enabled``, as a user runs them."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+from commands import run_command
+
+from steerlab.video import mp4_frame_count
+
+pytestmark = pytest.mark.slow
+
+SCHEMA_KEYS = {
+    "km",
+    "interventions",
+    "interventions_per_km",
+    "autonomy",
+    "mean_abs_lateral_m",
+    "max_abs_lateral_m",
+    "collisions",
+}
+
+
+@pytest.fixture(scope="module")
+def trained(tmp_path_factory) -> tuple[Path, Path]:
+    """A smoke model trained on the mixed world and driven right after training."""
+    root = tmp_path_factory.mktemp("drive")
+    proc = run_command(
+        "train",
+        root,
+        "debug=smoke",
+        "dataset.sim.scenario=mixed",
+        "closed_loop.enabled=true",
+        "logger=mlflow",
+        timeout=300,
+    )
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    assert "Closed loop" in proc.stdout and "expert: overall" in proc.stdout
+    ckpt = next(root.glob("outputs/runs/*/checkpoints/last.ckpt"))
+    return root, ckpt
+
+
+def _store(root: Path):
+    from mlflow.tracking import MlflowClient
+
+    return MlflowClient(f"sqlite:///{root}/outputs/mlflow.db")
+
+
+def test_training_with_closed_loop_logs_drive_metrics(trained):
+    root, ckpt = trained
+    client = _store(root)
+    run = client.search_runs([client.get_experiment_by_name("train").experiment_id])[0]
+    m = run.data.metrics
+    for key in (
+        "drive/overall/autonomy",
+        "drive/rural/interventions_per_km",
+        "drive/expert/overall/autonomy",
+        "drive/zero/overall/interventions",
+    ):
+        assert key in m, sorted(m)
+    assert m["drive/expert/overall/interventions"] == 0
+    arts = {a.path for a in client.list_artifacts(run.info.run_id, "drive")}
+    assert {"drive/report.json", "drive/drive_obstacles.mp4", "drive/episodes.csv"} <= arts
+
+
+def test_drive_json_report_video_and_mlflow_run(trained, tmp_path):
+    root, ckpt = trained
+    proc = run_command(
+        "drive", tmp_path, f"ckpt={ckpt}", "debug=smoke", "output=json", root=root, timeout=300
+    )
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    lines = [ln for ln in proc.stdout.splitlines() if ln.strip()]
+    assert len(lines) == 1  # exactly one JSON object on stdout
+    report = json.loads(lines[0])
+    assert set(report["scenarios"]) == {"rural", "obstacles"}
+    for block in (
+        *report["scenarios"].values(),
+        report["overall"],
+        report["baselines"]["expert"],
+        report["baselines"]["zero"],
+    ):
+        assert set(block) >= SCHEMA_KEYS
+    assert report["baselines"]["expert"]["interventions"] == 0
+    assert report["overall"]["km"] == pytest.approx(0.24, abs=0.01)
+    out = next(root.glob("outputs/drive/*/"))
+    video = out / "drive_obstacles.mp4"
+    assert video.read_bytes()[4:8] == b"ftyp"
+    assert mp4_frame_count(video) == 40  # closed_loop.video_max_frames in debug=smoke
+    assert (out / "trajectory_obstacles.png").stat().st_size > 0
+    client = _store(root)
+    drive_runs = client.search_runs([client.get_experiment_by_name("drive").experiment_id])
+    assert len(drive_runs) == 1
+    run = drive_runs[0]
+    assert run.data.tags["command"] == "drive" and run.data.tags.get("train_run_id")
+    assert run.data.metrics["drive/overall/km"] == pytest.approx(report["overall"]["km"])
+
+
+@pytest.mark.parametrize(
+    "args, expected",
+    [
+        (["closed_loop.scenarios=[moon]"], "closed_loop.scenarios"),
+        (["closed_loop.video=urban"], "closed_loop.video"),
+        (["closed_loop.distance_m=0"], "closed_loop.distance_m"),
+    ],
+)
+def test_bad_drive_options_get_one_clear_message(trained, tmp_path, args, expected):
+    root, ckpt = trained
+    proc = run_command(
+        "drive", tmp_path, f"ckpt={ckpt}", "debug=smoke", "mlflow=false", *args, root=root
+    )
+    assert proc.returncode == 2, proc.stderr[-2000:]
+    assert expected in proc.stderr and "Traceback" not in proc.stderr
+
+
+def test_missing_checkpoint(tmp_path):
+    proc = run_command("drive", tmp_path, f"ckpt={tmp_path}/none.ckpt", "mlflow=false")
+    assert proc.returncode == 2
+    assert "ckpt=" in proc.stderr and "Traceback" not in proc.stderr
