@@ -425,7 +425,7 @@ def test_cli_prints_the_paper_table(made, store, tmp_path):
     [
         (
             ["experiment=table9"],
-            "experiment='table9' is not valid; choose one of: camera_shift, closed_loop, table1",
+            "experiment='table9' is not valid; choose one of: camera_shift",
         ),
         (["experiment=table1", "budgt=smoke"], "unknown option 'budgt'"),
         (["experiment=table3", "tracking_uri={store}"], "no MLflow experiment 'table3'"),

@@ -163,3 +163,28 @@ def test_parallel_joblib_sweep_writes_every_run_to_one_store(tmp_path):
     assert sorted(r.data.tags["loss"] for r in runs) == LOSSES
     assert {r.info.status for r in runs} == {"FINISHED"}
     assert all("test/acc_at_5" in r.data.metrics for r in runs)
+
+
+@pytest.mark.parametrize(
+    ("experiment", "budget", "test_camera"),
+    [
+        ("closed_loop", "standard", None),
+        ("camera_shift", "standard", [0.08, 0.03]),
+        ("camera_shift_wide", "smoke", [0.08, 0.03]),
+    ],
+)
+def test_closed_loop_experiments_compose(tmp_path, experiment, budget, test_camera):
+    from steerlab.sim import SimConfig
+
+    cfg = _compose(f"paths.root_dir={tmp_path}", f"experiment={experiment}", f"budget={budget}")
+    assert cfg.closed_loop.enabled is True
+    assert cfg.task_name == experiment
+    sim = OmegaConf.to_container(cfg.dataset.sim, resolve=True)
+    assert sim["scenario"] == "mixed"
+    assert sim["test_principal_shift_frac"] == test_camera
+    config = SimConfig.from_dict(sim)  # the simulator accepts the experiment's settings
+    assert config.has_test_rig is (test_camera is not None)
+    if budget == "smoke":  # a short drive, like the smoke training
+        assert cfg.closed_loop.distance_m == 120.0 and cfg.closed_loop.episodes == 1
+    else:
+        assert sim["n_train"] == 40 and sim["frames_per_sequence"] == 120
