@@ -165,6 +165,7 @@ COMBINED_LABELS = {
 EXPERIMENT_ROW_LABELS = {
     "table2": {"none": "RGB", "input": "RGB + orientations"},
     "camera_shift": COMBINED_LABELS["fusion"],
+    "camera_shift_wide": COMBINED_LABELS["fusion"],
 }
 #: joins the parts of a two-key row: its label ("RGB · MAE") and its tag values ("none+mae")
 LABEL_JOIN = " · "
