@@ -72,39 +72,25 @@ def _batch(fusion: str, n_clips: int, t: int):
     return frames.to(DEVICE), maps, target.to(DEVICE)
 
 
-def clip_training(fusion: str, repeats: int, steps: int) -> float:
-    """steerlab: (4, 16) clips, loss at all 64 steps."""
+def _training_rate(model: nn.Module, fusion: str, last_only: bool, repeats: int, steps: int):
+    """Labelled frames/s of Adam steps on one (4, 16) batch; ``last_only``: the loss on the last
+    frame of each window only (the sliding-window trainer), else on every frame."""
     torch.manual_seed(0)
-    net = SteeringNet(fusion=fusion).to(DEVICE).train()
-    opt = torch.optim.Adam(net.parameters(), lr=3e-4)
+    model = model.to(DEVICE).train()
+    opt = torch.optim.Adam(model.parameters(), lr=3e-4)
     loss_fn = build_loss("steeringloss2")
     frames, maps, target = _batch(fusion, CLIPS, SEQ_LEN)
+    if last_only:
+        target = target[:, -1]
 
     def step():
         opt.zero_grad(set_to_none=True)
-        loss = loss_fn(net(frames, maps), target)
+        pred = model(frames, maps)
+        loss = loss_fn(pred[:, -1] if last_only else pred, target)
         loss.backward()
         opt.step()
 
-    return _median_rate(step, CLIPS * SEQ_LEN, repeats, steps)
-
-
-def sliding_window_training(fusion: str, repeats: int, steps: int) -> float:
-    """Naive: 4 windows of 16 frames, each re-encoded, loss on the last frame of each."""
-    torch.manual_seed(0)
-    net = SteeringNet(fusion=fusion).to(DEVICE).train()
-    opt = torch.optim.Adam(net.parameters(), lr=3e-4)
-    loss_fn = build_loss("steeringloss2")
-    frames, maps, target = _batch(fusion, CLIPS, SEQ_LEN)
-
-    def step():
-        opt.zero_grad(set_to_none=True)
-        pred = net(frames, maps)[:, -1]
-        loss = loss_fn(pred, target[:, -1])
-        loss.backward()
-        opt.step()
-
-    return _median_rate(step, CLIPS, repeats, steps)
+    return _median_rate(step, target.numel(), repeats, steps)
 
 
 class _SingleFrame(nn.Module):
@@ -121,20 +107,22 @@ class _SingleFrame(nn.Module):
         return self.head(feats).view(b, t) * 10.0
 
 
-def single_frame_training(fusion: str, repeats: int, steps: int) -> float:
+def clip_training(fusion: str, repeats: int, steps: int) -> float:
+    """steerlab: (4, 16) clips, each frame encoded once, the loss at all 64 steps."""
     torch.manual_seed(0)
-    model = _SingleFrame(fusion).to(DEVICE).train()
-    opt = torch.optim.Adam(model.parameters(), lr=3e-4)
-    loss_fn = build_loss("steeringloss2")
-    frames, maps, target = _batch(fusion, CLIPS, SEQ_LEN)
+    return _training_rate(SteeringNet(fusion=fusion), fusion, False, repeats, steps)
 
-    def step():
-        opt.zero_grad(set_to_none=True)
-        loss = loss_fn(model(frames, maps), target)
-        loss.backward()
-        opt.step()
 
-    return _median_rate(step, CLIPS * SEQ_LEN, repeats, steps)
+def sliding_window_training(fusion: str, repeats: int, steps: int) -> float:
+    """Naive: 4 windows of 16 frames, each encoded for its own label (the last frame)."""
+    torch.manual_seed(0)
+    return _training_rate(SteeringNet(fusion=fusion), fusion, True, repeats, steps)
+
+
+def single_frame_training(fusion: str, repeats: int, steps: int) -> float:
+    """The CNN alone: 64 frames, each predicted from itself."""
+    torch.manual_seed(0)
+    return _training_rate(_SingleFrame(fusion), fusion, False, repeats, steps)
 
 
 def _latencies(fn, n: int) -> list[float]:
