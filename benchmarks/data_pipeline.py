@@ -16,7 +16,6 @@ temporary folder), read back through the folder reader as any user's recordings 
 from __future__ import annotations
 
 import argparse
-import statistics
 import tempfile
 import time
 from pathlib import Path
@@ -51,8 +50,7 @@ def make_data(root: Path, n_train: int, frames: int = 80) -> Path:
 
 
 def datamodule(root: Path, cache: Path) -> SteeringDataModule:
-    dm = SteeringDataModule(FolderSource(root, crop=CROP), cache, progress=False, batch_size=4)
-    return dm
+    return SteeringDataModule(FolderSource(root, crop=CROP), cache, progress=False, batch_size=4)
 
 
 def loader_rate(dm: SteeringDataModule, batches: int = 60) -> float:
@@ -88,27 +86,11 @@ def decode_rate(dm: SteeringDataModule, clips: int = 20, seq_len: int = 16) -> f
     return n / (time.perf_counter() - t)
 
 
-def training_rate(repeats: int = 3, steps: int = 4) -> float:
-    torch.manual_seed(0)
-    net = SteeringNet().train()
-    opt = torch.optim.Adam(net.parameters(), lr=3e-4)
-    loss_fn = build_loss("steeringloss2")
-    frames = torch.randint(0, 256, (4, 16, 3, 66, 200), dtype=torch.uint8)
-    target = torch.randn(4, 16)
+def training_rate() -> float:
+    """Labelled frames/s the default training step consumes (``model_speed``'s clip training)."""
+    from model_speed import clip_training  # benchmarks/ is on sys.path when run as a script
 
-    def step():
-        opt.zero_grad(set_to_none=True)
-        loss_fn(net(frames), target).backward()
-        opt.step()
-
-    step()
-    rates = []
-    for _ in range(repeats):
-        t = time.perf_counter()
-        for _ in range(steps):
-            step()
-        rates.append(64 * steps / (time.perf_counter() - t))
-    return statistics.median(rates)
+    return clip_training("none", repeats=3, steps=4)
 
 
 def epoch_time(dm: SteeringDataModule) -> tuple[float, int]:

@@ -45,22 +45,27 @@ def load_steering_checkpoint(path: str | Path, device: str = "cpu"):
     return net.eval().to(device), preprocess
 
 
+def preprocess_from_config(cfg: dict) -> dict:
+    """The ``preprocess`` of a run from its resolved config (``config.yaml``'s content, or the
+    training job's ``dataset``/``data``/``fusion`` nodes as plain dicts)."""
+    ds, data = cfg.get("dataset") or {}, cfg.get("data") or {}
+    return {
+        "dataset": ds.get("name"),
+        "crop": ds.get("crop"),
+        "height": int(data.get("height", 66)),
+        "width": int(data.get("width", 200)),
+        "interpolation": str(data.get("interpolation", "area")),
+        "orientation_norm": str((cfg.get("fusion") or {}).get("norm", "scale")),
+        "sim": ds.get("sim") if ds.get("name") == "sim" else None,
+    }
+
+
 def _preprocess_from_run_folder(ckpt: Path, net) -> dict:
     import yaml
 
     for folder in (ckpt.parent, ckpt.parent.parent):
         cfg_file = folder / "config.yaml"
         if cfg_file.is_file():
-            cfg = yaml.safe_load(cfg_file.read_text()) or {}
-            ds, data = cfg.get("dataset") or {}, cfg.get("data") or {}
-            return {
-                "dataset": ds.get("name"),
-                "crop": ds.get("crop"),
-                "height": int(data.get("height", 66)),
-                "width": int(data.get("width", 200)),
-                "interpolation": data.get("interpolation", "area"),
-                "orientation_norm": (cfg.get("fusion") or {}).get("norm", "scale"),
-                "sim": ds.get("sim") if ds.get("name") == "sim" else None,
-            }
+            return preprocess_from_config(yaml.safe_load(cfg_file.read_text()) or {})
     h, w = net.encoder.input_size
     return {"dataset": None, "crop": None, "height": h, "width": w}

@@ -125,9 +125,14 @@ def drive_world(config: SimConfig, seed: int, distance_m: float, test_rig: bool 
 
     ``test_rig``: use the config's held-out camera when it has one (driving is a test)."""
     length = START_S_M + distance_m + END_MARGIN_M + 100.0
-    world = SimWorld(config, seed, road_length_m=length, test_rig=test_rig)
-    world.reset(lateral_offset_m=0.0, heading_error_deg=0.0)
-    return world
+    return SimWorld(
+        config,
+        seed,
+        road_length_m=length,
+        test_rig=test_rig,
+        lateral_offset_m=0.0,
+        heading_error_deg=0.0,
+    )
 
 
 @dataclass
@@ -247,12 +252,10 @@ def summarise(results: list[EpisodeResult]) -> dict[str, float]:
     n_int = sum(r.interventions for r in results)
     collisions = sum(sum(1 for _, k in r.events if k == "collision") for r in results)
     errors = np.concatenate([np.abs(r.path_error_m[r.in_control]) for r in results])
-    rates = []
-    for r in results:
-        ctl = r.in_control
-        both = ctl[1:] & ctl[:-1]
-        rates.append((np.diff(r.command_deg) / r.dt_s)[both])
-    rates = np.concatenate(rates) if rates else np.zeros(0)
+    # steering rate between consecutive frames that the policy both steered
+    rates = np.concatenate(
+        [(np.diff(r.command_deg) / r.dt_s)[r.in_control[1:] & r.in_control[:-1]] for r in results]
+    )
     return {
         "km": km,
         "interventions": float(n_int),
@@ -325,26 +328,20 @@ class ModelPolicy:
             self._maps = torch.from_numpy(maps)[None].to(self.device)
 
     def frame_tensor(self, image: np.ndarray):
-        """The network input (1, 3, H, W) uint8 of one RGB camera frame."""
+        """The network input (1, 3, H, W) uint8 of one RGB camera frame, prepared exactly as
+        the frame cache prepares training frames (``crop_resize_bgr``)."""
         import cv2
 
+        from steerlab.data.cache import INTERPOLATIONS, crop_resize_bgr
+
+        bgr = np.ascontiguousarray(image[..., ::-1])
         q = int(self.pre.get("jpeg_quality", 95) or 0)
-        if q > 0:
-            bgr = np.ascontiguousarray(image[..., ::-1])
-            ok, buf = cv2.imencode(".jpg", bgr, [cv2.IMWRITE_JPEG_QUALITY, q])
-            image = cv2.imdecode(buf, cv2.IMREAD_COLOR)[..., ::-1]
-        img = self._crop.apply_to_image(image)
-        interp = (
-            cv2.INTER_AREA
-            if self.pre.get("interpolation", "area") == "area"
-            else (cv2.INTER_LINEAR)
-        )
-        img = cv2.resize(
-            np.ascontiguousarray(img), (self.pre["width"], self.pre["height"]), interpolation=interp
-        )
-        return self.torch.from_numpy(np.ascontiguousarray(img.transpose(2, 0, 1)))[None].to(
-            self.device
-        )
+        if q > 0:  # the training frames were JPEGs
+            _, buf = cv2.imencode(".jpg", bgr, [cv2.IMWRITE_JPEG_QUALITY, q])
+            bgr = cv2.imdecode(buf, cv2.IMREAD_COLOR)
+        interp = INTERPOLATIONS[self.pre.get("interpolation", "area")]
+        chw = crop_resize_bgr(bgr, self._crop, self.pre["height"], self.pre["width"], interp)
+        return self.torch.from_numpy(chw)[None].to(self.device)
 
     def act(self, world: SimWorld, image: np.ndarray | None) -> float:
         if image is None:

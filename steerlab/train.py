@@ -85,16 +85,10 @@ def build_module(cfg: DictConfig) -> SteeringModule:
 
 def preprocess_info(cfg: DictConfig) -> dict:
     """What the checkpoint must remember of the data: see ``SteeringModule``'s ``preprocess``."""
-    ds = OmegaConf.to_container(cfg.dataset, resolve=True)
-    return {
-        "dataset": ds.get("name"),
-        "crop": ds.get("crop"),
-        "height": int(cfg.data.height),
-        "width": int(cfg.data.width),
-        "interpolation": str(cfg.data.interpolation),
-        "orientation_norm": str(cfg.fusion.norm),
-        "sim": ds.get("sim") if ds.get("name") == "sim" else None,
-    }
+    from steerlab.checkpoints import preprocess_from_config
+
+    nodes = ("dataset", "data", "fusion")
+    return preprocess_from_config({k: OmegaConf.to_container(cfg[k], resolve=True) for k in nodes})
 
 
 def _choice(group: str) -> str:
@@ -255,7 +249,7 @@ def _drive(cfg, module, out_dir: Path, name: str, mlflow) -> dict[str, float]:
 
     cl = OmegaConf.to_container(cfg.closed_loop, resolve=True)
     t0 = time.perf_counter()
-    report = run_closed_loop(module.net, preprocess_info(cfg), cl, out_dir / "drive", name)
+    report = run_closed_loop(module.net, module.hparams.preprocess, cl, out_dir / "drive", name)
     metrics = drive_metrics(report)
     if mlflow is not None:
         mlflow.log_metrics(metrics)

@@ -32,7 +32,7 @@ import cv2
 import numpy as np
 from tqdm.auto import tqdm
 
-from steerlab.data.camera import network_orientation_maps
+from steerlab.data.camera import Crop, network_orientation_maps
 from steerlab.data.problems import (
     DataProblemsError,
     DatasetScan,
@@ -111,8 +111,15 @@ def cache_key(identity: dict, height: int, width: int, interpolation: str) -> st
 
 
 def network_frame(img: np.ndarray, seq: Sequence, height: int, width: int, interp: int):
-    """A raw BGR image -> cropped, resized (3, H, W) uint8 RGB."""
-    img = seq.crop.apply_to_image(img)
+    """A raw BGR image of ``seq`` -> cropped, resized (3, H, W) uint8 RGB."""
+    return crop_resize_bgr(img, seq.crop, height, width, interp)
+
+
+def crop_resize_bgr(img: np.ndarray, crop: Crop, height: int, width: int, interp: int):
+    """What the network sees of a raw BGR image: ``crop``, resize to ``width`` x ``height``
+    (``interp``, an OpenCV flag from ``INTERPOLATIONS``), as (3, H, W) uint8 RGB. Training
+    (the cache) and driving (``steerlab.closed_loop``) both prepare frames with it."""
+    img = crop.apply_to_image(img)
     img = cv2.resize(img, (width, height), interpolation=interp)
     return np.ascontiguousarray(img[..., ::-1].transpose(2, 0, 1))
 

@@ -117,6 +117,7 @@ class Renderer:
         palette = [look.grass_a, look.grass_b, look.shoulder, look.asphalt, look.marking]
         self._palette = (np.asarray(palette, np.float64) * self.light).astype(np.float32)
         self._layers = self._precompute()
+        self._s_hint: float | None = None
         self._sky_colour = (np.asarray(self.look.sky_horizon, np.float64) * self.light).astype(
             np.float32
         )
@@ -289,12 +290,17 @@ class Renderer:
         psi = math.remainder(psi, 2 * math.pi)
         L = self._layers
         img = L.background.copy()
+        scene = self.scene
+        s_car = None  # arc length of the car: where on the road the scene content is near
+        if scene is not None and (scene.obstacles or scene.side_roads):
+            s_car, _ = self.road.project(x, y, s_hint=self._s_hint)
+            self._s_hint = s_car  # the next frame's search starts here
         if L.sky_rows > 0:
             self._sky(img[:, : L.sky_rows], x, y, psi)
         if L.r1 > L.r0:
-            self._ground(img[:, L.r0 : L.r1], x, y, psi)
-        if self.scene is not None and self.scene.obstacles:
-            self._obstacles(img, x, y, psi)
+            self._ground(img[:, L.r0 : L.r1], x, y, psi, s_car)
+        if s_car is not None and scene.obstacles:
+            self._obstacles(img, x, y, psi, s_car)
         planes = cv2.convertScaleAbs(img.reshape(3 * img.shape[1], img.shape[2]), alpha=255.0)
         h = img.shape[1]
         return cv2.merge([planes[:h], planes[h : 2 * h], planes[2 * h :]])
@@ -329,7 +335,7 @@ class Renderer:
                 band += (L.far_col[ch] - band) * far_a
                 band += (L.near_col[ch] - band) * near_a
 
-    def _ground(self, out: np.ndarray, x: float, y: float, psi: float) -> None:
+    def _ground(self, out: np.ndarray, x: float, y: float, psi: float, s_car: float | None) -> None:
         """Ground colours into ``out`` (3, Hb, W), in place."""
         L, look, f32 = self._layers, self.look, _F32
         c, s = f32(math.cos(psi)), f32(math.sin(psi))
@@ -345,7 +351,7 @@ class Renderer:
         paved = _box(ad, hd, inv, -sec.shoulder_half_m, sec.shoulder_half_m)
         lw = rd.LINE_WIDTH_M / 2
         edge = _box(ad, hd, inv, sec.edge_line_m - lw, sec.edge_line_m + lw)
-        side = self._side_roads(xw, yw, hd, inv, x, y)
+        side = self._side_roads(xw, yw, hd, inv, s_car)
         if side is not None:
             road = np.maximum(road, side)
             paved = np.maximum(paved, side)
@@ -387,7 +393,7 @@ class Renderer:
             cover *= np.clip((ad - f32(sec.lane_width_m * 0.3)) * f32(0.25), 0, 1)
             lit = f32(1) - f32(look.shadow_darkness) * cover
         if self.scene is not None and self.scene.obstacles and look.shadow_darkness > 0:
-            shade = self._obstacle_shadows(xw, yw, arc, x, y)
+            shade = self._obstacle_shadows(xw, yw, s_car)
             if shade is not None:
                 dark = f32(1) - f32(look.shadow_darkness) * shade
                 lit = dark if lit is None else lit * dark
@@ -417,12 +423,10 @@ class Renderer:
             plane += L.over[ch]
 
     # ------------------------------------------------------------------ scene content
-    def _side_roads(self, xw, yw, hd, inv, x: float, y: float) -> np.ndarray | None:
+    def _side_roads(self, xw, yw, hd, inv, s_car: float | None) -> np.ndarray | None:
         """Coverage (Hb, W) of the side roads near the car, or None if there are none."""
         if self.scene is None or not self.scene.side_roads:
             return None
-        s_car, _ = self.road.project(x, y, s_hint=getattr(self, "_s_hint", None))
-        self._s_hint = s_car
         out = None
         f32 = _F32
         for sr in self.scene.side_roads:
@@ -439,12 +443,9 @@ class Renderer:
             out = cover if out is None else np.maximum(out, cover)
         return out
 
-    def _obstacle_shadows(self, xw, yw, arc, x: float, y: float) -> np.ndarray | None:
+    def _obstacle_shadows(self, xw, yw, s_car: float) -> np.ndarray | None:
         """How much of the sun each ground point (Hb, W) loses to obstacles (0..1), or None."""
         scene = self.scene
-        s_car = getattr(self, "_s_hint", None)
-        s_car, _ = self.road.project(x, y, s_hint=s_car)
-        self._s_hint = s_car
         near = scene.near(s_car, 30.0, 150.0)
         if not near:
             return None
@@ -475,11 +476,9 @@ class Renderer:
             out = cover if out is None else np.maximum(out, cover)
         return out
 
-    def _obstacles(self, img: np.ndarray, x: float, y: float, psi: float) -> None:
+    def _obstacles(self, img: np.ndarray, x: float, y: float, psi: float, s_car: float) -> None:
         """Draw the visible obstacles into ``img`` (3, H, W), far to near, under the hood."""
         scene, rig, L, f32 = self.scene, self.rig, self._layers, _F32
-        s_car, _ = self.road.project(x, y, s_hint=getattr(self, "_s_hint", None))
-        self._s_hint = s_car
         near = scene.near(s_car, 30.0, 250.0)
         if not near:
             return

@@ -94,6 +94,8 @@ class Scene:
         self.obstacles = sorted(self.obstacles, key=lambda o: o.s_m)
         self._plan = self._planned_offsets()
         self._starts = np.array([o.s_m for o in self.obstacles])
+        # world poses, computed once (the renderer and the collision test ask every frame)
+        self._poses = {o: self._pose(o) for o in self.obstacles}
 
     # ------------------------------------------------------------------ planned path
     def _planned_offsets(self) -> np.ndarray:
@@ -129,6 +131,10 @@ class Scene:
     # ------------------------------------------------------------------ geometry
     def obstacle_pose(self, o: Obstacle) -> tuple[float, float, float]:
         """World centre ``(x, y)`` of the obstacle's footprint and its heading (rad)."""
+        pose = self._poses.get(o)
+        return pose if pose is not None else self._pose(o)
+
+    def _pose(self, o: Obstacle) -> tuple[float, float, float]:
         mid = o.s_m + o.length_m / 2
         x, y = self.road.point_at(mid, o.d_m)
         return x, y, self.road.pose_at(mid)[2]
@@ -202,29 +208,14 @@ def place_obstacles(
             return out
         kind = names[int(rng.choice(len(names), p=weights))]
         colour = _CAR_COLOURS[int(rng.integers(len(_CAR_COLOURS)))]
-        if kind == "parked_car":
+        if kind in ("parked_car", "stalled_car"):
             width = rng.uniform(1.7, 1.95)
-            left = section.lane_width_m - rng.uniform(0.0, 1.1)  # into the lane
-            o = Obstacle(
-                kind,
-                s,
-                left + width / 2,
-                rng.uniform(4.0, 4.9),
-                width,
-                rng.uniform(1.4, 1.7),
-                colour,
-            )
-        elif kind == "stalled_car":
-            width = rng.uniform(1.7, 1.95)
-            o = Obstacle(
-                kind,
-                s,
-                lane + rng.uniform(-0.3, 0.3),
-                rng.uniform(4.0, 4.9),
-                width,
-                rng.uniform(1.4, 1.7),
-                colour,
-            )
+            if kind == "parked_car":  # its left side up to 1.1 m into the right lane
+                d = section.lane_width_m - rng.uniform(0.0, 1.1) + width / 2
+            else:  # in the right lane
+                d = lane + rng.uniform(-0.3, 0.3)
+            length, height = rng.uniform(4.0, 4.9), rng.uniform(1.4, 1.7)
+            o = Obstacle(kind, s, d, length, width, height, colour)
         elif kind == "road_works":
             width = rng.uniform(0.5, 0.9) * section.lane_width_m
             right = section.asphalt_half_m + rng.uniform(0.0, 0.3)

@@ -99,13 +99,16 @@ class SimWorld:
         *,
         road_length_m: float | None = None,
         test_rig: bool = False,
+        lateral_offset_m: float | None = None,
+        heading_error_deg: float | None = None,
     ):
-        """``test_rig``: draw the camera from the config's held-out test rig, if it has one."""
+        """``test_rig``: draw the camera from the config's held-out test rig, if it has one.
+        ``lateral_offset_m`` / ``heading_error_deg``: the start, as in ``reset``."""
         self.config = config or SimConfig()
         self.test_rig = bool(test_rig)
         self.model = BicycleModel(self.config.wheelbase_m, self.config.steering_ratio)
         self.road_length_m = road_length_m or self.config.road_length_m()
-        self.reset(seed)
+        self.reset(seed, lateral_offset_m=lateral_offset_m, heading_error_deg=heading_error_deg)
 
     # ------------------------------------------------------------------ episode set-up
     def reset(
