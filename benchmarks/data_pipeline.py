@@ -2,12 +2,14 @@
 
     python benchmarks/data_pipeline.py [--work DIR] [--skip-growth]
 
-3. Frames/s the DataModule's training loader delivers from its cache (default settings: 1
-   worker, 4 clips x 16 frames) vs decoding, cropping and resizing 1280x720 JPEGs per sample
-   (what a trainer without a cache does); and the loader's rate vs the training step's
-   consumption (goal: >= 5x, the loader never limits training).
+3. Frames/s the DataModule's training loader delivers from its cache (default settings:
+   ``data.num_workers: 0``, 4 clips x 16 frames; also with 1 worker process) vs decoding,
+   cropping and resizing 1280x720 JPEGs per sample (what a trainer without a cache does); and
+   the loader's rate vs the training step's consumption (goal: >= 5x, the loader never limits
+   training).
 7. Cost growth: cache build time and one training epoch (forward + backward + Adam over every
-   clip) at 1x, 2x and 4x the data set size; time per frame should stay flat (linear cost).
+   clip; the median of 3 epochs) at 1x, 2x and 4x the data set size; time per frame should stay
+   flat (linear cost).
 
 Data: simulator sequences rendered at 1280x720 (like a dashcam) into ``--work`` (default: a
 temporary folder), read back through the folder reader as any user's recordings would be.
@@ -16,6 +18,8 @@ temporary folder), read back through the folder reader as any user's recordings 
 from __future__ import annotations
 
 import argparse
+import shutil
+import statistics
 import tempfile
 import time
 from pathlib import Path
@@ -49,8 +53,10 @@ def make_data(root: Path, n_train: int, frames: int = 80) -> Path:
     return root
 
 
-def datamodule(root: Path, cache: Path) -> SteeringDataModule:
-    return SteeringDataModule(FolderSource(root, crop=CROP), cache, progress=False, batch_size=4)
+def datamodule(root: Path, cache: Path, num_workers: int = 0) -> SteeringDataModule:
+    return SteeringDataModule(
+        FolderSource(root, crop=CROP), cache, progress=False, batch_size=4, num_workers=num_workers
+    )
 
 
 def loader_rate(dm: SteeringDataModule, batches: int = 60) -> float:
@@ -94,15 +100,21 @@ def training_rate() -> float:
 
 
 def epoch_time(dm: SteeringDataModule) -> tuple[float, int]:
+    """One epoch of the default training step (``model_speed``'s steerlab engine)."""
+    from model_speed import steerlab_engine
+
+    eng = steerlab_engine()
     torch.manual_seed(0)
-    net = SteeringNet().train()
-    opt = torch.optim.Adam(net.parameters(), lr=3e-4)
+    net = SteeringNet().train().to(memory_format=torch.channels_last)
+    opt = torch.optim.Adam(net.parameters(), lr=3e-4, fused=True)
     loss_fn = build_loss("steeringloss2")
     t = time.perf_counter()
     n = 0
     for b in dm.train_dataloader():
         opt.zero_grad(set_to_none=True)
-        loss_fn(net(b["frames"]), b["target"]).backward()
+        with torch.autocast("cpu", dtype=eng.autocast, enabled=eng.autocast is not None):
+            pred = net(b["frames"])
+        loss_fn(pred, b["target"]).backward()
         opt.step()
         n += b["target"].numel()
     return time.perf_counter() - t, n
@@ -123,7 +135,13 @@ def main() -> None:
     dm = datamodule(root, work / "cache")
     dm.prepare_data()
     dm.setup("fit")
-    cached = loader_rate(dm)
+    dm1 = datamodule(root, work / "cache", num_workers=1)
+    dm1.setup("fit")
+    rates = {"in process": [], "1 worker": []}
+    for _ in range(3):  # alternate: a slow phase of the machine hits both
+        rates["in process"].append(loader_rate(dm))
+        rates["1 worker"].append(loader_rate(dm1))
+    cached, worker = (statistics.median(r) for r in rates.values())
     decoded = decode_rate(dm)
     train = training_rate()
     print("3. data, frames/s (1280x720 JPEG -> 200x66):")
@@ -133,7 +151,11 @@ def main() -> None:
     )
     print(
         f"   loader {cached:8.0f}  vs training consumption {train:6.0f}  "
-        f"ratio {cached / train:6.1f}x (goal >= 5x)\n"
+        f"ratio {cached / train:6.1f}x (goal >= 5x)"
+    )
+    print(
+        f"   (the same loader through 1 worker process: {worker:8.0f}; the batches cross "
+        f"processes through shared memory)\n"
     )
     if args.skip_growth:
         return
@@ -144,13 +166,15 @@ def main() -> None:
     )
     for k in (1, 2, 4):
         data = make_data(work / f"data_x{k}", 8 * k)
+        shutil.rmtree(work / f"cache_x{k}", ignore_errors=True)  # time a cold build
         dm = datamodule(data, work / f"cache_x{k}")
         t = time.perf_counter()
         dm.prepare_data()
         build = time.perf_counter() - t
         dm.setup("fit")
         total = len(dm.cache.frames)
-        ep, n = epoch_time(dm)
+        runs = [epoch_time(dm) for _ in range(3)]  # median of 3 epochs (the first warms up)
+        ep, n = sorted(runs)[1]
         print(
             f"   {k:3d}x {total:7d} {build:14.1f} {1e3 * build / total:9.2f} "
             f"{ep:8.1f} {1e3 * ep / n:9.2f}"

@@ -29,7 +29,7 @@ data:
   clip_stride: null      # frames between clip starts; null = seq_len
   clip_jitter: true      # move clip starts randomly each draw
   batch_size: 4          # clips per batch (x seq_len frames)
-  num_workers: 1
+  num_workers: 0         # loader processes; 0 = in the training process (fastest on few CPU cores: benchmarks/README.md, figure 3)
   height: 66             # network input, pixels
   width: 200
   interpolation: area    # area | linear (cv2.resize)
@@ -38,6 +38,12 @@ data:
   augment:               # training clips only (off by default: on the simulator neither helped)
     flip_prob: 0.0       # mirror a clip left-right (steering negated, maps mirrored)
     brightness: 0.0      # scale a clip's pixels by a factor in [1 - b, 1 + b]
+
+# how the run uses the hardware (trainer.precision: auto picks the numeric precision;
+# steerlab/compute.py, benchmarks/README.md)
+compute:
+  channels_last: true    # NHWC convolutions: faster on CPU (oneDNN) and GPU, same numbers up to rounding
+  threads: null          # torch intra-op threads; null = torch's default (one per core)
 
 # compute test metrics with the best val/acc@5 checkpoint after training
 test: true

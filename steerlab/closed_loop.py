@@ -296,7 +296,8 @@ class ModelPolicy:
         import torch
 
         self.torch = torch
-        self.net = net.eval().to(device)
+        # NHWC convolutions: the batch-1 step is faster (benchmarks/README.md, figure 5)
+        self.net = net.eval().to(device).to(memory_format=torch.channels_last)
         self.device = device
         self.pre = dict(preprocess)
         self.name = name

@@ -16,6 +16,8 @@ from steerlab.metrics import steering_metrics
 from steerlab.models import SteeringNet
 
 STAGES = ("train", "val", "test")
+#: devices with a fused Adam kernel (torch >= 2.4)
+FUSED_ADAM_DEVICES = ("cpu", "cuda")
 
 
 def lr_factor(
@@ -46,6 +48,9 @@ class SteeringModule(L.LightningModule):
     ``preprocess``: how frames were prepared for the network (data set, crop, size,
     interpolation, orientation normalisation, simulator config); stored in the checkpoint so
     that ``steerlab.drive`` feeds a model exactly what it was trained on.
+    ``channels_last``: run the convolutions in NHWC memory format (faster on CPU and GPU; the
+    numbers change only by float rounding). Adam uses its fused kernel where the parameters'
+    device has one (CPU, CUDA): one pass over the parameters instead of a dozen.
     """
 
     def __init__(
@@ -56,10 +61,13 @@ class SteeringModule(L.LightningModule):
         scheduler: dict | None = None,
         eval_context: int | None = 16,
         preprocess: dict | None = None,
+        channels_last: bool = False,
     ) -> None:
         super().__init__()
         self.save_hyperparameters(logger=False)
         self.net = SteeringNet(**(net or {}))
+        if channels_last:
+            self.net.to(memory_format=torch.channels_last)
         loss = dict(loss or {"name": "steeringloss2"})
         self.loss_fn = build_loss(loss.pop("name"), **loss)
         self.optimizer_cfg = {"lr": 1e-3, "weight_decay": 0.0, **(optimizer or {})}
@@ -144,10 +152,12 @@ class SteeringModule(L.LightningModule):
 
     # ------------------------------------------------------------------ optimisation
     def configure_optimizers(self):
+        params = list(self.parameters())
         opt = torch.optim.Adam(
-            self.parameters(),
+            params,
             lr=float(self.optimizer_cfg["lr"]),
             weight_decay=float(self.optimizer_cfg["weight_decay"]),
+            fused=self._fused_adam_ok(params) or None,
         )
         every = self.scheduler_cfg["every_frames"]
         warmup = int(self.scheduler_cfg["warmup_steps"] or 0)
@@ -166,6 +176,32 @@ class SteeringModule(L.LightningModule):
 
         sched = torch.optim.lr_scheduler.LambdaLR(opt, factor)
         return {"optimizer": opt, "lr_scheduler": {"scheduler": sched, "interval": "step"}}
+
+    def _fused_adam_ok(self, params: list[Tensor]) -> bool:
+        """Fused Adam where the device has it, except with a loss scaler (``16-mixed``): the
+        gradients must be unscaled before clipping, which a fused step does internally."""
+        trainer = self._trainer
+        scaler = getattr(trainer.precision_plugin, "scaler", None) if trainer else None
+        return scaler is None and all(p.device.type in FUSED_ADAM_DEVICES for p in params)
+
+    def configure_gradient_clipping(
+        self, optimizer, gradient_clip_val=None, gradient_clip_algorithm=None
+    ) -> None:
+        """Lightning's clipping, done here for a fused optimiser: Lightning's mixed-precision
+        plugin refuses to clip for any fused optimiser, though without a loss scaler (bf16,
+        float32) the gradients are already unscaled."""
+        if not optimizer.defaults.get("fused"):
+            return super().configure_gradient_clipping(
+                optimizer, gradient_clip_val, gradient_clip_algorithm
+            )
+        if not gradient_clip_val:
+            return None
+        params = [p for group in optimizer.param_groups for p in group["params"]]
+        if gradient_clip_algorithm == "value":
+            torch.nn.utils.clip_grad_value_(params, gradient_clip_val)
+        else:
+            torch.nn.utils.clip_grad_norm_(params, gradient_clip_val)
+        return None
 
     @property
     def frames_per_step(self) -> int:

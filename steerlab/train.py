@@ -80,6 +80,7 @@ def build_module(cfg: DictConfig) -> SteeringModule:
         scheduler=model.get("scheduler"),
         eval_context=cfg.data.eval_context,
         preprocess=preprocess_info(cfg),
+        channels_last=bool(cfg.get("compute", {}).get("channels_last", False)),
     )
 
 
@@ -89,6 +90,17 @@ def preprocess_info(cfg: DictConfig) -> dict:
 
     nodes = ("dataset", "data", "fusion")
     return preprocess_from_config({k: OmegaConf.to_container(cfg[k], resolve=True) for k in nodes})
+
+
+def apply_compute(cfg: DictConfig) -> None:
+    """Resolve ``trainer.precision: auto`` in the config (so the run logs what it used) and set
+    torch's threads (``compute.threads``)."""
+    from steerlab.compute import resolve_precision, set_threads
+
+    cfg.trainer.precision = resolve_precision(
+        cfg.trainer.get("precision", "32-true"), cfg.trainer.get("accelerator", "auto")
+    )
+    set_threads(cfg.get("compute", {}).get("threads"))
 
 
 def _choice(group: str) -> str:
@@ -117,6 +129,7 @@ def train(cfg: DictConfig) -> dict[str, float]:
     """Train, validate and test one configuration; returns its metrics (``val/...``, ``test/``)."""
     t0 = time.perf_counter()
     validate_config(cfg)
+    apply_compute(cfg)
     L.seed_everything(cfg.seed, workers=True)
     out_dir = Path(cfg.paths.output_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -152,6 +165,7 @@ def train(cfg: DictConfig) -> dict[str, float]:
                 "seed": cfg.seed,
                 "budget": _choice("budget"),
                 "experiment": _choice("experiment"),
+                "precision": cfg.trainer.precision,
                 "output_dir": str(out_dir),
             }
         )

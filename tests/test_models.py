@@ -45,6 +45,20 @@ def test_orientation_maps_change_the_output_only_when_fused():
         fused(x)
 
 
+@pytest.mark.parametrize("fusion", ["input", "conv1", "conv3", "conv4"])
+def test_one_map_per_frame_equals_a_map_shared_by_frames(fusion):
+    """Batch 1 (the deployment step) concatenates; several frames per map share the map's
+    share of the convolution. Both compute conv(cat(x, maps))."""
+    torch.manual_seed(0)
+    enc = PilotNetEncoder(fusion=fusion).eval()
+    x = frames(3, 3, 66, 200)
+    maps = torch.randn(1, 2, 66, 200)
+    with torch.no_grad():
+        shared = enc(x, maps)  # 3 frames, one map
+        single = torch.cat([enc(x[i : i + 1], maps) for i in range(3)])
+    assert torch.allclose(shared, single, atol=1e-4)
+
+
 def test_released_variant_has_batch_norm_and_no_fc():
     enc = PilotNetEncoder(batch_norm=True, fc_dim=None)
     assert isinstance(enc.convs[0][1], torch.nn.BatchNorm2d)

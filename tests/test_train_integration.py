@@ -12,6 +12,7 @@ from hydra.core.global_hydra import GlobalHydra
 from hydra.core.hydra_config import HydraConfig
 from omegaconf import open_dict
 
+from steerlab.compute import resolve_precision
 from steerlab.errors import ConfigError
 from steerlab.train import CONF_DIR, train
 
@@ -68,12 +69,12 @@ def test_group_options_are_the_documented_ones():
 
 # Each run covers one option of several groups at once; together they cover every runnable one.
 RUNS = [
-    ["fusion=none", "loss=mae", "logger=mlflow"],
-    ["fusion=input", "loss=mse", "logger=csv"],
+    ["fusion=none", "loss=mae", "logger=mlflow", "trainer.precision=bf16-mixed"],
+    ["fusion=input", "loss=mse", "logger=csv", "trainer.precision=32-true"],
     ["fusion=conv1", "loss=steeringloss", "logger=none"],
     ["fusion=conv2", "loss=steeringloss2", "model=released"],
     ["fusion=conv3", "loss=steeringloss2", "trainer=ddp"],
-    ["fusion=conv4", "loss=mae", "data.eval_context=null"],
+    ["fusion=conv4", "loss=mae", "data.eval_context=null", "compute.channels_last=false"],
     ["fusion=conv5", "loss=steeringloss", "fusion.norm=minmax"],
 ]
 
@@ -107,6 +108,10 @@ def test_mlflow_run_records_params_metrics_and_artifacts(sim_root, tmp_path):
         "conv3",
         "rad",
     )
+    # trainer.precision: auto is logged as what it resolved to, never as "auto"
+    assert p["trainer/precision"] == resolve_precision("auto", "cpu")
+    assert run.data.tags["precision"] == p["trainer/precision"]
+    assert p["compute/channels_last"] == "True"
     for key in (
         "val/acc_at_5",
         "test/acc_at_5",

@@ -134,7 +134,7 @@ class SteeringDataModule(L.LightningDataModule):
         clip_stride: int | None = None,
         clip_jitter: bool = True,
         batch_size: int = 8,
-        num_workers: int = 1,
+        num_workers: int = 0,
         height: int = 66,
         width: int = 200,
         interpolation: str = "area",

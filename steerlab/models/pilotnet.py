@@ -145,7 +145,11 @@ class PilotNetEncoder(nn.Module):
             repeat = x.shape[0] // maps.shape[0]
         for i, block in enumerate(self.convs):
             if self.fuse_after == i:
-                x = self._fused_block(block, x, self._resized(maps, x), repeat)
+                m = self._resized(maps, x)
+                if repeat == 1:  # one map per frame: nothing to share, the plain concatenation
+                    x = block(torch.cat([x, m], dim=1))
+                else:
+                    x = self._fused_block(block, x, m, repeat)
             else:
                 x = block(x)
         if self.fuse_after == 5:

@@ -9,9 +9,22 @@ Temporal contract
   training clip length) the LSTM sees at most the last T frames from a zero state, as in
   training; with ``context=None`` it runs once over the whole sequence, carrying its state.
 * Deployment: ``step`` takes one frame and the carried LSTM state and returns the new state.
+
+Numerics and speed
+------------------
+The LSTM and the head always run in float32, also under mixed precision (``torch.autocast``):
+the recurrence accumulates over the whole sequence, and on CPU the float32 LSTM is also the
+faster one. Only the convolutions and the FC layer take the autocast dtype. ``step`` computes
+the one LSTM step with ``torch.lstm_cell`` (the same equations and weights as ``nn.LSTM``, a
+test checks equality): a one-step call of ``nn.LSTM`` costs about 6x more on CPU.
+The network runs in either memory format; ``net.to(memory_format=torch.channels_last)``
+(what training and driving do by default, ``compute.channels_last``) makes the CPU and GPU
+convolutions faster and changes results only by float rounding.
 """
 
 from __future__ import annotations
+
+import contextlib
 
 import torch
 from torch import Tensor, nn
@@ -20,6 +33,16 @@ from steerlab.errors import ConfigError, check_choice
 from steerlab.models.pilotnet import PilotNetEncoder
 
 LSTMState = tuple[Tensor, Tensor]
+
+
+def _float32(x: Tensor):
+    """A context in which autocast is off for ``x``'s device (nothing to enter if it is off:
+    entering an autocast context costs microseconds the batch-1 step notices)."""
+    if torch.is_autocast_enabled(x.device.type):
+        return torch.autocast(x.device.type, enabled=False)
+    return contextlib.nullcontext()
+
+
 FEATURE_NORMS = ("none", "layer")
 
 
@@ -81,9 +104,40 @@ class SteeringNet(nn.Module):
     def temporal(
         self, features: Tensor, state: LSTMState | None = None
     ) -> tuple[Tensor, LSTMState]:
-        """(B, T, F) features -> ((B, T) degrees, final LSTM state)."""
-        out, state = self.lstm(features, state)
-        return self.head(out).squeeze(-1) * self.output_scale_deg, state
+        """(B, T, F) features -> ((B, T) degrees, final LSTM state), in float32."""
+        with _float32(features):
+            out, state = self.lstm(features.float(), state)
+            return self.head(out).squeeze(-1) * self.output_scale_deg, state
+
+    def lstm_step(
+        self, features: Tensor, state: LSTMState | None = None
+    ) -> tuple[Tensor, LSTMState]:
+        """One LSTM step: (B, F) features -> ((B, hidden) top-layer output, new state).
+
+        The state is ``nn.LSTM``'s: ``(h, c)``, each (layers, B, hidden).
+        """
+        lstm = self.lstm
+        with _float32(features):
+            x = features.float()
+            if state is None:
+                zeros = x.new_zeros(lstm.num_layers, x.shape[0], lstm.hidden_size)
+                state = (zeros, zeros)
+            hs, cs = [], []
+            for k in range(lstm.num_layers):
+                h, c = torch.lstm_cell(
+                    x,
+                    (state[0][k], state[1][k]),
+                    getattr(lstm, f"weight_ih_l{k}"),
+                    getattr(lstm, f"weight_hh_l{k}"),
+                    getattr(lstm, f"bias_ih_l{k}"),
+                    getattr(lstm, f"bias_hh_l{k}"),
+                )
+                hs.append(h)
+                cs.append(c)
+                x = h
+            if len(hs) == 1:
+                return x, (hs[0].unsqueeze(0), cs[0].unsqueeze(0))
+            return x, (torch.stack(hs), torch.stack(cs))
 
     # ------------------------------------------------------------------ training
     def forward(
@@ -99,8 +153,9 @@ class SteeringNet(nn.Module):
         self, frame: Tensor, maps: Tensor | None = None, state: LSTMState | None = None
     ) -> tuple[Tensor, LSTMState]:
         """One frame per stream: (B, 3, H, W) -> ((B,) degrees, new state)."""
-        pred, state = self.temporal(self.encode(frame, maps).unsqueeze(1), state)
-        return pred[:, 0], state
+        out, state = self.lstm_step(self.encode(frame, maps), state)
+        with _float32(frame):
+            return self.head(out).squeeze(-1) * self.output_scale_deg, state
 
     # ------------------------------------------------------------------ evaluation
     @torch.no_grad()
