@@ -24,6 +24,10 @@ class DataError(SteerlabError, ValueError):
     """Data on disk (or passed in) is missing, malformed or inconsistent."""
 
 
+class TrainingDivergedError(SteerlabError, FloatingPointError):
+    """The training loss became NaN or infinite: the run stops, its checkpoints are kept."""
+
+
 def check_keys(option: str, keys: Iterable[str], valid: Iterable[str]) -> None:
     """Raise ``ConfigError`` naming ``option``'s unknown keys and the valid ones."""
     valid = list(valid)

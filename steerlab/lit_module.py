@@ -10,7 +10,7 @@ import numpy as np
 import torch
 from torch import Tensor
 
-from steerlab.errors import ConfigError
+from steerlab.errors import ConfigError, TrainingDivergedError
 from steerlab.losses import build_loss
 from steerlab.metrics import steering_metrics
 from steerlab.models import SteeringNet
@@ -115,12 +115,22 @@ class SteeringModule(L.LightningModule):
         target = batch["target"]
         loss = self.loss_fn(pred, target)
         if not torch.isfinite(loss):
-            raise FloatingPointError(
-                f"training loss is {loss.item()} at global step {self.global_step}"
-            )
+            raise TrainingDivergedError(self._diverged_message(float(loss.detach())))
         self.metrics["train_"]["acc@5"].update(pred, target)
         self._log_stage("train", loss, target.numel())
         return loss
+
+    def _diverged_message(self, loss: float) -> str:
+        trainer = self._trainer
+        ckpt = getattr(trainer, "checkpoint_callback", None) if trainer else None
+        last = getattr(ckpt, "last_model_path", "") or getattr(ckpt, "best_model_path", "")
+        epoch = trainer.current_epoch if trainer else 0
+        kept = f"the last good checkpoint is kept: {last}" if last else "no checkpoint yet"
+        return (
+            f"training loss is {loss} at global step {self.global_step} (epoch {epoch}); the run "
+            f"stopped and is marked failed, {kept}. Lower model.optimizer.lr or check the data "
+            "(python -m steerlab.inspect)"
+        )
 
     # ------------------------------------------------------------------ evaluation
     def _eval_step(self, stage: str, batch: dict) -> None:

@@ -163,3 +163,51 @@ def test_mlflow_store_defaults_to_sqlite_under_outputs_and_env_overrides(tmp_pat
     assert cfg.paths.mlflow_uri == f"sqlite:///{tmp_path}/outputs/mlflow.db"
     monkeypatch.setenv("MLFLOW_TRACKING_URI", "sqlite:////srv/mlflow.db")
     assert cfg.paths.mlflow_uri == "sqlite:////srv/mlflow.db"
+
+
+def test_nan_loss_stops_with_the_step_and_the_kept_checkpoint():
+    from types import SimpleNamespace
+
+    import torch
+
+    from steerlab.errors import TrainingDivergedError
+    from steerlab.lit_module import SteeringModule
+
+    module = SteeringModule(net={"lstm_hidden": 8, "fc_dim": 16})
+    ckpt = SimpleNamespace(last_model_path="/runs/x/checkpoints/last.ckpt", best_model_path="")
+    module._trainer = SimpleNamespace(
+        global_step=7, current_epoch=2, checkpoint_callback=ckpt, world_size=1
+    )
+    batch = {
+        "frames": torch.zeros(1, 4, 3, 66, 200, dtype=torch.uint8),
+        "target": torch.full((1, 4), float("nan")),
+        "maps": torch.zeros(1, 2, 66, 200),
+    }
+    with pytest.raises(TrainingDivergedError) as err:
+        module.training_step(batch, 0)
+    msg = str(err.value)
+    assert "training loss is nan at global step 7 (epoch 2)" in msg
+    assert "the last good checkpoint is kept: /runs/x/checkpoints/last.ckpt" in msg
+
+
+@pytest.mark.slow
+def test_nan_loss_from_the_command_line_is_one_message_and_a_failed_run(tmp_path):
+    import os
+    import subprocess
+    import sys
+
+    env = {**os.environ, "STEERLAB_ROOT": str(tmp_path)}
+    env.pop("MLFLOW_TRACKING_URI", None)
+    run = subprocess.run(
+        [sys.executable, "-m", "steerlab.train", "debug=smoke", "model.optimizer.lr=1e30"],
+        capture_output=True,
+        text=True,
+        env=env,
+        timeout=600,
+    )
+    assert run.returncode == 2, run.stderr[-2000:]
+    assert "steerlab: error: training loss is nan at global step" in run.stderr
+    assert "Traceback" not in run.stderr
+    client = mlflow.MlflowClient(f"sqlite:///{tmp_path}/outputs/mlflow.db")
+    (r,) = client.search_runs([client.get_experiment_by_name("train").experiment_id])
+    assert r.info.status == "FAILED"
