@@ -3,12 +3,11 @@ and simulator frames, with the LSTM state carried over 50 frames; dynamic batch 
 the command line."""
 
 import json
-import subprocess
-import sys
 
 import numpy as np
 import pytest
 import torch
+from commands import run_command
 
 from steerlab.closed_loop import ModelPolicy, drive_seed, drive_world
 from steerlab.errors import ConfigError
@@ -111,25 +110,14 @@ def test_bad_format_and_missing_checkpoint_are_named(tmp_path):
 @pytest.mark.slow
 def test_export_command_line(tmp_path):
     save_checkpoint(tmp_path / "m.ckpt", "input")
-    env = {"STEERLAB_ROOT": str(tmp_path), "PATH": "/usr/bin:/bin"}
-    run = subprocess.run(
-        [sys.executable, "-m", "steerlab.export", f"ckpt={tmp_path / 'm.ckpt'}", "formats=[onnx]"],
-        capture_output=True,
-        text=True,
-        env=env,
-        timeout=300,
+    run = run_command(
+        "export", tmp_path, f"ckpt={tmp_path / 'm.ckpt'}", "formats=[onnx]", timeout=300
     )
     assert run.returncode == 0, run.stderr[-2000:]
     assert "max |error|" in run.stdout
     (report,) = (tmp_path / "outputs" / "export").glob("*/export.json")
     assert set(json.loads(report.read_text())["files"]) == {"onnx"}
-    bad = subprocess.run(
-        [sys.executable, "-m", "steerlab.export", f"ckpt={tmp_path / 'x.ckpt'}"],
-        capture_output=True,
-        text=True,
-        env=env,
-        timeout=300,
-    )
+    bad = run_command("export", tmp_path, f"ckpt={tmp_path / 'x.ckpt'}")
     assert bad.returncode != 0
     assert "no such checkpoint" in bad.stderr + bad.stdout
     assert "Traceback" not in bad.stderr

@@ -192,19 +192,9 @@ def test_nan_loss_stops_with_the_step_and_the_kept_checkpoint():
 
 @pytest.mark.slow
 def test_nan_loss_from_the_command_line_is_one_message_and_a_failed_run(tmp_path):
-    import os
-    import subprocess
-    import sys
+    from commands import run_command
 
-    env = {**os.environ, "STEERLAB_ROOT": str(tmp_path)}
-    env.pop("MLFLOW_TRACKING_URI", None)
-    run = subprocess.run(
-        [sys.executable, "-m", "steerlab.train", "debug=smoke", "model.optimizer.lr=1e30"],
-        capture_output=True,
-        text=True,
-        env=env,
-        timeout=600,
-    )
+    run = run_command("train", tmp_path, "debug=smoke", "model.optimizer.lr=1e30", timeout=600)
     assert run.returncode == 2, run.stderr[-2000:]
     assert "steerlab: error: training loss is nan at global step" in run.stderr
     assert "Traceback" not in run.stderr
