@@ -105,15 +105,14 @@ def epoch_time(dm: SteeringDataModule) -> tuple[float, int]:
 
     eng = steerlab_engine()
     torch.manual_seed(0)
-    net = SteeringNet().train().to(memory_format=torch.channels_last)
-    opt = torch.optim.Adam(net.parameters(), lr=3e-4, fused=True)
+    net, opt, forward = eng.prepare(SteeringNet())
     loss_fn = build_loss("steeringloss2")
     t = time.perf_counter()
     n = 0
     for b in dm.train_dataloader():
         opt.zero_grad(set_to_none=True)
-        with torch.autocast("cpu", dtype=eng.autocast, enabled=eng.autocast is not None):
-            pred = net(b["frames"])
+        with eng.autocast():
+            pred = forward(b["frames"])
         loss_fn(pred, b["target"]).backward()
         opt.step()
         n += b["target"].numel()

@@ -56,15 +56,29 @@ class Engine:
     """How a benchmark runs the network."""
 
     channels_last: bool = False
-    autocast: torch.dtype | None = None
+    autocast_dtype: torch.dtype | None = None
     fused_adam: bool = False
     compile: bool = False
     float32_lstm: bool = True  # False: the LSTM under autocast too (not what steerlab does)
 
+    def prepare(self, model: nn.Module):
+        """``(model, Adam, forward)`` set up this way: on DEVICE, training mode, the memory
+        format, the Adam kind, and ``forward`` compiled if asked."""
+        model = model.to(DEVICE).train()
+        if self.channels_last:
+            model = model.to(memory_format=torch.channels_last)
+        opt = torch.optim.Adam(model.parameters(), lr=3e-4, fused=self.fused_adam or None)
+        return model, opt, torch.compile(model) if self.compile else model
+
+    def autocast(self):
+        if self.autocast_dtype is None:
+            return contextlib.nullcontext()
+        return torch.autocast(DEVICE.type, dtype=self.autocast_dtype)
+
     def describe(self) -> str:
         parts = ["channels_last" if self.channels_last else "NCHW"]
-        dtype = str(self.autocast).replace("torch.", "")
-        parts.append(f"{dtype} autocast" if self.autocast else "float32")
+        dtype = str(self.autocast_dtype).replace("torch.", "")
+        parts.append(f"{dtype} autocast" if self.autocast_dtype else "float32")
         parts.append("fused Adam" if self.fused_adam else "Adam loop")
         if self.compile:
             parts.append("torch.compile")
@@ -77,7 +91,9 @@ PYTORCH_DEFAULTS = Engine()
 def steerlab_engine() -> Engine:
     """What ``python -m steerlab.train`` uses on this device by default."""
     precision = resolve_precision("auto", DEVICE.type)
-    return Engine(channels_last=True, autocast=AUTOCAST_DTYPES.get(precision), fused_adam=True)
+    return Engine(
+        channels_last=True, autocast_dtype=AUTOCAST_DTYPES.get(precision), fused_adam=True
+    )
 
 
 def _sync() -> None:
@@ -159,25 +175,16 @@ def training_step(kind: str, fusion: str, engine: Engine) -> tuple[Callable[[], 
     sliding-window trainer: each clip is one window, the loss on its last frame only) or
     ``single`` (the CNN alone, every frame predicted from itself).
     """
-    model = _model(kind, fusion, engine).to(DEVICE).train()
-    if engine.channels_last:
-        model = model.to(memory_format=torch.channels_last)
-    opt = torch.optim.Adam(model.parameters(), lr=3e-4, fused=engine.fused_adam or None)
-    forward = torch.compile(model) if engine.compile else model
+    _, opt, forward = engine.prepare(_model(kind, fusion, engine))
     loss_fn = build_loss("steeringloss2")
     frames, maps, target = _batch(fusion, CLIPS, SEQ_LEN)
     last_only = kind == "window"
     if last_only:
         target = target[:, -1]
 
-    def autocast():
-        if engine.autocast is None:
-            return contextlib.nullcontext()
-        return torch.autocast(DEVICE.type, dtype=engine.autocast)
-
     def step() -> None:
         opt.zero_grad(set_to_none=True)
-        with autocast():
+        with engine.autocast():
             pred = forward(frames, maps)
         loss = loss_fn((pred[:, -1] if last_only else pred).float(), target)
         loss.backward()
@@ -298,10 +305,12 @@ def figure_8(repeats: int, steps: int, compile_: bool) -> None:
         "+ channels_last": replace(base, channels_last=True),
         "+ channels_last + fused Adam": replace(base, channels_last=True, fused_adam=True),
     }
-    if eng.autocast is not None:
+    if eng.autocast_dtype is not None:
         variants[f"+ {eng.describe()} (steerlab)"] = eng
         variants["  the same with the LSTM under autocast too"] = replace(eng, float32_lstm=False)
-        variants["  autocast alone (NCHW, Adam loop)"] = replace(base, autocast=eng.autocast)
+        variants["  autocast alone (NCHW, Adam loop)"] = replace(
+            base, autocast_dtype=eng.autocast_dtype
+        )
     else:
         variants[f"{eng.describe()} (steerlab)"] = eng
     rates = training_rates(

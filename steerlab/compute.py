@@ -56,7 +56,3 @@ def set_threads(threads: int | None) -> int:
             raise ConfigError(f"compute.threads={threads} must be >= 1 or null (one per core)")
         torch.set_num_threads(int(threads))
     return torch.get_num_threads()
-
-
-def memory_format(channels_last: bool) -> torch.memory_format:
-    return torch.channels_last if channels_last else torch.contiguous_format
