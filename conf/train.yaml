@@ -45,6 +45,10 @@ compute:
   channels_last: true    # NHWC convolutions: faster on CPU (oneDNN) and GPU, same numbers up to rounding
   threads: null          # torch intra-op threads; null = torch's default (one per core)
 
+# continue a killed or failed run: true = the newest unfinished run of this same configuration
+# under paths.outputs_dir; or PATH = its run folder (or a checkpoint in it). steerlab/resume.py
+resume: false
+
 # compute test metrics with the best val/acc@5 checkpoint after training
 test: true
 # the metric returned to sweepers (hydra optimisers maximise/minimise it)

@@ -103,6 +103,7 @@ TAG_COLUMNS = (
     "experiment",
     "output_dir",
     "best_checkpoint",
+    "error",  # why a run FAILED (steerlab/sweeps.py)
 )
 RUN_COLUMNS = ("run_id", "run_name", "status", "start_time", "end_time", "artifact_uri")
 #: the columns of ``run_status`` (and ``runs.csv``): one line per expected run
@@ -419,8 +420,8 @@ def load_runs(tracking_uri: str | None, experiment: str, budget: str | None = No
 
     One row per run: ``run_id, run_name, status, start_time, end_time, artifact_uri``, the tags
     ``dataset, dataset_root, loss, fusion, seed`` (int, or <NA>), ``budget, experiment,
-    output_dir, best_checkpoint`` (None where a run lacks one), and one column per metric under
-    its MLflow name (``test/acc_at_5``; NaN where a run has none). Summary runs (tag
+    output_dir, best_checkpoint, error`` (None where a run lacks one), and one column per metric
+    under its MLflow name (``test/acc_at_5``; NaN where a run has none). Summary runs (tag
     ``steerlab.report=true``) and deleted runs are left out; ``budget`` keeps that budget's runs.
     Raises ``DataError`` when the store or the experiment does not exist.
     """
@@ -614,6 +615,8 @@ def _status(grid: dict, runs: pd.DataFrame, datasets: list[str]) -> tuple[pd.Dat
         state = str(run["status"])
         kind = {"FINISHED": "finished", "FAILED": "failed"}.get(state, "unfinished")
         detail = "" if kind == "finished" else f"run {run['run_id']}, {state}"
+        if kind != "finished" and isinstance(run.get("error"), str) and run["error"]:
+            detail += f": {run['error'].splitlines()[0][:200]}"
         lines.append({**line, "status": kind, "mlflow_status": state, "run_id": run["run_id"]})
         lines[-1].update(runs=len(mine), detail=detail)
         if len(mine) > 1:

@@ -20,7 +20,7 @@ from omegaconf import DictConfig, OmegaConf
 
 from steerlab.data.datamodule import SteeringDataModule
 from steerlab.data.sources import SOURCES, DatasetSource, source_from_config
-from steerlab.errors import ConfigError, check_choice, exit_on_user_error
+from steerlab.errors import ConfigError, SteerlabError, check_choice, exit_on_user_error
 from steerlab.evaluation import (
     compute_metrics,
     results_table,
@@ -30,6 +30,7 @@ from steerlab.evaluation import (
 )
 from steerlab.lit_module import SteeringModule
 from steerlab.plots import plot_prediction_trace, plot_steering_distribution
+from steerlab.sweeps import in_multirun, record_failed_job
 from steerlab.tracking import SteerlabMLFlowLogger
 
 CONF_DIR = Path(__file__).resolve().parents[1] / "conf"
@@ -112,8 +113,8 @@ def _choice(group: str) -> str:
     return str(HydraConfig.get().runtime.choices.get(group) or "-")
 
 
-def run_name(cfg: DictConfig, source: DatasetSource) -> str:
-    return cfg.run_name or f"{source.name}-{cfg.loss.name}-{cfg.fusion.at}-s{cfg.seed}"
+def run_name(cfg: DictConfig, dataset: str) -> str:
+    return cfg.run_name or f"{dataset}-{cfg.loss.name}-{cfg.fusion.at}-s{cfg.seed}"
 
 
 def resolved_config(cfg: DictConfig) -> dict:
@@ -125,11 +126,85 @@ def resolved_config(cfg: DictConfig) -> dict:
     }
 
 
+def run_fingerprint(cfg: DictConfig) -> dict:
+    """What a resumed run must share with the run it continues: the resolved config with the
+    run folder replaced by a placeholder (``steerlab.resume``)."""
+    from steerlab.resume import _RUN_FOLDER, config_fingerprint
+
+    saved = cfg.paths.output_dir
+    cfg.paths.output_dir = _RUN_FOLDER
+    try:
+        return config_fingerprint(resolved_config(cfg))
+    finally:
+        cfg.paths.output_dir = saved
+
+
+def find_resume(cfg: DictConfig, fingerprint: dict):
+    """The ``ResumePoint`` of ``resume=...`` (None for a fresh run); points ``paths.output_dir``
+    at the resumed run's folder."""
+    from steerlab.resume import find_resume_point
+
+    point = find_resume_point(cfg.get("resume"), Path(cfg.paths.outputs_dir), fingerprint)
+    if point is not None:
+        cfg.paths.output_dir = str(point.output_dir)
+        log.info("resuming %s from %s", point.output_dir, point.checkpoint)
+    return point
+
+
+def run_tags(cfg: DictConfig, dataset: str, dataset_root) -> dict[str, object]:
+    """The MLflow tags that place a run in an experiment's grid (``steerlab.report``)."""
+    return {
+        "dataset": dataset,
+        "dataset_root": str(dataset_root),
+        "loss": cfg.loss.name,
+        "fusion": cfg.fusion.at,
+        "seed": cfg.seed,
+        "budget": _choice("budget"),
+        "experiment": _choice("experiment"),
+        "precision": cfg.trainer.precision,
+        "output_dir": str(cfg.paths.output_dir),
+    }
+
+
+def logged_params(cfg: DictConfig) -> dict:
+    """The MLflow params of a run: its resolved config without ``resume`` (a resumed run logs
+    the same params into the same run, and MLflow refuses a changed value)."""
+    return {k: v for k, v in resolved_config(cfg).items() if k != "resume"}
+
+
+def resume_count(out_dir: Path) -> int:
+    from steerlab.resume import read_run_state
+
+    return int((read_run_state(out_dir) or {}).get("resumed", 0))
+
+
+def _existing_mlflow_run(lcfg: DictConfig, point) -> str:
+    """The MLflow run a resumed run continues; it must still be in this store."""
+    from mlflow import MlflowClient
+    from mlflow.exceptions import MlflowException
+
+    from steerlab.tracking import resolve_tracking_uri
+
+    uri = resolve_tracking_uri(lcfg.get("tracking_uri"))
+    try:
+        MlflowClient(uri).get_run(point.mlflow_run_id)
+    except MlflowException:
+        raise ConfigError(
+            f"resume: the run in {point.output_dir} logged to MLflow run {point.mlflow_run_id}, "
+            f"which is not in the store {uri} (deleted, or MLFLOW_TRACKING_URI changed)"
+        ) from None
+    return point.mlflow_run_id
+
+
 def train(cfg: DictConfig) -> dict[str, float]:
     """Train, validate and test one configuration; returns its metrics (``val/...``, ``test/``)."""
+    from steerlab.resume import fingerprint_hash, write_run_state
+
     t0 = time.perf_counter()
     validate_config(cfg)
     apply_compute(cfg)
+    fingerprint = run_fingerprint(cfg)
+    point = find_resume(cfg, fingerprint)
     L.seed_everything(cfg.seed, workers=True)
     out_dir = Path(cfg.paths.output_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -137,7 +212,7 @@ def train(cfg: DictConfig) -> dict[str, float]:
     source = build_source(cfg)
     dm = build_datamodule(cfg, source)
     module = build_module(cfg)
-    name = run_name(cfg, source)
+    name = run_name(cfg, source.name)
     # the data first: a data set with problems stops the run before any MLflow run exists
     dm.prepare_data()
     dm.setup("fit")
@@ -145,7 +220,11 @@ def train(cfg: DictConfig) -> dict[str, float]:
 
     loggers = []
     for lcfg in (cfg.get("logger") or {}).values():
-        extra = {"run_name": name} if "MLFlowLogger" in lcfg.get("_target_", "") else {}
+        extra = {}
+        if "MLFlowLogger" in lcfg.get("_target_", ""):
+            extra = {"run_name": name}
+            if point is not None and point.mlflow_run_id:
+                extra["run_id"] = _existing_mlflow_run(lcfg, point)
         loggers.append(instantiate(lcfg, **extra))
     callbacks = [instantiate(c) for c in (cfg.get("callbacks") or {}).values()]
     if not loggers:  # nothing to monitor the learning rate into
@@ -153,42 +232,54 @@ def train(cfg: DictConfig) -> dict[str, float]:
     trainer: L.Trainer = instantiate(cfg.trainer, logger=loggers or False, callbacks=callbacks)
 
     for lg in loggers:
-        lg.log_hyperparams(resolved_config(cfg))
+        lg.log_hyperparams(logged_params(cfg))
     mlflow = next((lg for lg in loggers if isinstance(lg, SteerlabMLFlowLogger)), None)
-    if mlflow is not None:
-        mlflow.set_tags(
-            {
-                "dataset": source.name,
-                "dataset_root": str(source.root),
-                "loss": cfg.loss.name,
-                "fusion": cfg.fusion.at,
-                "seed": cfg.seed,
-                "budget": _choice("budget"),
-                "experiment": _choice("experiment"),
-                "precision": cfg.trainer.precision,
-                "output_dir": str(out_dir),
-            }
+    if trainer.is_global_zero:
+        write_run_state(
+            out_dir,
+            status="running",
+            fingerprint=fingerprint_hash(fingerprint),
+            config=fingerprint,
+            mlflow_run_id=mlflow.run_id if mlflow is not None else None,
+            tracking_uri=mlflow._tracking_uri if mlflow is not None else None,
+            resumed=resume_count(out_dir) + (point is not None),
         )
+    if mlflow is not None:
+        mlflow.set_tags(run_tags(cfg, source.name, source.root))
 
     if mlflow is not None:
         mlflow.log_metrics({"data/dropped_frames": float(dm.cache.dropped_frames)})
-    trainer.fit(module, datamodule=dm)
-    t_fit = time.perf_counter() - t0 - t_data
+    try:
+        trainer.fit(
+            module,
+            datamodule=dm,
+            ckpt_path=point.checkpoint if point is not None else None,
+            weights_only=True,  # a checkpoint cannot run code when it is resumed from
+        )
+        t_fit = time.perf_counter() - t0 - t_data
 
-    ckpt = trainer.checkpoint_callback
-    best = ckpt.best_model_path if ckpt is not None and ckpt.best_model_path else None
-    metrics = {k: float(v) for k, v in trainer.callback_metrics.items()}
-    if cfg.get("test", True):
-        # val and test predictions from the same (best) weights
-        trainer.validate(module, datamodule=dm, ckpt_path=best, verbose=False)
-        metrics.update({k: float(v) for k, v in trainer.callback_metrics.items()})
-        trainer.test(module, datamodule=dm, ckpt_path=best, verbose=False)
-        metrics.update({k: float(v) for k, v in trainer.callback_metrics.items()})
+        ckpt = trainer.checkpoint_callback
+        best = ckpt.best_model_path if ckpt is not None and ckpt.best_model_path else None
+        metrics = {k: float(v) for k, v in trainer.callback_metrics.items()}
+        if cfg.get("test", True):
+            # val and test predictions from the same (best) weights
+            trainer.validate(
+                module, datamodule=dm, ckpt_path=best, verbose=False, weights_only=True
+            )
+            metrics.update({k: float(v) for k, v in trainer.callback_metrics.items()})
+            trainer.test(module, datamodule=dm, ckpt_path=best, verbose=False, weights_only=True)
+            metrics.update({k: float(v) for k, v in trainer.callback_metrics.items()})
 
+        if trainer.is_global_zero:
+            _write_artifacts(cfg, trainer, module, dm, metrics, out_dir, name, mlflow)
+            if cfg.closed_loop.enabled:
+                metrics.update(_drive(cfg, module, out_dir, name, mlflow))
+    except BaseException:
+        if trainer.is_global_zero:
+            write_run_state(out_dir, status="failed")
+        raise
     if trainer.is_global_zero:
-        _write_artifacts(cfg, trainer, module, dm, metrics, out_dir, name, mlflow)
-        if cfg.closed_loop.enabled:
-            metrics.update(_drive(cfg, module, out_dir, name, mlflow))
+        write_run_state(out_dir, status="finished")
     log.info("data %.1fs, fit %.1fs, total %.1fs", t_data, t_fit, time.perf_counter() - t0)
     return metrics
 
@@ -274,10 +365,27 @@ def _drive(cfg, module, out_dir: Path, name: str, mlflow) -> dict[str, float]:
     return metrics
 
 
+def _failed_job_tags(cfg: DictConfig) -> dict[str, object]:
+    name = str(cfg.dataset.get("name", "-"))
+    tags = run_tags(cfg, name, cfg.dataset.get("root", "-"))
+    tags["run_name"] = run_name(cfg, name)
+    return tags
+
+
 @hydra.main(version_base="1.3", config_path=str(CONF_DIR), config_name="train")
 def main(cfg: DictConfig) -> float | None:
-    with exit_on_user_error(MisconfigurationException):
-        metrics = train(cfg)
+    if not in_multirun():
+        with exit_on_user_error(MisconfigurationException):
+            metrics = train(cfg)
+    else:  # a failed job is recorded and the sweep goes on (steerlab/sweeps.py)
+        try:
+            metrics = train(cfg)
+        except (SteerlabError, MisconfigurationException) as exc:
+            record_failed_job(cfg, exc, _failed_job_tags(cfg))
+            return None
+        except Exception as exc:
+            record_failed_job(cfg, exc, _failed_job_tags(cfg))
+            raise
     value = metrics.get(cfg.optimized_metric)
     return None if value is None else float(value)
 

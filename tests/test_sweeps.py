@@ -77,6 +77,7 @@ def test_callback_prepares_the_store_the_jobs_use(tmp_path, monkeypatch):
     assert callbacks == {
         "steerlab.tracking.PrepareMLflowStore",
         "steerlab.tracking.StandardStartMethod",
+        "steerlab.sweeps.SweepSummary",
     }
     PrepareMLflowStore().on_multirun_start(cfg)
     uri = f"sqlite:///{tmp_path}/outputs/mlflow.db"
@@ -188,3 +189,53 @@ def test_closed_loop_experiments_compose(tmp_path, experiment, budget, test_came
         assert cfg.closed_loop.distance_m == 120.0 and cfg.closed_loop.episodes == 1
     else:
         assert sim["n_train"] == 40 and sim["frames_per_sequence"] == 120
+
+
+@pytest.mark.slow
+def test_sweep_with_a_failed_job_records_it_and_the_report_shows_the_gap(tmp_path, sim_root):
+    from commands import run_command
+    from layouts import write_livi
+
+    livi = tmp_path / "data" / "livi"
+    write_livi(livi, {"train": {"1": 12}, "val": {"3": 10}, "test": {"4": 8}})
+    (livi / "train" / "1" / "dvr_66x200" / "4.jpg").write_bytes(b"")  # bad data: job 1 fails
+    (tmp_path / "data").joinpath("sim").symlink_to(sim_root)
+    sweep = run_command(
+        "train",
+        tmp_path,
+        "-m",
+        "hydra/launcher=joblib",
+        "hydra.launcher.n_jobs=2",
+        "experiment=table1",
+        "debug=smoke",
+        "hydra.sweeper.params.loss=mae",
+        "hydra.sweeper.params.seed=0",
+        "dataset=sim,livi",
+        "dataset.root=${paths.root_dir}/data/${dataset.name}",
+        timeout=600,
+    )
+    err = sweep.stderr
+    assert sweep.returncode == 2, err[-3000:]
+    assert "steerlab: error: 1 of 2 sweep jobs failed" in err
+    assert "  job 1 (" in err and "dataset=livi" in err and "image file is empty" in err
+    assert "Traceback" not in err
+
+    client = mlflow.MlflowClient(f"sqlite:///{tmp_path}/outputs/mlflow.db")
+    runs = client.search_runs([client.get_experiment_by_name("table1").experiment_id])
+    by_dataset = {r.data.tags["dataset"]: r for r in runs}
+    assert sorted(by_dataset) == ["livi", "sim"]
+    assert by_dataset["sim"].info.status == "FINISHED"  # the other job's results are kept
+    assert "test/acc_at_5" in by_dataset["sim"].data.metrics
+    failed = by_dataset["livi"]
+    assert failed.info.status == "FAILED"
+    assert failed.info.run_name == "livi-mae-none-s0"
+    assert "image file is empty" in failed.data.tags["error"]
+    assert failed.data.tags["loss"] == "mae" and failed.data.tags["seed"] == "0"
+    assert failed.data.params["loss/name"] == "mae"
+
+    report = run_command("report", tmp_path, "experiment=table1", "partial=true")
+    assert report.returncode == 0, report.stderr[-3000:]
+    text = report.stdout
+    assert "sim acc@5 (%)" in text and "[1/3 seeds]" in text
+    assert "failed: livi-mae-none-s0 (run " in text
+    assert f"FAILED: dataset livi at {livi}: 1 problem" in text

@@ -15,3 +15,5 @@ progress_bar:
   refresh_rate: 10
 epoch_summary:
   _target_: steerlab.callbacks.EpochSummary
+rng_state:                # random generators in every checkpoint: a resumed run draws what an uninterrupted one would
+  _target_: steerlab.resume.RNGState

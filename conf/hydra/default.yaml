@@ -13,3 +13,5 @@ callbacks:
     _target_: steerlab.tracking.PrepareMLflowStore
   standard_start_method:
     _target_: steerlab.tracking.StandardStartMethod
+  sweep_summary:          # after a multirun: which jobs failed and why, exit code 2 (steerlab/sweeps.py)
+    _target_: steerlab.sweeps.SweepSummary

@@ -1,0 +1,199 @@
+"""Resuming a killed training run: where it was, from which checkpoint, into which MLflow run.
+
+Every training run writes ``run_state.json`` into its output folder when it starts: a
+fingerprint of its resolved configuration (everything but ``resume`` and the run folder
+itself), its MLflow run id and store, and its status (``running`` until the run ends,
+then ``finished`` or ``failed``). A run killed by SIGKILL, an out-of-memory killer or a lost
+node stays ``running``.
+
+``resume=true`` on the same command finds the newest unfinished run folder with the same
+fingerprint under ``paths.outputs_dir`` (single runs and sweep jobs), and the run continues
+there: Lightning restores the model, the optimiser, the learning-rate schedule, the loops and
+the callbacks from ``checkpoints/last.ckpt`` (written at the end of every epoch), the random
+number generators are restored from the same checkpoint (``RNGState``), and the metrics go on
+into the same MLflow run. ``resume=PATH`` names the run folder (or a checkpoint in it)
+instead; its configuration must still be this command's. A resumed run redoes the epoch
+that was interrupted, and with ``trainer.deterministic=true`` ends at the metrics an
+uninterrupted run would have.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import random
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import lightning as L
+import numpy as np
+import torch
+
+from steerlab.errors import ConfigError
+
+RUN_STATE = "run_state.json"
+LAST_CHECKPOINT = Path("checkpoints") / "last.ckpt"
+#: config keys that may differ between a run and its resumption
+_NOT_FINGERPRINTED = ("resume",)
+_RUN_FOLDER = "<run folder>"
+
+
+def config_fingerprint(config: dict) -> dict:
+    """The part of a resolved config (``train.resolved_config`` with ``paths.output_dir`` set to
+    a placeholder) that a resumed run must share with the run it continues."""
+    return {k: v for k, v in config.items() if k not in _NOT_FINGERPRINTED}
+
+
+def fingerprint_hash(fingerprint: dict) -> str:
+    text = json.dumps(fingerprint, sort_keys=True, default=str)
+    return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+@dataclass(frozen=True)
+class ResumePoint:
+    """Where a resumed run continues: its folder, its checkpoint, its MLflow run."""
+
+    output_dir: Path
+    checkpoint: Path
+    mlflow_run_id: str | None
+    tracking_uri: str | None
+
+
+def read_run_state(folder: Path) -> dict | None:
+    try:
+        return json.loads((Path(folder) / RUN_STATE).read_text())
+    except (OSError, ValueError):
+        return None
+
+
+def write_run_state(folder: Path, **fields: Any) -> None:
+    """Update ``run_state.json`` in ``folder`` (written to a temporary file, then renamed)."""
+    folder = Path(folder)
+    state = read_run_state(folder) or {}
+    state.update(fields)
+    tmp = folder / f".{RUN_STATE}.tmp-{os.getpid()}"
+    tmp.write_text(json.dumps(state, indent=2, sort_keys=True, default=str) + "\n")
+    os.replace(tmp, folder / RUN_STATE)
+
+
+def _run_folders(outputs_dir: Path) -> list[Path]:
+    found = [p.parent for p in Path(outputs_dir).glob(f"runs/*/{RUN_STATE}")]
+    found += [p.parent for p in Path(outputs_dir).glob(f"multiruns/*/*/{RUN_STATE}")]
+    return sorted(found, key=lambda p: (p / RUN_STATE).stat().st_mtime, reverse=True)
+
+
+def _differences(a: Any, b: Any, prefix: str = "") -> list[str]:
+    if isinstance(a, dict) and isinstance(b, dict):
+        out: list[str] = []
+        for k in sorted(set(a) | set(b)):
+            key = f"{prefix}.{k}" if prefix else str(k)
+            if k not in a or k not in b:
+                out.append(f"{key} (only in {'the run' if k in b else 'this command'})")
+            else:
+                out += _differences(a[k], b[k], key)
+        return out
+    return [] if a == b else [f"{prefix}: {a!r} here, {b!r} in the run"]
+
+
+def find_resume_point(resume: Any, outputs_dir: Path, fingerprint: dict) -> ResumePoint | None:
+    """The run ``resume`` (``true`` / ``false`` / a run folder / a checkpoint path) continues,
+    or None for a fresh run. Raises ``ConfigError`` naming what is wrong."""
+    if resume in (None, False, "false", "False"):
+        return None
+    digest = fingerprint_hash(fingerprint)
+    if resume in (True, "true", "True"):
+        candidates = [
+            f
+            for f in _run_folders(outputs_dir)
+            if (read_run_state(f) or {}).get("fingerprint") == digest
+        ]
+        unfinished = [
+            f for f in candidates if (read_run_state(f) or {}).get("status") != "finished"
+        ]
+        with_ckpt = [f for f in unfinished if (f / LAST_CHECKPOINT).is_file()]
+        if not with_ckpt:
+            if candidates and not unfinished:
+                raise ConfigError(
+                    f"resume=true: the run of this configuration in {candidates[0]} has "
+                    "finished; nothing to resume (drop resume=true to train it again)"
+                )
+            why = (
+                "none of them wrote a checkpoint yet (the first epoch did not end)"
+                if unfinished
+                else "none with this configuration"
+            )
+            raise ConfigError(
+                f"resume=true: no unfinished run of this configuration under {outputs_dir} "
+                f"({len(_run_folders(outputs_dir))} run folders looked at, {why}); rerun "
+                "without resume=true, or give the run folder as resume=PATH"
+            )
+        return _point(with_ckpt[0])
+    path = Path(str(resume)).expanduser().resolve()
+    folder = path.parent.parent if path.suffix == ".ckpt" else path
+    if not (folder / RUN_STATE).is_file():
+        raise ConfigError(
+            f"resume={resume}: not a steerlab training run folder (no {RUN_STATE} in {folder})"
+        )
+    state = read_run_state(folder) or {}
+    if state.get("fingerprint") != digest:
+        diffs = _differences(fingerprint, state.get("config") or {})
+        shown = "; ".join(diffs[:5]) + (f"; and {len(diffs) - 5} more" if len(diffs) > 5 else "")
+        raise ConfigError(
+            f"resume={resume}: that run was trained with another configuration ({shown}); "
+            f"rerun its own command (its overrides are in {folder / '.hydra' / 'overrides.yaml'})"
+        )
+    if state.get("status") == "finished":
+        raise ConfigError(f"resume={resume}: that run has finished; nothing to resume")
+    ckpt = path if path.suffix == ".ckpt" else folder / LAST_CHECKPOINT
+    if not ckpt.is_file():
+        raise ConfigError(
+            f"resume={resume}: no checkpoint {ckpt} (the run ended before its first epoch did)"
+        )
+    return _point(folder, ckpt)
+
+
+def _point(folder: Path, ckpt: Path | None = None) -> ResumePoint:
+    state = read_run_state(folder) or {}
+    return ResumePoint(
+        output_dir=folder,
+        checkpoint=ckpt or folder / LAST_CHECKPOINT,
+        mlflow_run_id=state.get("mlflow_run_id"),
+        tracking_uri=state.get("tracking_uri"),
+    )
+
+
+class RNGState(L.Callback):
+    """Saves the random generators (Python, NumPy, torch CPU and CUDA) in every checkpoint and
+    restores them on resume, so a resumed run draws the same clips, jitter and dropout as an
+    uninterrupted one. Stored as tensors and plain numbers (loadable with ``weights_only``)."""
+
+    def state_dict(self) -> dict[str, Any]:
+        version, py_state, gauss = random.getstate()
+        kind, keys, pos, has_gauss, cached = np.random.get_state()
+        state = {
+            "python": {"version": version, "state": torch.tensor(py_state, dtype=torch.int64)},
+            "python_gauss": gauss,
+            "numpy": {
+                "keys": torch.from_numpy(np.asarray(keys, dtype=np.int64)),
+                "pos": int(pos),
+                "has_gauss": int(has_gauss),
+                "cached": float(cached),
+            },
+            "torch": torch.get_rng_state(),
+        }
+        if torch.cuda.is_available() and torch.cuda.is_initialized():
+            state["cuda"] = torch.cuda.get_rng_state_all()
+        return state
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        py = state["python"]
+        random.setstate((py["version"], tuple(int(x) for x in py["state"]), state["python_gauss"]))
+        n = state["numpy"]
+        np.random.set_state(
+            ("MT19937", n["keys"].numpy().astype(np.uint32), n["pos"], n["has_gauss"], n["cached"])
+        )
+        torch.set_rng_state(state["torch"])
+        if "cuda" in state and torch.cuda.is_available():
+            torch.cuda.set_rng_state_all(state["cuda"])

@@ -1,0 +1,177 @@
+"""Resuming a killed run (``resume=true`` / ``resume=PATH``): finding the run, the RNG state, and a
+real SIGKILL mid-epoch followed by a resume that ends at an uninterrupted run's metrics."""
+
+from __future__ import annotations
+
+import json
+import os
+import random
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import mlflow
+import numpy as np
+import pytest
+import torch
+
+from steerlab.errors import ConfigError
+from steerlab.resume import (
+    LAST_CHECKPOINT,
+    RNGState,
+    find_resume_point,
+    fingerprint_hash,
+    write_run_state,
+)
+
+CONFIG = {"seed": 0, "loss": {"name": "mae"}, "trainer": {"max_epochs": 3}}
+
+
+def _run_folder(outputs: Path, name: str, config: dict, status: str, ckpt: bool = True) -> Path:
+    folder = outputs / "runs" / name
+    (folder / "checkpoints").mkdir(parents=True)
+    if ckpt:
+        (folder / LAST_CHECKPOINT).write_bytes(b"x")
+    write_run_state(
+        folder,
+        status=status,
+        fingerprint=fingerprint_hash(config),
+        config=config,
+        mlflow_run_id="abc",
+    )
+    return folder
+
+
+def test_fresh_run_without_resume(tmp_path):
+    assert find_resume_point(False, tmp_path, CONFIG) is None
+
+
+def test_resume_true_picks_the_newest_unfinished_run_of_the_same_config(tmp_path):
+    older = _run_folder(tmp_path, "a", CONFIG, "running")
+    other = {**CONFIG, "seed": 1}
+    _run_folder(tmp_path, "b", other, "running")
+    newer = _run_folder(tmp_path, "c", CONFIG, "failed")
+    _run_folder(tmp_path, "d", CONFIG, "running", ckpt=False)  # killed in its first epoch
+    os.utime(older / "run_state.json", (1, 1))
+    point = find_resume_point(True, tmp_path, CONFIG)
+    assert point.output_dir == newer
+    assert point.checkpoint == newer / LAST_CHECKPOINT
+    assert point.mlflow_run_id == "abc"
+
+
+def test_resume_true_with_nothing_to_resume_is_named(tmp_path):
+    with pytest.raises(ConfigError, match="no unfinished run of this configuration"):
+        find_resume_point(True, tmp_path, CONFIG)
+    _run_folder(tmp_path, "a", CONFIG, "finished")
+    with pytest.raises(ConfigError, match="has finished; nothing to resume"):
+        find_resume_point(True, tmp_path, CONFIG)
+
+
+def test_resume_path_of_another_config_names_the_differences(tmp_path):
+    folder = _run_folder(tmp_path, "a", CONFIG, "running")
+    mine = {**CONFIG, "loss": {"name": "mse"}}
+    with pytest.raises(ConfigError) as err:
+        find_resume_point(str(folder), tmp_path, mine)
+    assert "loss.name: 'mse' here, 'mae' in the run" in str(err.value)
+    assert "overrides.yaml" in str(err.value)
+    point = find_resume_point(str(folder / LAST_CHECKPOINT), tmp_path, CONFIG)
+    assert point.output_dir == folder
+    with pytest.raises(ConfigError, match="not a steerlab training run folder"):
+        find_resume_point(str(tmp_path), tmp_path, CONFIG)
+
+
+def test_rng_state_round_trips_through_a_weights_only_checkpoint(tmp_path):
+    cb = RNGState()
+    random.seed(3)
+    np.random.seed(4)
+    torch.manual_seed(5)
+    torch.save({"rng": cb.state_dict()}, tmp_path / "c.ckpt")
+    expected = (random.random(), np.random.rand(), torch.rand(()).item())
+    random.seed(0)
+    np.random.seed(0)
+    torch.manual_seed(0)
+    cb.load_state_dict(torch.load(tmp_path / "c.ckpt", weights_only=True)["rng"])
+    assert (random.random(), np.random.rand(), torch.rand(()).item()) == expected
+
+
+# ------------------------------------------------------------------------- the real kill
+ARGS = (
+    "debug=smoke",
+    "trainer.max_epochs=3",
+    "trainer.deterministic=true",
+    "data.batch_size=1",
+    "dataset.sim.frames_per_sequence=120",
+)
+
+
+def _train(root: Path, sim: Path, *extra: str) -> subprocess.Popen:
+    env = {k: v for k, v in os.environ.items() if k != "MLFLOW_TRACKING_URI"}
+    env["STEERLAB_ROOT"] = str(root)
+    root.mkdir(parents=True, exist_ok=True)
+    return subprocess.Popen(
+        [sys.executable, "-m", "steerlab.train", *ARGS, f"dataset.root={sim}", *extra],
+        cwd=root,
+        env=env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+    )
+
+
+def _finish(proc: subprocess.Popen, timeout: int = 600) -> str:
+    out, _ = proc.communicate(timeout=timeout)
+    assert proc.returncode == 0, out[-3000:]
+    return out
+
+
+def _runs(root: Path) -> list:
+    client = mlflow.MlflowClient(f"sqlite:///{root}/outputs/mlflow.db")
+    return client.search_runs([client.get_experiment_by_name("train").experiment_id])
+
+
+def _final_metrics(run) -> dict[str, float]:
+    keys = ("val/acc_at_5", "val/sd", "val/mae", "test/acc_at_5", "test/sd", "test/mae")
+    return {k: run.data.metrics[k] for k in keys}
+
+
+@pytest.mark.slow
+def test_sigkill_mid_epoch_then_resume_ends_at_the_uninterrupted_metrics(tmp_path):
+    sim = tmp_path / "sim"
+    whole = _finish(_train(tmp_path / "whole", sim))
+    assert "epoch 3/3" in whole
+    (reference,) = _runs(tmp_path / "whole")
+
+    proc = _train(tmp_path / "killed", sim)
+    seen = []
+    for line in proc.stdout:  # the log line of epoch 1 comes after its checkpoint is written
+        seen.append(line)
+        if "epoch 1/3" in line:
+            time.sleep(0.5)  # well inside epoch 2 (about 2 s of training steps)
+            proc.send_signal(signal.SIGKILL)
+            break
+    proc.wait(timeout=60)
+    assert proc.returncode == -signal.SIGKILL, "".join(seen)[-3000:]
+    (folder,) = (tmp_path / "killed" / "outputs" / "runs").iterdir()
+    state = json.loads((folder / "run_state.json").read_text())
+    assert state["status"] == "running"  # killed: it never got to say otherwise
+    ckpt = torch.load(folder / LAST_CHECKPOINT, weights_only=True)
+    assert ckpt["epoch"] == 0  # the last checkpoint is the end of epoch 1
+    (killed,) = _runs(tmp_path / "killed")
+    assert killed.info.status == "RUNNING"
+
+    resumed = _finish(_train(tmp_path / "killed", sim, "resume=true"))
+    assert f"resuming {folder}" in resumed
+    assert "epoch 1/3" not in resumed and "epoch 3/3" in resumed
+    (run,) = _runs(tmp_path / "killed")  # the same MLflow run, no duplicate
+    assert run.info.run_id == killed.info.run_id
+    assert run.info.status == "FINISHED"
+    assert json.loads((folder / "run_state.json").read_text())["status"] == "finished"
+    assert json.loads((folder / "run_state.json").read_text())["resumed"] == 1
+    assert _final_metrics(run) == pytest.approx(_final_metrics(reference), abs=1e-6)
+
+    again = _train(tmp_path / "killed", sim, "resume=true")
+    out, _ = again.communicate(timeout=300)
+    assert again.returncode == 2
+    assert "has finished; nothing to resume" in out
