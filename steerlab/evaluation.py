@@ -74,8 +74,9 @@ def write_per_sequence_csv(
 
 
 def compute_metrics(pred: np.ndarray, target: np.ndarray) -> dict[str, float]:
-    """The logged metric set for arrays in degrees."""
-    m = steering_metrics()
+    """The logged metric set for arrays in degrees (computed here, in this process: never
+    synchronised with the other processes of a distributed run)."""
+    m = steering_metrics(sync_on_compute=False)
     m.update(
         torch.as_tensor(pred, dtype=torch.float32), torch.as_tensor(target, dtype=torch.float32)
     )

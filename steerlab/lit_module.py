@@ -9,7 +9,9 @@ import lightning as L
 import numpy as np
 import torch
 from torch import Tensor
+from torchmetrics import MeanMetric
 
+from steerlab.data.datamodule import PADDING, interleave_shards
 from steerlab.errors import ConfigError, TrainingDivergedError
 from steerlab.losses import build_loss
 from steerlab.metrics import steering_metrics
@@ -81,32 +83,45 @@ class SteeringModule(L.LightningModule):
         self.eval_context = eval_context
         # ModuleDict keys may not shadow nn.Module attributes such as ``train``
         self.metrics = torch.nn.ModuleDict({f"{s}_": steering_metrics() for s in STAGES})
+        # the evaluation loss as a frame-weighted mean over all processes
+        self.eval_loss = torch.nn.ModuleDict({f"{s}_": MeanMetric() for s in ("val", "test")})
+        self._eval_frames: dict[str, int] = {}
         self.predictions: dict[str, list[tuple[int, np.ndarray, np.ndarray, np.ndarray]]] = {}
 
     # ------------------------------------------------------------------ helpers
     def _maps(self, batch: dict) -> Tensor | None:
         return batch["maps"] if self.net.uses_orientations else None
 
-    def _log_stage(self, stage: str, loss: Tensor, batch_size: int) -> None:
-        on_step = stage == "train"
+    def _log_train(self, loss: Tensor, batch_size: int) -> None:
         self.log(
-            f"{stage}/loss",
-            loss,
-            on_step=on_step,
-            on_epoch=True,
-            batch_size=batch_size,
-            prog_bar=stage == "train",
-            sync_dist=stage != "train",
+            "train/loss", loss, on_step=True, on_epoch=True, batch_size=batch_size, prog_bar=True
         )
-        for name, metric in self.metrics[f"{stage}_"].items():
-            if stage == "train" and name != "acc@5":
-                continue
+        self.log("train/acc@5", self.metrics["train_"]["acc@5"], on_step=False, on_epoch=True)
+
+    def _log_eval(self, stage: str) -> None:
+        """The evaluation metrics of the epoch, over every process's frames (torchmetrics
+        states are summed across processes), logged only if some frame was labelled."""
+        labelled = self.all_gather(
+            torch.tensor(self._eval_frames.get(stage, 0), device=self.device)
+        )
+        self._eval_frames[stage] = 0
+        loss, metrics = self.eval_loss[f"{stage}_"], self.metrics[f"{stage}_"]
+        if int(labelled.sum()) == 0:
+            loss.reset()
+            metrics.reset()
+            return
+        values = {f"{stage}/loss": loss.compute()}
+        values.update({f"{stage}/{k}": v for k, v in metrics.compute().items()})
+        loss.reset()
+        metrics.reset()
+        for name, value in values.items():
+            # the values are global already; sync_dist averages equal numbers
             self.log(
-                f"{stage}/{name}",
-                metric,
-                on_step=False,
+                name,
+                value.float(),
                 on_epoch=True,
-                prog_bar=name == "acc@5" and stage != "test",
+                sync_dist=True,
+                prog_bar=name == f"{stage}/acc@5" and stage != "test",
             )
 
     # ------------------------------------------------------------------ training
@@ -117,7 +132,7 @@ class SteeringModule(L.LightningModule):
         if not torch.isfinite(loss):
             raise TrainingDivergedError(self._diverged_message(float(loss.detach())))
         self.metrics["train_"]["acc@5"].update(pred, target)
-        self._log_stage("train", loss, target.numel())
+        self._log_train(loss, target.numel())
         return loss
 
     def _diverged_message(self, loss: float) -> str:
@@ -134,6 +149,8 @@ class SteeringModule(L.LightningModule):
 
     # ------------------------------------------------------------------ evaluation
     def _eval_step(self, stage: str, batch: dict) -> None:
+        if int(batch["seq"]) == PADDING:  # a process's share of a distributed evaluation ran out
+            return
         pred = self.net.predict_sequence(
             batch["frames"], self._maps(batch), context=self.eval_context
         )
@@ -142,7 +159,8 @@ class SteeringModule(L.LightningModule):
         if bool(torch.isfinite(target).all()):  # an unlabelled sequence only gets predictions
             loss = self.loss_fn(pred, target)
             self.metrics[f"{stage}_"].update(pred, target)
-            self._log_stage(stage, loss, target.numel())
+            self.eval_loss[f"{stage}_"].update(loss.detach().float(), weight=target.numel())
+            self._eval_frames[stage] = self._eval_frames.get(stage, 0) + target.numel()
         frames = np.arange(target.numel()) + int(batch["frame0"]) + warm
         self.predictions.setdefault(stage, []).append(
             (int(batch["seq"]), frames, target.cpu().numpy(), pred.float().cpu().numpy())
@@ -153,6 +171,22 @@ class SteeringModule(L.LightningModule):
 
     def on_test_epoch_start(self) -> None:
         self.predictions["test"] = []
+
+    def on_validation_epoch_end(self) -> None:
+        self._gather_predictions("val")
+        self._log_eval("val")
+
+    def on_test_epoch_end(self) -> None:
+        self._gather_predictions("test")
+        self._log_eval("test")
+
+    def _gather_predictions(self, stage: str) -> None:
+        """Every process's per-frame predictions, in the data set's order, on every process."""
+        if self.trainer.world_size <= 1:
+            return
+        shards: list = [None] * self.trainer.world_size
+        torch.distributed.all_gather_object(shards, self.predictions.get(stage, []))
+        self.predictions[stage] = interleave_shards(shards)
 
     def validation_step(self, batch: dict, batch_idx: int) -> None:
         self._eval_step("val", batch)

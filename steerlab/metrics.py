@@ -121,16 +121,21 @@ def steering_metrics(
     tolerances_deg: tuple[float, ...] = (1, 2, 3, 4, 5),
     bucket_tolerance_deg: float = 5.0,
     buckets_deg: tuple[tuple[float, float], ...] = DEFAULT_BUCKETS_DEG,
+    sync_on_compute: bool = True,
 ) -> MetricCollection:
     """The full set logged per stage: ``acc@1..5``, ``sd``, ``mae``, ``rmse``, ``max_err`` and
-    bucketed accuracy ``acc@5_y0-5``, ``acc@5_y5-20``, ``acc@5_y20-inf`` (|target| in degrees)."""
-    metrics: dict[str, Metric] = {f"acc@{t:g}": ToleranceAccuracy(t) for t in tolerances_deg}
-    metrics["sd"] = PredictionStd()
-    metrics["mae"] = MeanAbsoluteError()
-    metrics["rmse"] = MeanSquaredError(squared=False)
-    metrics["max_err"] = MaxAbsError()
+    bucketed accuracy ``acc@5_y0-5``, ``acc@5_y5-20``, ``acc@5_y20-inf`` (|target| in degrees).
+
+    ``sync_on_compute=False``: ``compute`` uses this process's updates only, also inside a
+    distributed run (``steerlab.evaluation.compute_metrics`` on rank 0)."""
+    kw = {"sync_on_compute": sync_on_compute}
+    metrics: dict[str, Metric] = {f"acc@{t:g}": ToleranceAccuracy(t, **kw) for t in tolerances_deg}
+    metrics["sd"] = PredictionStd(**kw)
+    metrics["mae"] = MeanAbsoluteError(**kw)
+    metrics["rmse"] = MeanSquaredError(squared=False, **kw)
+    metrics["max_err"] = MaxAbsError(**kw)
     for lo, hi in buckets_deg:
         key = f"acc@{bucket_tolerance_deg:g}_{_bucket_name(lo, hi)}"
-        metrics[key] = BucketAccuracy(lo, hi, bucket_tolerance_deg)
+        metrics[key] = BucketAccuracy(lo, hi, bucket_tolerance_deg, **kw)
     # compute_groups=False: the tolerance metrics share a state layout and would be merged
     return MetricCollection(metrics, compute_groups=False)

@@ -1,4 +1,5 @@
-"""Figures of a run: ground truth vs prediction (the paper's plot0) and steering distributions."""
+"""Figures of a run: ground truth vs prediction (the paper's plot0) and steering distributions;
+a recording's predicted steering over time (``python -m steerlab.predict``)."""
 
 from __future__ import annotations
 
@@ -44,6 +45,26 @@ def plot_prediction_trace(
     ax.set_title(title or "ground truth vs prediction")
     axz.set_title(f"frames {zoom[0]}-{zoom[1]}")
     ax.legend(loc="upper right", fontsize=8)
+    fig.savefig(out, dpi=110)
+    plt.close(fig)
+    return Path(out)
+
+
+def plot_steering_over_time(
+    time_s: np.ndarray, steering_deg: np.ndarray, out: Path, title: str = ""
+) -> Path:
+    """Predicted steering angle (degrees, negative = left) against the frames' timestamps."""
+    t, v = np.asarray(time_s, dtype=float), np.asarray(steering_deg, dtype=float)
+    fig, ax = plt.subplots(figsize=(12, 4), constrained_layout=True)
+    ax.axhline(0.0, color="black", lw=0.8, alpha=0.6)
+    ax.plot(t, v, lw=1.2, color="tab:green", label=f"prediction ({len(v)} frames)")
+    ax.set_xlabel("time (s)")
+    ax.set_ylabel("steering angle (deg)")
+    ax.set_title(title or "predicted steering")
+    if len(v):
+        ax.set_xlim(float(t.min()), float(t.max()) if t.max() > t.min() else float(t.min()) + 1)
+    ax.legend(loc="upper right", fontsize=8)
+    ax.grid(alpha=0.3)
     fig.savefig(out, dpi=110)
     plt.close(fig)
     return Path(out)

@@ -1,5 +1,6 @@
-"""MP4 of a closed-loop drive: the camera view with predicted vs expert steering and the
-interventions overlaid (OpenCV's ``mp4v`` encoder, no external tools)."""
+"""MP4s with steering overlaid (OpenCV's ``mp4v`` encoder, no external tools): a closed-loop
+drive (``DriveVideo``: the camera view with predicted vs expert steering and the interventions)
+and the predictions over a recording (``SteeringOverlayVideo``, ``python -m steerlab.predict``)."""
 
 from __future__ import annotations
 
@@ -16,6 +17,14 @@ _PANEL_H = 64
 _FLASH_S = 1.5
 
 
+def open_mp4_writer(path: Path, fps: float, size: tuple[int, int]) -> cv2.VideoWriter:
+    """An OpenCV writer of ``size`` = (width, height) BGR frames to an ``mp4v`` MP4 file."""
+    writer = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"mp4v"), float(fps), size)
+    if not writer.isOpened():
+        raise SteerlabError(f"{path}: OpenCV cannot write MP4 (mp4v) video here")
+    return writer
+
+
 class DriveVideo:
     """Write frames of a drive: ``add(image, info)`` per frame (``drive_episode``'s ``on_frame``
     information), ``close()`` at the end. Frames are the camera image scaled by ``scale``
@@ -29,11 +38,7 @@ class DriveVideo:
         self.size = (width * self.scale, height * self.scale + _PANEL_H)
         self.fps = float(fps)
         self.frames = 0
-        self._writer = cv2.VideoWriter(
-            str(self.path), cv2.VideoWriter_fourcc(*"mp4v"), self.fps, self.size
-        )
-        if not self._writer.isOpened():
-            raise SteerlabError(f"{self.path}: OpenCV cannot write MP4 (mp4v) video here")
+        self._writer = open_mp4_writer(self.path, self.fps, self.size)
 
     def add(self, image: np.ndarray, info: dict) -> None:
         w, h = self.size
@@ -100,6 +105,126 @@ class DriveVideo:
         return self.path
 
     def __enter__(self) -> DriveVideo:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+
+class SteeringOverlayVideo:
+    """Write a recording's frames with the predicted steering drawn on them: ``add(image,
+    steering_deg, timestamp_s, index)`` per frame (RGB, ``width`` x ``height``), ``close()`` at
+    the end. The bottom of each frame is darkened under a steering wheel turned by the angle, a
+    gauge (green needle from the centre, ticks at 0, +-45 and +-90 degrees; negative = left)
+    and the value in degrees; ``box`` = (top, bottom, left, right) outlines the part of the frame
+    the network sees (its crop)."""
+
+    def __init__(
+        self,
+        path: str | Path,
+        fps: float,
+        width: int,
+        height: int,
+        box: tuple[int, int, int, int] | None = None,
+    ):
+        self.path = Path(path)
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        self.size = (int(width), int(height))
+        self.fps = float(fps)
+        self.box = box
+        self.frames = 0
+        self._k = max(0.5, height / 720.0)  # drawing scale: 1 at 720 rows
+        self._writer = open_mp4_writer(self.path, self.fps, self.size)
+
+    def add(self, image: np.ndarray, steering_deg: float, timestamp_s: float, index: int) -> None:
+        w, h = self.size
+        if image.shape[:2] != (h, w):
+            raise SteerlabError(
+                f"{self.path}: frame {index} is {image.shape[1]}x{image.shape[0]}, "
+                f"the video is {w}x{h}"
+            )
+        frame = cv2.cvtColor(image, cv2.COLOR_RGB2BGR)  # a copy: the caller's image is kept
+        k = self._k
+        lw = max(1, int(round(2 * k)))
+        if self.box is not None:
+            r0, r1, c0, c1 = self.box
+            cv2.rectangle(frame, (c0, r0), (c1 - 1, r1 - 1), (200, 200, 200), 1)
+        band = int(round(110 * k))
+        y0 = max(0, h - band)
+        np.right_shift(frame[y0:], 1, out=frame[y0:])  # darken the panel
+        value = float(steering_deg)
+        clipped = float(np.clip(value, -GAUGE_RANGE_DEG, GAUGE_RANGE_DEG))
+        # the wheel: rim and a spoke turned by the steering-wheel angle (negative = left)
+        r = int(round(38 * k))
+        cx, cy = int(round(20 * k)) + r, y0 + band // 2
+        cv2.circle(frame, (cx, cy), r, (235, 235, 235), lw, cv2.LINE_AA)
+        a = np.radians(value)
+        for sign in (-1, 1):
+            dx, dy = sign * r * np.cos(a), sign * r * np.sin(a)
+            cv2.line(frame, (cx, cy), (int(cx + dx), int(cy + dy)), (60, 220, 60), lw, cv2.LINE_AA)
+        cv2.line(
+            frame,
+            (cx, cy),
+            (int(cx + r * np.sin(a)), int(cy - r * np.cos(a))),
+            (60, 220, 60),
+            lw,
+            cv2.LINE_AA,
+        )
+        # the gauge
+        x0, x1 = cx + r + int(round(30 * k)), w - int(round(20 * k))
+        gy = y0 + int(round(30 * k))
+        mid = (x0 + x1) // 2
+        cv2.line(frame, (x0, gy), (x1, gy), (150, 150, 150), 1)
+        for tick in (-GAUGE_RANGE_DEG, -45, 0, 45, GAUGE_RANGE_DEG):
+            x = int(mid + tick / GAUGE_RANGE_DEG * (x1 - mid))
+            cv2.line(frame, (x, gy - int(8 * k)), (x, gy + int(8 * k)), (150, 150, 150), 1)
+        x = int(mid + clipped / GAUGE_RANGE_DEG * (x1 - mid))
+        cv2.line(frame, (mid, gy), (x, gy), (60, 220, 60), max(2, int(round(6 * k))))
+        font = cv2.FONT_HERSHEY_SIMPLEX
+        for label, lx in (
+            (f"-{GAUGE_RANGE_DEG:.0f} left", x0),
+            (f"+{GAUGE_RANGE_DEG:.0f} right", x1),
+        ):
+            (tw, _), _ = cv2.getTextSize(label, font, 0.45 * k, 1)
+            tx = lx if lx == x0 else lx - tw
+            cv2.putText(
+                frame,
+                label,
+                (tx, gy - int(14 * k)),
+                font,
+                0.45 * k,
+                (170, 170, 170),
+                1,
+                cv2.LINE_AA,
+            )
+        cv2.putText(
+            frame,
+            f"steering {value:+7.2f} deg",
+            (x0, y0 + int(round(78 * k))),
+            font,
+            0.9 * k,
+            (255, 255, 255),
+            lw,
+            cv2.LINE_AA,
+        )
+        cv2.putText(
+            frame,
+            f"t {timestamp_s:8.2f} s   frame {index}",
+            (mid + int(round(40 * k)), y0 + int(round(78 * k))),
+            font,
+            0.6 * k,
+            (210, 210, 210),
+            1,
+            cv2.LINE_AA,
+        )
+        self._writer.write(frame)
+        self.frames += 1
+
+    def close(self) -> Path:
+        self._writer.release()
+        return self.path
+
+    def __enter__(self) -> SteeringOverlayVideo:
         return self
 
     def __exit__(self, *exc) -> None:

@@ -8,7 +8,7 @@ from pathlib import Path
 import lightning as L
 import numpy as np
 import torch
-from torch.utils.data import DataLoader, Dataset
+from torch.utils.data import DataLoader, Dataset, DistributedSampler
 
 from steerlab.data.augment import ClipAugment, mirror_orientation_maps
 from steerlab.data.cache import FrameCache, build_frame_cache
@@ -84,6 +84,36 @@ class ClipDataset(Dataset):
         }
 
 
+#: the index ``ShardedEvalSampler`` pads a process's share with (``SequenceDataset`` serves an
+#: empty item for it)
+PADDING = -1
+
+
+class ShardedEvalSampler(DistributedSampler):
+    """Evaluation items split over the processes of a distributed run, each item exactly once:
+    process ``r`` of ``W`` takes items ``r, r + W, ...``. ``DistributedSampler`` would repeat
+    items to even out the shares (counting their frames twice in the metrics); here the shorter
+    shares end with ``PADDING`` instead, so every process runs the same number of steps (and
+    reaches the end-of-epoch synchronisation) even with fewer items than processes."""
+
+    def __init__(self, dataset: Dataset, num_replicas: int | None = None, rank: int | None = None):
+        super().__init__(dataset, num_replicas=num_replicas, rank=rank, shuffle=False)
+        self.num_samples = -(-len(dataset) // self.num_replicas)
+        self.total_size = self.num_samples * self.num_replicas
+
+    def __iter__(self):
+        mine = list(range(self.rank, len(self.dataset), self.num_replicas))
+        return iter(mine + [PADDING] * (self.num_samples - len(mine)))
+
+
+def interleave_shards(shards: list[list]) -> list:
+    """The items of ``ShardedEvalSampler``'s shares (one list per process, padding left out) in
+    the dataset's order."""
+    world = len(shards)
+    total = sum(len(s) for s in shards)
+    return [shards[k % world][k // world] for k in range(total)]
+
+
 class SequenceDataset(Dataset):
     """Whole sequences for evaluation, in pieces of at most ``chunk`` predicted frames.
 
@@ -106,6 +136,8 @@ class SequenceDataset(Dataset):
         return len(self.items)
 
     def __getitem__(self, i: int) -> dict:
+        if i == PADDING:  # ShardedEvalSampler's filler: no frames, nothing predicted
+            return {"frames": torch.zeros(0), "seq": PADDING}
         sid, a, b, warm = self.items[i]
         entry = self.cache.sequences[sid]
         return {
@@ -116,6 +148,11 @@ class SequenceDataset(Dataset):
             "frame0": a - entry.start + entry.first_frame,  # frame number in the reader's sequence
             "warmup": warm,
         }
+
+
+def _distributed_world() -> int:
+    dist = torch.distributed
+    return dist.get_world_size() if dist.is_available() and dist.is_initialized() else 1
 
 
 class SteeringDataModule(L.LightningDataModule):
@@ -264,7 +301,8 @@ class SteeringDataModule(L.LightningDataModule):
         warmup = 0 if self.eval_context is None else self.eval_context - 1
         chunk = self.eval_chunk if self.eval_context is not None else 1 << 62
         ds = SequenceDataset(self.cache, ids, self.maps, chunk, warmup)
-        return DataLoader(ds, batch_size=None, num_workers=0)
+        sampler = ShardedEvalSampler(ds) if _distributed_world() > 1 else None
+        return DataLoader(ds, batch_size=None, num_workers=0, sampler=sampler)
 
     def val_dataloader(self) -> DataLoader:
         return self.eval_dataloader("val")

@@ -1,0 +1,280 @@
+"""``steerlab.predict``: the streaming model over a 1280x720 video or an image folder gives what
+``net.step`` gives on the same decoded frames with the state carried (1e-4 deg); frame order and
+timestamps; the calibration's size (refused, or rescaled when asked), distortion in the maps;
+the CSV, overlay MP4 and plot; the errors a user can make; the command line."""
+
+import csv
+
+import cv2
+import numpy as np
+import pytest
+import torch
+from commands import run_command
+
+from steerlab.closed_loop import drive_seed, drive_world
+from steerlab.data.cache import crop_resize_bgr
+from steerlab.data.camera import Crop, network_orientation_maps, normalise_orientation_maps
+from steerlab.data.readers.folder import read_calibration, write_calibration
+from steerlab.errors import ConfigError, DataError
+from steerlab.models import SteeringNet
+from steerlab.predict import (
+    CSV_HEADER,
+    Predictor,
+    image_files,
+    iter_video,
+    open_source,
+    predict_to_folder,
+)
+from steerlab.sim import SimConfig, recommended_crop
+from steerlab.video import mp4_frame_count
+
+W, H = 1280, 720
+N_FRAMES = 24
+NET = {"lstm_hidden": 16, "fc_dim": 32}
+CROP = recommended_crop(SimConfig(width=W, height=H))
+PRE = {"crop": CROP, "height": 66, "width": 200, "interpolation": "area"}
+TOL_DEG = 1e-4
+
+
+def save_checkpoint(path, fusion):
+    torch.manual_seed(0)
+    net = SteeringNet(fusion=fusion, **NET)
+    ckpt = {
+        "state_dict": {f"net.{k}": v for k, v in net.state_dict().items()},
+        "hyper_parameters": {"net": {"fusion": fusion, **NET}, "preprocess": PRE},
+    }
+    torch.save(ckpt, path)
+    return net.eval()
+
+
+@pytest.fixture(scope="module")
+def recording(tmp_path_factory):
+    """A 1280x720 simulator drive as an MP4, the same frames as PNGs (unpadded numbers), the
+    camera's calibration file, and checkpoints of an RGB and a fused network."""
+    root = tmp_path_factory.mktemp("predict")
+    world = drive_world(SimConfig(width=W, height=H), drive_seed(0, "rural", 3), 200.0)
+    frames = []
+    for _ in range(N_FRAMES):
+        frames.append(world.observe())
+        world.step(world.expert_steering())
+    writer = cv2.VideoWriter(str(root / "drive.mp4"), cv2.VideoWriter_fourcc(*"mp4v"), 10, (W, H))
+    (root / "frames").mkdir()
+    for i, rgb in enumerate(frames):
+        writer.write(rgb[..., ::-1].copy())
+        cv2.imwrite(str(root / "frames" / f"frame_{i}.png"), rgb[..., ::-1])
+    writer.release()
+    write_calibration(root / "cal.yaml", world.rig.intrinsics)
+    nets = {f: save_checkpoint(root / f"{f}.ckpt", f) for f in ("none", "conv3")}
+    return {"root": root, "frames": frames, "nets": nets, "intrinsics": world.rig.intrinsics}
+
+
+def decoded_video(path):
+    """BGR frames exactly as OpenCV decodes the file (independent of steerlab.predict)."""
+    cap = cv2.VideoCapture(str(path))
+    out = []
+    while True:
+        ok, bgr = cap.read()
+        if not ok:
+            break
+        out.append(bgr)
+    cap.release()
+    return out
+
+
+def manual_steps(net, bgr_frames, intrinsics, distortion=None):
+    """``net.step`` over frames cropped/resized like the frame cache, the state carried."""
+    crop = Crop(**CROP)
+    maps = None
+    if net.uses_orientations:
+        rad = network_orientation_maps(intrinsics, crop, 66, 200, distortion)
+        maps = torch.from_numpy(normalise_orientation_maps(rad))[None]
+    state, out = None, []
+    with torch.no_grad():
+        for bgr in bgr_frames:
+            x = torch.from_numpy(crop_resize_bgr(bgr, crop, 66, 200, cv2.INTER_AREA))[None]
+            pred, state = net.step(x, maps, state)
+            out.append(float(pred[0]))
+    return np.array(out)
+
+
+def read_csv(path):
+    with open(path, newline="") as fh:
+        rows = list(csv.reader(fh))
+    return rows[0], np.array([[float(x) for x in r] for r in rows[1:]])
+
+
+@pytest.mark.parametrize("fusion", ["none", "conv3"])
+def test_video_predictions_equal_manual_steps_with_state_carried(recording, fusion, tmp_path):
+    root, net = recording["root"], recording["nets"][fusion]
+    predictor = Predictor.from_checkpoint(root / f"{fusion}.ckpt", root / "cal.yaml")
+    result = predict_to_folder(predictor, open_source(root / "drive.mp4"), tmp_path / "out")
+    header, rows = read_csv(result.files["csv"])
+    assert tuple(header) == CSV_HEADER
+    assert len(rows) == result.frames == N_FRAMES
+    assert (result.width, result.height) == (W, H)
+    assert np.array_equal(rows[:, 0], np.arange(N_FRAMES))
+    assert np.all(np.diff(rows[:, 1]) > 0) and rows[0, 1] == 0
+    np.testing.assert_allclose(rows[:, 1], np.arange(N_FRAMES) / 10, atol=1e-3)  # 10 fps
+    ref = manual_steps(net, decoded_video(root / "drive.mp4"), recording["intrinsics"])
+    assert np.abs(rows[:, 2] - ref).max() < TOL_DEG
+    assert np.abs(result.steering_deg - ref).max() < TOL_DEG
+    assert ref.std() > 0.01  # the predictions move over the drive: the check is not vacuous
+    # carrying the state matters: a fresh state per frame gives other numbers
+    fresh = [
+        manual_steps(net, [bgr], recording["intrinsics"])[0]
+        for bgr in decoded_video(root / "drive.mp4")[:5]
+    ]
+    assert np.abs(np.array(fresh) - ref[:5]).max() > 100 * TOL_DEG
+    assert mp4_frame_count(result.files["overlay"]) == N_FRAMES
+    assert result.files["plot"].stat().st_size > 0
+    assert result.files["plot"].read_bytes()[:4] == b"\x89PNG"
+    assert result.model_s > 0 and result.seconds >= result.model_s
+
+
+def test_image_folder_in_numeric_order_equals_manual_steps_on_the_pngs(recording, tmp_path):
+    root = recording["root"]
+    files = image_files(root / "frames")
+    assert [p.name for p in files] == [f"frame_{i}.png" for i in range(N_FRAMES)]
+    source = open_source(root / "frames", fps=5)
+    assert source.kind == "images" and source.fps == 5
+    predictor = Predictor.from_checkpoint(root / "conv3.ckpt", root / "cal.yaml")
+    result = predict_to_folder(predictor, source, tmp_path / "out", overlay=False)
+    _, rows = read_csv(result.files["csv"])
+    np.testing.assert_allclose(rows[:, 1], np.arange(N_FRAMES) / 5, atol=1e-9)
+    pngs = [cv2.imread(str(p)) for p in files]
+    ref = manual_steps(recording["nets"]["conv3"], pngs, recording["intrinsics"])
+    assert np.abs(rows[:, 2] - ref).max() < TOL_DEG
+    assert "overlay" not in result.files and not (tmp_path / "out" / "overlay.mp4").exists()
+
+
+def test_max_frames_and_video_timestamps(recording):
+    frames = list(iter_video(recording["root"] / "drive.mp4", max_frames=5))
+    assert [f[0] for f in frames] == list(range(5))
+    assert np.allclose([f[1] for f in frames], np.arange(5) / 10)
+    assert frames[0][2].shape == (H, W, 3)
+    # RGB as decoded: the same pixels as the codec's BGR, channels swapped
+    assert np.array_equal(
+        frames[0][2], decoded_video(recording["root"] / "drive.mp4")[0][..., ::-1]
+    )
+
+
+def test_other_resolution_is_refused_or_rescaled_with_the_same_aspect(recording, tmp_path):
+    root, net = recording["root"], recording["nets"]["conv3"]
+    small = [
+        cv2.resize(f, (960, 540), interpolation=cv2.INTER_AREA) for f in recording["frames"][:6]
+    ]
+    frames = [(i, i / 10, f) for i, f in enumerate(small)]
+    refused = Predictor.from_checkpoint(root / "conv3.ckpt", root / "cal.yaml")
+    with pytest.raises(ConfigError) as err:
+        list(refused.run(frames, source="small.mp4"))
+    msg = str(err.value)
+    assert msg.startswith(f"source=small.mp4 is 960x540 but calibration={root / 'cal.yaml'}")
+    assert "is for 1280x720; pass rescale=true to resize frames to 1280x720" in msg
+    rescaled = Predictor.from_checkpoint(root / "conv3.ckpt", root / "cal.yaml", rescale=True)
+    got = np.array([p.steering_deg for p in rescaled.run(frames)])
+    big = [cv2.resize(f, (W, H), interpolation=cv2.INTER_AREA)[..., ::-1] for f in small]
+    ref = manual_steps(net, big, recording["intrinsics"])
+    assert np.abs(got - ref).max() < TOL_DEG
+    square = [(0, 0.0, np.zeros((480, 640, 3), np.uint8))]
+    with pytest.raises(ConfigError, match=r"640x480 \(aspect 1.333\).*same aspect ratio"):
+        list(rescaled.run(square, source="vga"))
+
+
+def test_distortion_gives_the_undistorted_rays_of_the_network_pixels(recording, tmp_path):
+    root, intr = recording["root"], recording["intrinsics"]
+    dist = np.array([-0.3, 0.1, 0.001, -0.002, 0.0])
+    write_calibration(tmp_path / "dist.yaml", intr, dist)
+    predictor = Predictor.from_checkpoint(root / "conv3.ckpt", tmp_path / "dist.yaml")
+    intr_read, dist_read = read_calibration(tmp_path / "dist.yaml")
+    assert np.allclose(dist_read, dist)
+    want = network_orientation_maps(intr_read, Crop(**CROP), 66, 200, dist)
+    np.testing.assert_allclose(predictor.maps_rad, want, atol=1e-7)
+    pinhole = network_orientation_maps(intr, Crop(**CROP), 66, 200)
+    assert np.abs(predictor.maps_rad - pinhole).max() > 1e-3
+    np.testing.assert_allclose(predictor.maps[0].numpy(), normalise_orientation_maps(want))
+    plain = Predictor.from_checkpoint(root / "none.ckpt", tmp_path / "dist.yaml")
+    assert plain.maps is None  # an RGB network gets no maps
+
+
+def test_user_errors_are_named(recording, tmp_path):
+    root = recording["root"]
+    with pytest.raises(ConfigError, match="ckpt=.*nope.ckpt: no such checkpoint"):
+        Predictor.from_checkpoint(tmp_path / "nope.ckpt", root / "cal.yaml")
+    with pytest.raises(ConfigError, match="calibration=.*nope.yaml: no such calibration file"):
+        Predictor.from_checkpoint(root / "conv3.ckpt", tmp_path / "nope.yaml")
+    with pytest.raises(ConfigError, match="calibration is required: this checkpoint"):
+        Predictor.from_checkpoint(root / "conv3.ckpt", None)
+    with pytest.raises(ConfigError, match="rescale=true needs calibration"):
+        Predictor.from_checkpoint(root / "none.ckpt", None, rescale=True)
+    assert Predictor.from_checkpoint(root / "none.ckpt", None).maps is None  # RGB: allowed
+    with pytest.raises(ConfigError, match="source=.*missing.mp4: no such file or folder"):
+        open_source(tmp_path / "missing.mp4")
+    (tmp_path / "notes.txt").write_text("not a video\n")
+    with pytest.raises(ConfigError, match="notes.txt: neither a video OpenCV can decode nor"):
+        open_source(tmp_path / "notes.txt")
+    (tmp_path / "empty").mkdir()
+    with pytest.raises(ConfigError, match="empty: no .jpg/.jpeg/.png images in this folder"):
+        open_source(tmp_path / "empty")
+    bad = tmp_path / "bad"
+    bad.mkdir()
+    img = recording["frames"][0][..., ::-1]
+    cv2.imwrite(str(bad / "1.png"), img)
+    (bad / "2.jpg").write_bytes(b"not a jpeg")
+    with pytest.raises(DataError, match=r"source=.*bad: image 2.jpg could not be decoded"):
+        list(open_source(bad))
+    sizes = tmp_path / "sizes"
+    sizes.mkdir()
+    cv2.imwrite(str(sizes / "1.png"), img)
+    cv2.imwrite(str(sizes / "2.png"), img[:360])
+    with pytest.raises(DataError, match="image 2.png is 1280x360 but 1.png is 1280x720"):
+        list(open_source(sizes))
+    with pytest.raises(ConfigError, match="output folder is the source folder"):
+        predictor = Predictor.from_checkpoint(root / "none.ckpt", root / "cal.yaml")
+        predict_to_folder(predictor, open_source(sizes), sizes)
+
+
+@pytest.mark.slow
+def test_predict_command_line(recording, tmp_path):
+    root = recording["root"]
+    run = run_command(
+        "predict",
+        tmp_path,
+        f"ckpt={root / 'conv3.ckpt'}",
+        f"source={root / 'drive.mp4'}",
+        f"calibration={root / 'cal.yaml'}",
+        "max_frames=10",
+        timeout=300,
+    )
+    assert run.returncode == 0, run.stderr[-2000:]
+    assert f"predict: 10 frames of {W}x{H} in " in run.stdout
+    assert "frames/s end to end (decode+prepare+model+writing), model " in run.stdout
+    (folder,) = (tmp_path / "outputs" / "predict").glob("*/")
+    assert f"run folder: {folder}" in run.stdout
+    header, rows = read_csv(folder / "predictions.csv")
+    assert tuple(header) == CSV_HEADER and len(rows) == 10
+    assert mp4_frame_count(folder / "overlay.mp4") == 10
+    assert (folder / "steering.png").is_file()
+    assert sorted(p.name for p in root.iterdir() if p.is_file()) == [
+        "cal.yaml",
+        "conv3.ckpt",
+        "drive.mp4",
+        "none.ckpt",
+    ]  # nothing written beside the source
+
+
+@pytest.mark.slow
+def test_predict_command_line_user_errors(recording, tmp_path):
+    root = recording["root"]
+    for args, message in (
+        (
+            [f"ckpt={root / 'conv3.ckpt'}", f"source={tmp_path / 'none.mp4'}"],
+            "none.mp4: no such file or folder",
+        ),
+        ([f"source={root / 'drive.mp4'}"], "ckpt is required"),
+    ):
+        run = run_command("predict", tmp_path, *args, f"calibration={root / 'cal.yaml'}")
+        assert run.returncode == 2, run.stderr[-2000:]
+        lines = [x for x in run.stderr.splitlines() if x.strip()]
+        assert len(lines) == 1 and lines[0].startswith("steerlab: error: "), run.stderr
+        assert message in lines[0]
+        assert "Traceback" not in run.stderr
