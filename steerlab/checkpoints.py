@@ -69,3 +69,29 @@ def _preprocess_from_run_folder(ckpt: Path, net) -> dict:
             return preprocess_from_config(yaml.safe_load(cfg_file.read_text()) or {})
     h, w = net.encoder.input_size
     return {"dataset": None, "crop": None, "height": h, "width": w}
+
+
+def checked_checkpoint_io():
+    """Lightning's ``TorchCheckpointIO`` (which writes each checkpoint to a temporary file and
+    renames it when complete) whose failed writes name the checkpoint and the reason
+    (``OutputWriteError``: disk full, read-only folder, ...) instead of a bare ``OSError``."""
+    from lightning.pytorch.plugins.io import TorchCheckpointIO
+
+    from steerlab.errors import is_write_error, write_error
+
+    class CheckedCheckpointIO(TorchCheckpointIO):
+        def save_checkpoint(self, checkpoint, path, storage_options=None) -> None:
+            try:
+                super().save_checkpoint(checkpoint, path, storage_options=storage_options)
+            except OSError as exc:
+                if not is_write_error(exc):
+                    raise
+                raise write_error(
+                    exc,
+                    path,
+                    "the checkpoint",
+                    "; the previous checkpoints are intact: make room, then continue the run "
+                    "with resume=true",
+                ) from None
+
+    return CheckedCheckpointIO()

@@ -7,9 +7,12 @@ there is a fixed set, the valid choices.
 
 from __future__ import annotations
 
+import errno
 import sys
 from collections.abc import Iterable, Iterator
 from contextlib import contextmanager
+
+from omegaconf.errors import MissingMandatoryValue
 
 
 class SteerlabError(Exception):
@@ -26,6 +29,45 @@ class DataError(SteerlabError, ValueError):
 
 class TrainingDivergedError(SteerlabError, FloatingPointError):
     """The training loss became NaN or infinite: the run stops, its checkpoints are kept."""
+
+
+#: errno of a failed write the user can fix -> what it means
+WRITE_ERRNOS = {
+    errno.ENOSPC: "the disk is full",
+    errno.EDQUOT: "the disk quota is exceeded",
+    errno.EFBIG: "the file size limit is reached",
+    errno.EROFS: "the file system is read-only",
+    errno.EACCES: "permission denied",
+    errno.EPERM: "permission denied",
+    errno.ENOTDIR: "a part of the path is a file, not a folder",
+}
+
+
+class OutputWriteError(SteerlabError):
+    """A file steerlab writes (checkpoint, cache, artifact) could not be written: disk full,
+    quota, read-only or unwritable folder."""
+
+
+def is_write_error(exc: BaseException) -> bool:
+    return isinstance(exc, OSError) and exc.errno in WRITE_ERRNOS
+
+
+def write_error(
+    exc: OSError, path: object = None, what: str = "", hint: str = ""
+) -> OutputWriteError:
+    """The ``OutputWriteError`` of a failed write of ``what`` at ``path`` (default: the
+    exception's file name). Every steerlab writer writes to a temporary name and renames the
+    file or folder when complete, so the message can promise that nothing half-written is kept."""
+    where = path if path is not None else exc.filename
+    if what.endswith("="):  # an option and its value: paths.cache_dir=/x
+        target = f"{what}{where}"
+    else:
+        target = " ".join(str(x) for x in (what, where) if x) or "a file"
+    reason = WRITE_ERRNOS.get(exc.errno, exc.strerror or str(exc))
+    return OutputWriteError(
+        f"could not write {target}: {reason} ({exc.strerror or exc}); nothing half-written was "
+        f"kept{hint}"
+    )
 
 
 def check_keys(option: str, keys: Iterable[str], valid: Iterable[str]) -> None:
@@ -46,10 +88,20 @@ def check_choice(option: str, value: object, choices: Iterable[object]) -> None:
 
 @contextmanager
 def exit_on_user_error(*also: type[BaseException]) -> Iterator[None]:
-    """For command-line entry points: a ``SteerlabError`` (or one of ``also``) is printed as one
-    ``steerlab: error: ...`` message on stderr and exits with code 2, without a traceback."""
+    """For command-line entry points: a ``SteerlabError`` (or one of ``also``, or an ``OSError``
+    of a failed write: ``WRITE_ERRNOS``) is printed as one ``steerlab: error: ...`` message on
+    stderr and exits with code 2, without a traceback."""
     try:
         yield
     except (SteerlabError, *also) as exc:
         print(f"steerlab: error: {exc}", file=sys.stderr)
+        sys.exit(2)
+    except MissingMandatoryValue as exc:  # a ``???`` option left unset
+        key = getattr(exc, "full_key", None) or "an option"
+        print(f"steerlab: error: {key} is required: pass {key}=VALUE", file=sys.stderr)
+        sys.exit(2)
+    except OSError as exc:  # a write the user can fix (disk full, read-only folder, ...)
+        if not is_write_error(exc):
+            raise
+        print(f"steerlab: error: {write_error(exc)}", file=sys.stderr)
         sys.exit(2)

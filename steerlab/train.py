@@ -18,9 +18,17 @@ from lightning.fabric.utilities.exceptions import MisconfigurationException
 from lightning.pytorch.callbacks import LearningRateMonitor
 from omegaconf import DictConfig, OmegaConf
 
+from steerlab.checkpoints import checked_checkpoint_io
 from steerlab.data.datamodule import SteeringDataModule
 from steerlab.data.sources import SOURCES, DatasetSource, source_from_config
-from steerlab.errors import ConfigError, SteerlabError, check_choice, exit_on_user_error
+from steerlab.errors import (
+    ConfigError,
+    SteerlabError,
+    check_choice,
+    exit_on_user_error,
+    is_write_error,
+    write_error,
+)
 from steerlab.evaluation import (
     compute_metrics,
     results_table,
@@ -229,7 +237,9 @@ def train(cfg: DictConfig) -> dict[str, float]:
     callbacks = [instantiate(c) for c in (cfg.get("callbacks") or {}).values()]
     if not loggers:  # nothing to monitor the learning rate into
         callbacks = [c for c in callbacks if not isinstance(c, LearningRateMonitor)]
-    trainer: L.Trainer = instantiate(cfg.trainer, logger=loggers or False, callbacks=callbacks)
+    trainer: L.Trainer = instantiate(
+        cfg.trainer, logger=loggers or False, callbacks=callbacks, plugins=[checked_checkpoint_io()]
+    )
 
     for lg in loggers:
         lg.log_hyperparams(logged_params(cfg))
@@ -380,8 +390,12 @@ def main(cfg: DictConfig) -> float | None:
     else:  # a failed job is recorded and the sweep goes on (steerlab/sweeps.py)
         try:
             metrics = train(cfg)
-        except (SteerlabError, MisconfigurationException) as exc:
-            record_failed_job(cfg, exc, _failed_job_tags(cfg))
+        except (SteerlabError, MisconfigurationException, OSError) as exc:
+            if isinstance(exc, OSError) and not is_write_error(exc):
+                record_failed_job(cfg, exc, _failed_job_tags(cfg))
+                raise
+            user_error = write_error(exc) if isinstance(exc, OSError) else exc
+            record_failed_job(cfg, user_error, _failed_job_tags(cfg))
             return None
         except Exception as exc:
             record_failed_job(cfg, exc, _failed_job_tags(cfg))

@@ -9,10 +9,18 @@ from pathlib import Path
 
 
 def run_command(
-    module: str, tmp_path: Path, *args: str, root: Path | None = None, timeout: int = 120
+    module: str,
+    tmp_path: Path,
+    *args: str,
+    root: Path | None = None,
+    timeout: int = 120,
+    max_file_bytes: int | None = None,
 ) -> subprocess.CompletedProcess:
     """``python -m steerlab.<module> args`` from ``tmp_path/cwd``, with ``STEERLAB_ROOT=root``
-    (default ``tmp_path``) so Hydra's run folders and the MLflow store go there."""
+    (default ``tmp_path``) so Hydra's run folders and the MLflow store go there.
+
+    ``max_file_bytes``: the largest file the command may write (``RLIMIT_FSIZE``, as
+    ``ulimit -f``); a longer write fails with ``EFBIG``, like a write onto a full disk."""
     cwd = tmp_path / "cwd"
     cwd.mkdir(exist_ok=True)
     env = {k: v for k, v in os.environ.items() if k != "MLFLOW_TRACKING_URI"}
@@ -24,4 +32,14 @@ def run_command(
         capture_output=True,
         text=True,
         timeout=timeout,
+        preexec_fn=None if max_file_bytes is None else _file_size_limit(max_file_bytes),
     )
+
+
+def _file_size_limit(limit: int):
+    def apply() -> None:
+        import resource
+
+        resource.setrlimit(resource.RLIMIT_FSIZE, (limit, limit))
+
+    return apply

@@ -78,6 +78,7 @@ def test_callback_prepares_the_store_the_jobs_use(tmp_path, monkeypatch):
         "steerlab.tracking.PrepareMLflowStore",
         "steerlab.tracking.StandardStartMethod",
         "steerlab.sweeps.SweepSummary",
+        "steerlab.run_folders.CheckRunFolder",
     }
     PrepareMLflowStore().on_multirun_start(cfg)
     uri = f"sqlite:///{tmp_path}/outputs/mlflow.db"

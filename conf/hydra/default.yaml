@@ -9,6 +9,8 @@ job:
 # Multiruns: the MLflow store (schema, experiment) is prepared once before parallel jobs start;
 # jobs in joblib workers get the standard multiprocessing start method (steerlab/tracking.py).
 callbacks:
+  check_run_folder:       # a run folder that cannot be written: one message, exit 2 (steerlab/run_folders.py)
+    _target_: steerlab.run_folders.CheckRunFolder
   prepare_mlflow_store:
     _target_: steerlab.tracking.PrepareMLflowStore
   standard_start_method:

@@ -19,6 +19,7 @@ NaN where unlabelled; timestamps_s; per-segment orientation maps, radians).
 
 from __future__ import annotations
 
+import errno
 import hashlib
 import json
 import os
@@ -42,7 +43,7 @@ from steerlab.data.problems import (
 )
 from steerlab.data.sequence import SPLITS, Sequence
 from steerlab.data.validate import all_problems, flagged_frames, read_checked_image
-from steerlab.errors import ConfigError, check_choice
+from steerlab.errors import ConfigError, check_choice, is_write_error, write_error
 
 CACHE_VERSION = 2
 INTERPOLATIONS = {"area": cv2.INTER_AREA, "linear": cv2.INTER_LINEAR}
@@ -158,8 +159,8 @@ def build_frame_cache(
     except OSError as exc:
         raise ConfigError(f"paths.cache_dir={cache_dir}: cannot create it ({exc})") from None
     tmp = Path(cache_dir) / f".{key}.tmp-{os.getpid()}-{uuid.uuid4().hex[:8]}"
-    tmp.mkdir()
     try:
+        tmp.mkdir()
         _write_cache(
             tmp,
             scan,
@@ -177,10 +178,34 @@ def build_frame_cache(
         except OSError:
             if not (final / "index.json").is_file():  # not a concurrent build that won the race
                 raise
+    except OSError as exc:
+        if not is_write_error(exc):
+            raise
+        need = sum(len(q) for q in scan.sequences) * 3 * height * width
+        raise write_error(
+            exc,
+            cache_dir,
+            "the frame cache under paths.cache_dir=",
+            f" (it needs about {need / 1e6:.0f} MB; choose another paths.cache_dir or make room)",
+        ) from None
     finally:
         if tmp.exists():
             shutil.rmtree(tmp, ignore_errors=True)
     return FrameCache.open(final)
+
+
+def _reserve_disk_space(path: Path) -> None:
+    """Allocate a memory-mapped file's blocks now: on a full disk a write into a sparse memory
+    map kills the process (SIGBUS) long after it started; this fails at once with ENOSPC."""
+    if not hasattr(os, "posix_fallocate"):
+        return
+    with open(path, "r+b") as f:
+        try:
+            os.posix_fallocate(f.fileno(), 0, os.fstat(f.fileno()).st_size)
+        except OSError as exc:
+            if exc.errno in (errno.EOPNOTSUPP, errno.EINVAL, errno.ENOSYS):
+                return  # the file system cannot preallocate: writes report errors as they come
+            raise
 
 
 def _write_cache(
@@ -200,6 +225,7 @@ def _write_cache(
     frames = np.lib.format.open_memmap(
         out / "frames.npy", mode="w+", dtype=np.uint8, shape=(total, 3, height, width)
     )
+    _reserve_disk_space(out / "frames.npy")
     steering = np.full(total, np.nan, dtype=np.float32)
     stamps = np.zeros(total, dtype=np.float64)
     starts, jobs, start = [], [], 0
