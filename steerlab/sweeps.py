@@ -68,7 +68,12 @@ def _mark_failed_in_mlflow(cfg: DictConfig, out_dir: Path, message: str, tags: d
     from mlflow import MlflowClient
 
     from steerlab.resume import read_run_state
-    from steerlab.tracking import mlflow_logger_configs, prepare_store, resolve_tracking_uri
+    from steerlab.tracking import (
+        artifact_location_for,
+        mlflow_logger_configs,
+        prepare_store,
+        resolve_tracking_uri,
+    )
 
     configs = mlflow_logger_configs(cfg)
     if not configs:
@@ -86,7 +91,7 @@ def _mark_failed_in_mlflow(cfg: DictConfig, out_dir: Path, message: str, tags: d
     exp_id = prepare_store(
         uri,
         OmegaConf.select(lcfg, "experiment_name") or "lightning_logs",
-        OmegaConf.select(lcfg, "artifact_location"),
+        artifact_location_for(uri, OmegaConf.select(lcfg, "artifact_location")),
     )
     all_tags = {**{k: str(v) for k, v in tags.items()}, "error": error}
     run = client.create_run(exp_id, run_name=str(tags.get("run_name", "failed")), tags=all_tags)

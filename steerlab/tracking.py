@@ -60,6 +60,23 @@ def artifact_uri(location: str | Path | None) -> str | None:
     return str(location) if location else None
 
 
+def is_server_uri(uri: str) -> bool:
+    """A tracking URI served by ``mlflow server`` (http/https), not a store opened in-process."""
+    return uri.startswith(("http://", "https://"))
+
+
+def artifact_location_for(tracking_uri: str, location: str | Path | None) -> str | None:
+    """The artifact location new experiments get in this store.
+
+    With an MLflow server, a plain local path (the default ``outputs/mlartifacts``) would put
+    each machine's artifacts on its own disk, out of the server's sight: the server's own
+    artifact store is used instead (``mlflow server --artifacts-destination``). A location with
+    a scheme (``s3://...``, ``file:///shared/...``) is always kept."""
+    if location and is_server_uri(tracking_uri) and "://" not in str(location):
+        return None
+    return artifact_uri(location)
+
+
 def prepare_store(
     tracking_uri: str | None = None,
     experiment_name: str = "Default",
@@ -118,7 +135,9 @@ class PrepareMLflowStore(Callback):
         for lcfg in mlflow_logger_configs(config):
             uri = OmegaConf.select(lcfg, "tracking_uri")
             name = OmegaConf.select(lcfg, "experiment_name") or "lightning_logs"
-            artifacts = OmegaConf.select(lcfg, "artifact_location")
+            artifacts = artifact_location_for(
+                resolve_tracking_uri(uri), OmegaConf.select(lcfg, "artifact_location")
+            )
             exp_id = prepare_store(uri, name, artifacts)
             log.info(
                 "MLflow store %s: experiment %s (id %s)", resolve_tracking_uri(uri), name, exp_id
@@ -148,8 +167,10 @@ class SteerlabMLFlowLogger(MLFlowLogger):
     """
 
     def __init__(self, tracking_uri: str | None = None, **kwargs: Any) -> None:
-        kwargs["artifact_location"] = artifact_uri(kwargs.get("artifact_location"))
         tracking_uri = resolve_tracking_uri(tracking_uri)
+        kwargs["artifact_location"] = artifact_location_for(
+            tracking_uri, kwargs.get("artifact_location")
+        )
         if kwargs.get("run_id") is None:
             prepare_store(
                 tracking_uri,

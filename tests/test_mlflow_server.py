@@ -17,6 +17,7 @@ from pathlib import Path
 import mlflow
 import pytest
 
+SERVER_SCRIPT = Path(__file__).resolve().parents[1] / "scripts" / "mlflow_server.sh"
 #: seconds to wait for /health: the server took 18 s to start here (2 busy CPU cores)
 START_TIMEOUT_S = 120
 RUNS = [  # loss, fusion, seed, test/acc_at_5, test/sd
@@ -70,7 +71,8 @@ def _api(base: str, endpoint: str, body: dict | None = None, **query: str) -> di
 
 @pytest.fixture(scope="module")
 def server(tmp_path_factory):
-    """``(base_url, runs)``: an ``mlflow server`` on a free port over a filled store."""
+    """``(base_url, runs, artifacts)``: ``scripts/mlflow_server.sh`` on a free port over a
+    filled store (bound to 127.0.0.1, the script's default)."""
     tmp_path = tmp_path_factory.mktemp("mlflow_server")
     db = tmp_path / "mlflow.db"
     runs = _fill_store(db)
@@ -78,21 +80,9 @@ def server(tmp_path_factory):
     base = f"http://127.0.0.1:{port}"
     log = (tmp_path / "server.log").open("w")
     env = {k: v for k, v in os.environ.items() if k != "MLFLOW_TRACKING_URI"}
+    env.update(MLFLOW=_mlflow_command()[0], PORT=str(port), WORKERS="1")  # HOST: the default
     proc = subprocess.Popen(
-        [
-            *_mlflow_command(),
-            "server",
-            "--backend-store-uri",
-            f"sqlite:///{db}",
-            "--default-artifact-root",
-            (tmp_path / "arts").as_uri(),
-            "--host",
-            "127.0.0.1",
-            "--port",
-            str(port),
-            "--workers",
-            "1",
-        ],
+        [str(SERVER_SCRIPT), f"sqlite:///{db}", str(tmp_path / "arts")],
         cwd=tmp_path,
         env=env,
         stdout=log,
@@ -115,7 +105,7 @@ def server(tmp_path_factory):
             if time.monotonic() > deadline:
                 pytest.fail(f"mlflow server not up after {START_TIMEOUT_S} s:\n{_tail(tmp_path)}")
             time.sleep(0.25)
-        yield base, runs
+        yield base, runs, tmp_path / "arts"
     finally:
         _stop(proc)
         log.close()
@@ -140,7 +130,7 @@ def _stop(proc: subprocess.Popen) -> None:
 
 @pytest.mark.slow
 def test_runs_found_through_the_rest_api(server):
-    base, runs = server
+    base, runs, _ = server
     exp = _api(base, "experiments/get-by-name", experiment_name="table1")["experiment"]
     found = _api(
         base,
@@ -173,8 +163,53 @@ def test_runs_found_through_the_rest_api(server):
 
 @pytest.mark.slow
 def test_unknown_experiment_is_a_404(server):
-    base, _ = server
+    base, _, _ = server
     with pytest.raises(urllib.error.HTTPError) as err:
         _api(base, "experiments/get-by-name", experiment_name="table9")
     assert err.value.code == 404
     assert json.loads(err.value.read())["error_code"] == "RESOURCE_DOES_NOT_EXIST"
+
+
+@pytest.mark.slow
+def test_training_logs_through_the_server_and_uploads_artifacts(server, tmp_path, sim_root):
+    """What a cluster does: ``MLFLOW_TRACKING_URI`` names the server; the run and its artifacts
+    end up in the server's store, none in the job's own outputs/."""
+    base, _, artifacts = server
+    env = {**os.environ, "MLFLOW_TRACKING_URI": base, "STEERLAB_ROOT": str(tmp_path)}
+    run = subprocess.run(
+        [sys.executable, "-m", "steerlab.train", "debug=smoke", f"dataset.root={sim_root}"],
+        cwd=tmp_path,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
+    assert run.returncode == 0, run.stderr[-3000:]
+    client = mlflow.MlflowClient(base)
+    (r,) = client.search_runs([client.get_experiment_by_name("train").experiment_id])
+    assert r.info.status == "FINISHED" and "test/acc_at_5" in r.data.metrics
+    assert r.info.artifact_uri.startswith("mlflow-artifacts:")  # proxied by the server
+    listed = {a.path for a in client.list_artifacts(r.info.run_id, "predictions")}
+    assert "predictions/predictions_test.csv" in listed
+    assert list(artifacts.rglob("predictions_test.csv"))  # stored where the server keeps them
+    assert not (tmp_path / "outputs" / "mlflow.db").exists()
+    assert not (tmp_path / "outputs" / "mlartifacts").exists()
+
+
+def test_docs_and_scripts_bind_mlflow_to_localhost():
+    """Every ``mlflow ui``/``mlflow server`` command shown to users binds to 127.0.0.1 unless
+    the user asks for another address."""
+    root = Path(__file__).resolve().parents[1]
+    files = [root / "README.md", *root.glob("docs/*.md"), *root.glob("scripts/*")]
+    files += [*root.glob("benchmarks/*.md"), *root.glob("conf/**/*.yaml")]
+    found = 0
+    for path in files:
+        for n, line in enumerate(path.read_text().splitlines(), 1):
+            if "mlflow ui" in line or "mlflow server" in line.replace("mlflow ${args", ""):
+                if "--" not in line and "mlflow server" in line:
+                    continue  # prose about the server, not a command
+                found += 1
+                assert "--host 127.0.0.1" in line, f"{path}:{n}: {line}"
+            if "--host" in line and "127.0.0.1" not in line:
+                assert '"${HOST:-127.0.0.1}"' in line, f"{path}:{n}: {line}"
+    assert found >= 1
