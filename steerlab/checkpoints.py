@@ -45,6 +45,20 @@ def load_steering_checkpoint(path: str | Path, device: str = "cpu"):
     return net.eval().to(device), preprocess
 
 
+def save_steering_checkpoint(net, net_kwargs: dict, preprocess: dict, path: str | Path) -> Path:
+    """Save a bare ``SteeringNet`` (built with ``SteeringNet(**net_kwargs)``) as a checkpoint that
+    ``load_steering_checkpoint`` reads (drive, export, predict): its weights under ``net.``, and
+    ``net_kwargs`` and ``preprocess`` as the hyper-parameters a training checkpoint has. For
+    networks trained outside steerlab's training job, and for tests and benchmarks."""
+    import torch
+
+    path = Path(path)
+    state = {f"net.{k}": v for k, v in net.state_dict().items()}
+    hp = {"net": dict(net_kwargs), "preprocess": dict(preprocess)}
+    torch.save({"state_dict": state, "hyper_parameters": hp}, path)
+    return path
+
+
 def preprocess_from_config(cfg: dict) -> dict:
     """The ``preprocess`` of a run from its resolved config (``config.yaml``'s content, or the
     training job's ``dataset``/``data``/``fusion`` nodes as plain dicts)."""

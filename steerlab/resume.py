@@ -6,12 +6,12 @@ itself), its MLflow run id and store, and its status (``running`` until the run 
 then ``finished`` or ``failed``). A run killed by SIGKILL, an out-of-memory killer or a lost
 node stays ``running``.
 
-``resume=true`` on the same command finds the newest unfinished run folder with the same
-fingerprint under ``paths.outputs_dir`` (single runs and sweep jobs), and the run continues
-there: Lightning restores the model, the optimiser, the learning-rate schedule, the loops and
-the callbacks from ``checkpoints/last.ckpt`` (written at the end of every epoch), the random
-number generators are restored from the same checkpoint (``RNGState``), and the metrics go on
-into the same MLflow run. ``resume=PATH`` names the run folder (or a checkpoint in it)
+``resume=true`` on the same command finds the newest run folder with the same fingerprint
+under ``paths.outputs_dir`` (single runs and sweep jobs); if it is unfinished, the run
+continues there: Lightning restores the model, the optimiser, the learning-rate schedule, the
+loops and the callbacks from ``checkpoints/last.ckpt`` (written at the end of every epoch),
+the random number generators are restored from the same checkpoint (``RNGState``), and the
+metrics go on into the same MLflow run. ``resume=PATH`` names the run folder (or a checkpoint in it)
 instead; its configuration must still be this command's. A resumed run redoes the epoch
 that was interrupted, and with ``trainer.deterministic=true`` ends at the metrics an
 uninterrupted run would have.
@@ -97,39 +97,52 @@ def _differences(a: Any, b: Any, prefix: str = "") -> list[str]:
     return [] if a == b else [f"{prefix}: {a!r} here, {b!r} in the run"]
 
 
-def find_resume_point(resume: Any, outputs_dir: Path, fingerprint: dict) -> ResumePoint | None:
+class RunAlreadyFinished(Exception):
+    """``resume=true`` in a sweep: this job's configuration already finished (in ``folder``)."""
+
+    def __init__(self, folder: Path):
+        super().__init__(f"already finished in {folder}")
+        self.folder = folder
+
+
+def find_resume_point(
+    resume: Any, outputs_dir: Path, fingerprint: dict, sweep: bool = False
+) -> ResumePoint | None:
     """The run ``resume`` (``true`` / ``false`` / a run folder / a checkpoint path) continues,
-    or None for a fresh run. Raises ``ConfigError`` naming what is wrong."""
+    or None for a fresh run. Raises ``ConfigError`` naming what is wrong.
+
+    ``resume=true`` looks at the newest run folder of this configuration: unfinished with a
+    checkpoint, it is resumed; finished, or killed before its first checkpoint, there is
+    nothing to resume. In a sweep (``sweep=True``) that is not an error: a finished job is
+    skipped (``RunAlreadyFinished``) and a job with nothing to resume starts afresh, so
+    rerunning an interrupted sweep with ``resume=true`` completes it."""
     if resume in (None, False, "false", "False"):
         return None
     digest = fingerprint_hash(fingerprint)
     if resume in (True, "true", "True"):
-        candidates = [
-            f
-            for f in _run_folders(outputs_dir)
-            if (read_run_state(f) or {}).get("fingerprint") == digest
-        ]
-        unfinished = [
-            f for f in candidates if (read_run_state(f) or {}).get("status") != "finished"
-        ]
-        with_ckpt = [f for f in unfinished if (f / LAST_CHECKPOINT).is_file()]
-        if not with_ckpt:
-            if candidates and not unfinished:
-                raise ConfigError(
-                    f"resume=true: the run of this configuration in {candidates[0]} has "
-                    "finished; nothing to resume (drop resume=true to train it again)"
-                )
-            why = (
-                "none of them wrote a checkpoint yet (the first epoch did not end)"
-                if unfinished
-                else "none with this configuration"
-            )
+        folders = _run_folders(outputs_dir)
+        mine = [f for f in folders if (read_run_state(f) or {}).get("fingerprint") == digest]
+        if mine and (read_run_state(mine[0]) or {}).get("status") == "finished":
+            if sweep:
+                raise RunAlreadyFinished(mine[0])
             raise ConfigError(
-                f"resume=true: no unfinished run of this configuration under {outputs_dir} "
-                f"({len(_run_folders(outputs_dir))} run folders looked at, {why}); rerun "
-                "without resume=true, or give the run folder as resume=PATH"
+                f"resume=true: the newest run of this configuration, in {mine[0]}, has "
+                "finished; nothing to resume (drop resume=true to train it again)"
             )
-        return _point(with_ckpt[0])
+        if mine and (mine[0] / LAST_CHECKPOINT).is_file():
+            return _point(mine[0])
+        if sweep:
+            return None
+        why = (
+            f"the newest, in {mine[0]}, was stopped before its first checkpoint"
+            if mine
+            else "none with this configuration"
+        )
+        raise ConfigError(
+            f"resume=true: no unfinished run of this configuration under {outputs_dir} "
+            f"({len(folders)} run folders looked at; {why}); rerun without resume=true, or "
+            "give a run folder as resume=PATH"
+        )
     path = Path(str(resume)).expanduser().resolve()
     folder = path.parent.parent if path.suffix == ".ckpt" else path
     if not (folder / RUN_STATE).is_file():

@@ -38,6 +38,7 @@ from steerlab.evaluation import (
 )
 from steerlab.lit_module import SteeringModule
 from steerlab.plots import plot_prediction_trace, plot_steering_distribution
+from steerlab.resume import RunAlreadyFinished
 from steerlab.sweeps import in_multirun, record_failed_job
 from steerlab.tracking import SteerlabMLFlowLogger
 
@@ -152,7 +153,9 @@ def find_resume(cfg: DictConfig, fingerprint: dict):
     at the resumed run's folder."""
     from steerlab.resume import find_resume_point
 
-    point = find_resume_point(cfg.get("resume"), Path(cfg.paths.outputs_dir), fingerprint)
+    point = find_resume_point(
+        cfg.get("resume"), Path(cfg.paths.outputs_dir), fingerprint, sweep=in_multirun()
+    )
     if point is not None:
         cfg.paths.output_dir = str(point.output_dir)
         log.info("resuming %s from %s", point.output_dir, point.checkpoint)
@@ -390,6 +393,9 @@ def main(cfg: DictConfig) -> float | None:
     else:  # a failed job is recorded and the sweep goes on (steerlab/sweeps.py)
         try:
             metrics = train(cfg)
+        except RunAlreadyFinished as done:  # resume=true over a sweep: this job is complete
+            log.info("resume=true: this job finished before, in %s; skipped", done.folder)
+            return None
         except (SteerlabError, MisconfigurationException, OSError) as exc:
             if isinstance(exc, OSError) and not is_write_error(exc):
                 record_failed_job(cfg, exc, _failed_job_tags(cfg))

@@ -25,7 +25,24 @@ def open_mp4_writer(path: Path, fps: float, size: tuple[int, int]) -> cv2.VideoW
     return writer
 
 
-class DriveVideo:
+class _Mp4File:
+    """An MP4 being written (``self._writer``, ``self.path``): ``close`` or use as a context."""
+
+    path: Path
+    _writer: cv2.VideoWriter
+
+    def close(self) -> Path:
+        self._writer.release()
+        return self.path
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+
+class DriveVideo(_Mp4File):
     """Write frames of a drive: ``add(image, info)`` per frame (``drive_episode``'s ``on_frame``
     information), ``close()`` at the end. Frames are the camera image scaled by ``scale``
     above a panel with two gauges (green: the policy's command, white: the expert's) and a
@@ -100,18 +117,8 @@ class DriveVideo:
         needle(expert, (235, 235, 235), 4)
         needle(pred, (60, 220, 60), 20)
 
-    def close(self) -> Path:
-        self._writer.release()
-        return self.path
 
-    def __enter__(self) -> DriveVideo:
-        return self
-
-    def __exit__(self, *exc) -> None:
-        self.close()
-
-
-class SteeringOverlayVideo:
+class SteeringOverlayVideo(_Mp4File):
     """Write a recording's frames with the predicted steering drawn on them: ``add(image,
     steering_deg, timestamp_s, index)`` per frame (RGB, ``width`` x ``height``), ``close()`` at
     the end. The bottom of each frame is darkened under a steering wheel turned by the angle, a
@@ -219,16 +226,6 @@ class SteeringOverlayVideo:
         )
         self._writer.write(frame)
         self.frames += 1
-
-    def close(self) -> Path:
-        self._writer.release()
-        return self.path
-
-    def __enter__(self) -> SteeringOverlayVideo:
-        return self
-
-    def __exit__(self, *exc) -> None:
-        self.close()
 
 
 def mp4_frame_count(path: str | Path) -> int:

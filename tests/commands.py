@@ -15,20 +15,23 @@ def run_command(
     root: Path | None = None,
     timeout: int = 120,
     max_file_bytes: int | None = None,
+    env: dict[str, str] | None = None,
 ) -> subprocess.CompletedProcess:
     """``python -m steerlab.<module> args`` from ``tmp_path/cwd``, with ``STEERLAB_ROOT=root``
     (default ``tmp_path``) so Hydra's run folders and the MLflow store go there.
 
     ``max_file_bytes``: the largest file the command may write (``RLIMIT_FSIZE``, as
-    ``ulimit -f``); a longer write fails with ``EFBIG``, like a write onto a full disk."""
+    ``ulimit -f``); a longer write fails with ``EFBIG``, like a write onto a full disk.
+    ``env``: more environment variables (e.g. ``MLFLOW_TRACKING_URI``)."""
     cwd = tmp_path / "cwd"
     cwd.mkdir(exist_ok=True)
-    env = {k: v for k, v in os.environ.items() if k != "MLFLOW_TRACKING_URI"}
-    env["STEERLAB_ROOT"] = str(root or tmp_path)
+    full_env = {k: v for k, v in os.environ.items() if k != "MLFLOW_TRACKING_URI"}
+    full_env["STEERLAB_ROOT"] = str(root or tmp_path)
+    full_env.update(env or {})
     return subprocess.run(
         [sys.executable, "-m", f"steerlab.{module}", *args],
         cwd=cwd,
-        env=env,
+        env=full_env,
         capture_output=True,
         text=True,
         timeout=timeout,

@@ -9,6 +9,7 @@ import pytest
 import torch
 from commands import run_command
 
+from steerlab.checkpoints import save_steering_checkpoint
 from steerlab.closed_loop import ModelPolicy, drive_seed, drive_world
 from steerlab.errors import ConfigError
 from steerlab.export import _runners, export_checkpoint, max_errors
@@ -24,11 +25,7 @@ TOL_DEG = 1e-4
 def save_checkpoint(path, fusion):
     torch.manual_seed(0)
     net = SteeringNet(fusion=fusion, **NET)
-    ckpt = {
-        "state_dict": {f"net.{k}": v for k, v in net.state_dict().items()},
-        "hyper_parameters": {"net": {"fusion": fusion, **NET}, "preprocess": PRE},
-    }
-    torch.save(ckpt, path)
+    save_steering_checkpoint(net, {"fusion": fusion, **NET}, PRE, path)
     return net.eval()
 
 

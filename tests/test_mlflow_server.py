@@ -174,15 +174,16 @@ def test_unknown_experiment_is_a_404(server):
 def test_training_logs_through_the_server_and_uploads_artifacts(server, tmp_path, sim_root):
     """What a cluster does: ``MLFLOW_TRACKING_URI`` names the server; the run and its artifacts
     end up in the server's store, none in the job's own outputs/."""
+    from commands import run_command
+
     base, _, artifacts = server
-    env = {**os.environ, "MLFLOW_TRACKING_URI": base, "STEERLAB_ROOT": str(tmp_path)}
-    run = subprocess.run(
-        [sys.executable, "-m", "steerlab.train", "debug=smoke", f"dataset.root={sim_root}"],
-        cwd=tmp_path,
-        env=env,
-        capture_output=True,
-        text=True,
+    run = run_command(
+        "train",
+        tmp_path,
+        "debug=smoke",
+        f"dataset.root={sim_root}",
         timeout=600,
+        env={"MLFLOW_TRACKING_URI": base},
     )
     assert run.returncode == 0, run.stderr[-3000:]
     client = mlflow.MlflowClient(base)
@@ -199,17 +200,20 @@ def test_training_logs_through_the_server_and_uploads_artifacts(server, tmp_path
 def test_docs_and_scripts_bind_mlflow_to_localhost():
     """Every ``mlflow ui``/``mlflow server`` command shown to users binds to 127.0.0.1 unless
     the user asks for another address."""
+    import re
+
     root = Path(__file__).resolve().parents[1]
     files = [root / "README.md", *root.glob("docs/*.md"), *root.glob("scripts/*")]
-    files += [*root.glob("benchmarks/*.md"), *root.glob("conf/**/*.yaml")]
+    files += [*root.glob("benchmarks/*.md"), *root.glob("notebooks/*.ipynb")]
+    command = re.compile(r"mlflow (?:ui|server)\b[^`]*--backend-store-uri[^`]*")
     found = 0
     for path in files:
         for n, line in enumerate(path.read_text().splitlines(), 1):
-            if "mlflow ui" in line or "mlflow server" in line.replace("mlflow ${args", ""):
-                if "--" not in line and "mlflow server" in line:
-                    continue  # prose about the server, not a command
+            for cmd in command.findall(line):
                 found += 1
-                assert "--host 127.0.0.1" in line, f"{path}:{n}: {line}"
-            if "--host" in line and "127.0.0.1" not in line:
-                assert '"${HOST:-127.0.0.1}"' in line, f"{path}:{n}: {line}"
-    assert found >= 1
+                assert "--host 127.0.0.1" in cmd, f"{path}:{n}: {cmd}"
+            for host in re.findall(r"--host\s+([^\s`]+)", line):  # any other bind address
+                assert host in ("127.0.0.1", '"${HOST:-127.0.0.1}"'), f"{path}:{n}: {line}"
+    assert found >= 2  # the README's mlflow ui commands
+    script = (root / "scripts" / "mlflow_server.sh").read_text()
+    assert '--host "${HOST:-127.0.0.1}"' in script

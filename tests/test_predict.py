@@ -11,6 +11,7 @@ import pytest
 import torch
 from commands import run_command
 
+from steerlab.checkpoints import save_steering_checkpoint
 from steerlab.closed_loop import drive_seed, drive_world
 from steerlab.data.cache import crop_resize_bgr
 from steerlab.data.camera import Crop, network_orientation_maps, normalise_orientation_maps
@@ -39,11 +40,7 @@ TOL_DEG = 1e-4
 def save_checkpoint(path, fusion):
     torch.manual_seed(0)
     net = SteeringNet(fusion=fusion, **NET)
-    ckpt = {
-        "state_dict": {f"net.{k}": v for k, v in net.state_dict().items()},
-        "hyper_parameters": {"net": {"fusion": fusion, **NET}, "preprocess": PRE},
-    }
-    torch.save(ckpt, path)
+    save_steering_checkpoint(net, {"fusion": fusion, **NET}, PRE, path)
     return net.eval()
 
 

@@ -21,6 +21,7 @@ from steerlab.errors import ConfigError
 from steerlab.resume import (
     LAST_CHECKPOINT,
     RNGState,
+    RunAlreadyFinished,
     find_resume_point,
     fingerprint_hash,
     write_run_state,
@@ -48,13 +49,16 @@ def test_fresh_run_without_resume(tmp_path):
     assert find_resume_point(False, tmp_path, CONFIG) is None
 
 
-def test_resume_true_picks_the_newest_unfinished_run_of_the_same_config(tmp_path):
+def _age(folder: Path, seconds: int) -> None:
+    os.utime(folder / "run_state.json", (seconds, seconds))
+
+
+def test_resume_true_continues_the_newest_run_of_the_same_config(tmp_path):
     older = _run_folder(tmp_path, "a", CONFIG, "running")
-    other = {**CONFIG, "seed": 1}
-    _run_folder(tmp_path, "b", other, "running")
+    _run_folder(tmp_path, "b", {**CONFIG, "seed": 1}, "running")  # another config, newest
     newer = _run_folder(tmp_path, "c", CONFIG, "failed")
-    _run_folder(tmp_path, "d", CONFIG, "running", ckpt=False)  # killed in its first epoch
-    os.utime(older / "run_state.json", (1, 1))
+    _age(older, 100)
+    _age(newer, 200)
     point = find_resume_point(True, tmp_path, CONFIG)
     assert point.output_dir == newer
     assert point.checkpoint == newer / LAST_CHECKPOINT
@@ -62,11 +66,25 @@ def test_resume_true_picks_the_newest_unfinished_run_of_the_same_config(tmp_path
 
 
 def test_resume_true_with_nothing_to_resume_is_named(tmp_path):
-    with pytest.raises(ConfigError, match="no unfinished run of this configuration"):
+    with pytest.raises(ConfigError, match="none with this configuration"):
         find_resume_point(True, tmp_path, CONFIG)
-    _run_folder(tmp_path, "a", CONFIG, "finished")
+    assert find_resume_point(True, tmp_path, CONFIG, sweep=True) is None  # a sweep job: fresh
+    _run_folder(tmp_path, "a", CONFIG, "running", ckpt=False)  # killed in its first epoch
+    with pytest.raises(ConfigError, match="stopped before its first checkpoint"):
+        find_resume_point(True, tmp_path, CONFIG)
+    assert find_resume_point(True, tmp_path, CONFIG, sweep=True) is None
+
+
+def test_resume_true_after_the_run_finished(tmp_path):
+    killed = _run_folder(tmp_path, "a", CONFIG, "running")
+    done = _run_folder(tmp_path, "b", CONFIG, "finished")  # rerun afresh to the end since
+    _age(killed, 100)
+    _age(done, 200)
     with pytest.raises(ConfigError, match="has finished; nothing to resume"):
         find_resume_point(True, tmp_path, CONFIG)
+    with pytest.raises(RunAlreadyFinished) as skipped:  # a sweep job: skipped, not failed
+        find_resume_point(True, tmp_path, CONFIG, sweep=True)
+    assert skipped.value.folder == done
 
 
 def test_resume_path_of_another_config_names_the_differences(tmp_path):
@@ -169,6 +187,8 @@ def test_sigkill_mid_epoch_then_resume_ends_at_the_uninterrupted_metrics(tmp_pat
     assert run.info.status == "FINISHED"
     assert json.loads((folder / "run_state.json").read_text())["status"] == "finished"
     assert json.loads((folder / "run_state.json").read_text())["resumed"] == 1
+    for k, v in _final_metrics(reference).items():
+        print(f"{k}: uninterrupted {v!r}, killed and resumed {_final_metrics(run)[k]!r}")
     assert _final_metrics(run) == pytest.approx(_final_metrics(reference), abs=1e-6)
 
     again = _train(tmp_path / "killed", sim, "resume=true")

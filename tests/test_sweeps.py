@@ -240,3 +240,21 @@ def test_sweep_with_a_failed_job_records_it_and_the_report_shows_the_gap(tmp_pat
     assert "sim acc@5 (%)" in text and "[1/3 seeds]" in text
     assert "failed: livi-mae-none-s0 (run " in text
     assert f"FAILED: dataset livi at {livi}: 1 problem" in text
+
+
+def test_slurm_launcher_composes_with_multi_node_ddp():
+    """The README's shape of one multi-node DDP job per sweep point: 2 nodes x 4 GPUs."""
+    pytest.importorskip("hydra_plugins.hydra_submitit_launcher")
+    cfg = _compose(
+        "hydra/launcher=slurm",
+        "hydra.launcher.nodes=2",
+        "hydra.launcher.tasks_per_node=4",
+        "hydra.launcher.gpus_per_node=4",
+        "trainer=ddp",
+        "trainer.devices=4",
+        "trainer.num_nodes=2",
+    )
+    launcher = cfg.hydra.launcher
+    assert (launcher.nodes, launcher.tasks_per_node, launcher.gpus_per_node) == (2, 4, 4)
+    assert cfg.trainer.strategy == "ddp" and cfg.trainer.use_distributed_sampler
+    assert launcher.nodes * launcher.tasks_per_node == cfg.trainer.num_nodes * cfg.trainer.devices

@@ -1,6 +1,6 @@
 # Everything steerlab writes goes under root_dir/outputs (git-ignored).
 root_dir: ${steerlab_root:}   # $STEERLAB_ROOT, else the current directory
-outputs_dir: ${paths.root_dir}/outputs
+outputs_dir: ${steerlab_path:${paths.root_dir}}/outputs   # ~ expanded, made absolute
 data_dir: ${paths.outputs_dir}/data          # generated simulator data
 cache_dir: ${paths.outputs_dir}/cache        # decoded, cropped, resized frame caches
 output_dir: ${hydra:runtime.output_dir}      # this run's folder (checkpoints, predictions, plots)

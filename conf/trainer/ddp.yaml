@@ -3,6 +3,7 @@ defaults:
   - default
 accelerator: auto
 devices: auto
+num_nodes: 1               # machines; on SLURM one task per device (README "Scaling out")
 strategy: ddp
 sync_batchnorm: true
 use_distributed_sampler: true

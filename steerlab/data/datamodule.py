@@ -193,7 +193,7 @@ class SteeringDataModule(L.LightningDataModule):
         if num_workers < 0:
             raise ConfigError(f"data.num_workers={num_workers} must be >= 0")
         self.source = source
-        self.cache_dir = Path(cache_dir)
+        self.cache_dir = Path(cache_dir).expanduser().resolve()
         self.seq_len, self.clip_stride, self.clip_jitter = seq_len, clip_stride, clip_jitter
         self.batch_size, self.num_workers = batch_size, num_workers
         self.height, self.width, self.interpolation = height, width, interpolation
