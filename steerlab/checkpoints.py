@@ -27,12 +27,8 @@ def load_steering_checkpoint(path: str | Path, device: str = "cpu"):
         raise ConfigError(f"ckpt={path}: no such checkpoint file")
     try:
         ckpt = torch.load(path, map_location=device, weights_only=True)
-    except (pickle.UnpicklingError, RuntimeError, EOFError, ValueError) as e:
-        first = str(e).strip().splitlines()[0] if str(e).strip() else type(e).__name__
-        raise ConfigError(
-            f"ckpt={path}: not a loadable steerlab checkpoint (refused to unpickle anything but "
-            f"weights: {first})"
-        ) from None
+    except (pickle.UnpicklingError, RuntimeError, EOFError, ValueError, KeyError) as e:
+        raise ConfigError(f"ckpt={path}: {_refusal(e)}") from None
     hp = ckpt.get("hyper_parameters") if isinstance(ckpt, dict) else None
     if not isinstance(hp, dict) or "net" not in hp or "state_dict" not in ckpt:
         raise ConfigError(
@@ -43,6 +39,23 @@ def load_steering_checkpoint(path: str | Path, device: str = "cpu"):
     net.load_state_dict(state)
     preprocess = hp.get("preprocess") or _preprocess_from_run_folder(path, net)
     return net.eval().to(device), preprocess
+
+
+def _refusal(exc: BaseException) -> str:
+    """Why ``torch.load(weights_only=True)`` refused a file, in one line: the object it would
+    not build, or that the file is no PyTorch checkpoint (never torch's advice to retry with
+    ``weights_only=False``, which would run the file's code)."""
+    lines = [ln.strip() for ln in str(exc).splitlines() if ln.strip()]
+    blocked = next((ln for ln in lines if "GLOBAL" in ln or "Unsupported" in ln), None)
+    if blocked:
+        return (
+            "refused: the file holds Python objects, not only weights, and loading it could run "
+            f"code ({blocked.rstrip('.')}); steerlab opens checkpoints with weights_only=True only"
+        )
+    return (
+        "not a PyTorch checkpoint file (truncated, or another format: "
+        f"{type(exc).__name__}{': ' + lines[0][:120] if lines else ''})"
+    )
 
 
 def save_steering_checkpoint(net, net_kwargs: dict, preprocess: dict, path: str | Path) -> Path:

@@ -338,10 +338,6 @@ class Predictor:
                 intrinsics, distortion = read_calibration(Path(calibration).expanduser())
             except DataError as exc:
                 raise ConfigError(f"calibration: {exc}") from None
-            except UnicodeDecodeError:
-                raise ConfigError(
-                    f"calibration={calibration}: not a calibration YAML (not text)"
-                ) from None
         net, preprocess = load_steering_checkpoint(ckpt, device=device)
         return cls(
             net,

@@ -6,16 +6,23 @@ traceback. ``CheckRunFolder`` (a Hydra callback in ``conf/hydra/default.yaml``, 
 command that writes a run folder: train, drive, export, predict) makes it first and turns a
 failure (a file in the way, a read-only or full disk, no permission) into one
 ``steerlab: error:`` line naming the folder and the options that place it, exit code 2.
+
+Run folders are named to the second, so two runs started in the same second (a shell loop of
+``... &``) would share one and overwrite each other's checkpoints. A single run therefore
+claims its folder atomically (``mkdir`` that fails if it exists) and, if another run holds it,
+takes ``<name>_2``, ``<name>_3``, ... A folder given explicitly (``hydra.run.dir=...``, as
+Lightning does for the processes of a DDP run) is used as it is.
 """
 
 from __future__ import annotations
 
+import os
 import sys
 from pathlib import Path
 from typing import Any
 
 from hydra.experimental.callback import Callback
-from omegaconf import DictConfig, OmegaConf
+from omegaconf import DictConfig, OmegaConf, open_dict, read_write
 
 from steerlab.errors import WRITE_ERRNOS
 
@@ -44,9 +51,33 @@ class CheckRunFolder(Callback):
 
     def on_run_start(self, config: DictConfig, **kwargs: Any) -> None:
         self._check(config, "hydra.run.dir")
+        overrides = OmegaConf.select(config, "hydra.overrides.hydra", default=[]) or []
+        explicit = any(str(o).startswith("hydra.run.dir=") for o in overrides)
+        if not explicit and "LOCAL_RANK" not in os.environ:
+            self._claim(config, "hydra.run.dir")
 
     def on_multirun_start(self, config: DictConfig, **kwargs: Any) -> None:
         self._check(config, "hydra.sweep.dir")
+
+    @staticmethod
+    def _claim(config: DictConfig, key: str) -> None:
+        """Make this run's folder new: if another run already made it, use the next free
+        ``<name>_N``; the config then names that folder."""
+        base = Path(str(OmegaConf.select(config, key)))
+        if str(base) in ("", "."):
+            return
+        marker = ".steerlab-run"
+        for n in range(1, 1000):
+            folder = base if n == 1 else base.with_name(f"{base.name}_{n}")
+            folder.mkdir(parents=True, exist_ok=True)
+            try:
+                (folder / marker).open("x").close()  # atomic: one process wins each name
+            except FileExistsError:
+                continue
+            if folder != base:
+                with read_write(config.hydra), open_dict(config.hydra):
+                    OmegaConf.update(config, key, str(folder))
+            return
 
     def _check(self, config: DictConfig, key: str) -> None:
         folder = OmegaConf.select(config, key)

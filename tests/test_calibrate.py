@@ -239,3 +239,16 @@ def test_cli_bad_pattern_and_missing_option_exit_2(tmp_path, boards):
     proc = run_cli(tmp_path, "out=cal.yaml")
     assert proc.returncode == 2 and "images is required" in proc.stderr
     assert "Traceback" not in proc.stderr
+
+
+@pytest.mark.parametrize("kind", ["binary", "folder"])
+def test_a_calibration_that_is_no_yaml_file_is_named(tmp_path, kind):
+    from steerlab.errors import DataError
+
+    path = tmp_path / "cal.yaml"
+    if kind == "binary":
+        path.write_bytes(b"\xff\xd8\xff\xe0 a jpeg")
+    else:
+        path.mkdir()
+    with pytest.raises(DataError, match=f"{path}: (not a calibration YAML|is a folder)"):
+        read_calibration(path)

@@ -244,9 +244,20 @@ def test_malicious_checkpoint_is_refused_and_runs_nothing(tmp_path):
         pickle.dump(
             {"state_dict": {}, "hyper_parameters": {"net": _Payload(marker)}}, f, protocol=2
         )
-    with pytest.raises(ConfigError, match="refused"):
+    with pytest.raises(ConfigError, match="refused") as err:
         load_steering_checkpoint(path)
     assert not marker.exists()
+    msg = str(err.value)
+    assert "system" in msg and "weights_only=True only" in msg
+    assert "weights_only` set to `False`" not in msg  # never torch's advice to run the file
+
+
+@pytest.mark.parametrize("content", [b"hello", b"", b"PK\x03\x04broken"])
+def test_a_file_that_is_no_checkpoint_is_named(tmp_path, content):
+    path = tmp_path / "notes.ckpt"
+    path.write_bytes(content)
+    with pytest.raises(ConfigError, match=f"ckpt={path}: not a PyTorch checkpoint file"):
+        load_steering_checkpoint(path)
 
 
 def test_missing_checkpoint_names_the_option(tmp_path):

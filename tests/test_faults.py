@@ -160,3 +160,25 @@ def test_a_required_option_left_out_is_named(tmp_path, command):
     run = run_command(command, tmp_path)
     assert run.returncode == 2
     assert _one_error_line(run.stderr) == "steerlab: error: ckpt is required: pass ckpt=VALUE"
+
+
+def test_two_runs_started_in_the_same_second_get_their_own_folders(tmp_path):
+    from hydra import compose, initialize_config_dir
+    from hydra.core.global_hydra import GlobalHydra
+
+    from steerlab.run_folders import CheckRunFolder
+
+    conf = Path(__file__).resolve().parents[1] / "conf"
+    folders = []
+    for _ in range(3):  # the same ${now:...} second: the same configured folder each time
+        GlobalHydra.instance().clear()
+        with initialize_config_dir(str(conf), version_base="1.3"):
+            cfg = compose(
+                "train",
+                overrides=[f"paths.root_dir={tmp_path}", "hydra.run.dir=${paths.outputs_dir}/r"],
+                return_hydra_config=True,
+            )
+        cfg.hydra.overrides.hydra = []  # as if the folder came from the default pattern
+        CheckRunFolder()._claim(cfg, "hydra.run.dir")
+        folders.append(Path(cfg.hydra.run.dir).name)
+    assert folders == ["r", "r_2", "r_3"]

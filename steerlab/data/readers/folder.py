@@ -59,6 +59,10 @@ def read_calibration(path: Path) -> tuple[Intrinsics, np.ndarray | None]:
         raise DataError(f"{path}: calibration file not found") from None
     except yaml.YAMLError as exc:
         raise DataError(f"{path}: not valid YAML ({exc})") from None
+    except UnicodeDecodeError:
+        raise DataError(f"{path}: not a calibration YAML (not text)") from None
+    except IsADirectoryError:
+        raise DataError(f"{path}: is a folder, not a calibration file") from None
     if not isinstance(data, Mapping):
         raise DataError(f"{path}: expected a mapping with fx, fy, cx, cy, width, height")
     missing = [k for k in ("fx", "fy", "cx", "cy", "width", "height") if k not in data]
