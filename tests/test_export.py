@@ -8,25 +8,20 @@ import numpy as np
 import pytest
 import torch
 from commands import run_command
+from tiny_nets import save_tiny_checkpoint
 
-from steerlab.checkpoints import save_steering_checkpoint
 from steerlab.closed_loop import ModelPolicy, drive_seed, drive_world
 from steerlab.errors import ConfigError
 from steerlab.export import _runners, export_checkpoint, max_errors
-from steerlab.models import SteeringNet
 from steerlab.sim import SimConfig
 
 pytest.importorskip("onnxruntime")
-NET = {"lstm_hidden": 16, "fc_dim": 32}
 PRE = {"crop": {"top": 56, "bottom": 128}, "height": 66, "width": 200, "jpeg_quality": 0}
 TOL_DEG = 1e-4
 
 
 def save_checkpoint(path, fusion):
-    torch.manual_seed(0)
-    net = SteeringNet(fusion=fusion, **NET)
-    save_steering_checkpoint(net, {"fusion": fusion, **NET}, PRE, path)
-    return net.eval()
+    return save_tiny_checkpoint(path, fusion, PRE)
 
 
 @pytest.fixture(scope="module", params=["none", "conv3"])

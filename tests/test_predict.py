@@ -10,14 +10,13 @@ import numpy as np
 import pytest
 import torch
 from commands import run_command
+from tiny_nets import save_tiny_checkpoint
 
-from steerlab.checkpoints import save_steering_checkpoint
 from steerlab.closed_loop import drive_seed, drive_world
 from steerlab.data.cache import crop_resize_bgr
 from steerlab.data.camera import Crop, network_orientation_maps, normalise_orientation_maps
 from steerlab.data.readers.folder import read_calibration, write_calibration
 from steerlab.errors import ConfigError, DataError
-from steerlab.models import SteeringNet
 from steerlab.predict import (
     CSV_HEADER,
     Predictor,
@@ -31,17 +30,13 @@ from steerlab.video import mp4_frame_count
 
 W, H = 1280, 720
 N_FRAMES = 24
-NET = {"lstm_hidden": 16, "fc_dim": 32}
 CROP = recommended_crop(SimConfig(width=W, height=H))
 PRE = {"crop": CROP, "height": 66, "width": 200, "interpolation": "area"}
 TOL_DEG = 1e-4
 
 
 def save_checkpoint(path, fusion):
-    torch.manual_seed(0)
-    net = SteeringNet(fusion=fusion, **NET)
-    save_steering_checkpoint(net, {"fusion": fusion, **NET}, PRE, path)
-    return net.eval()
+    return save_tiny_checkpoint(path, fusion, PRE)
 
 
 @pytest.fixture(scope="module")
