@@ -63,11 +63,32 @@ def write_error(
         target = f"{what}{where}"
     else:
         target = " ".join(str(x) for x in (what, where) if x) or "a file"
-    reason = WRITE_ERRNOS.get(exc.errno, exc.strerror or str(exc))
     return OutputWriteError(
-        f"could not write {target}: {reason} ({exc.strerror or exc}); nothing half-written was "
-        f"kept{hint}"
+        f"could not write {target}: {describe_os_error(exc)}; nothing half-written was kept{hint}"
     )
+
+
+def describe_os_error(exc: OSError) -> str:
+    """What a failed file operation means, then the system's words: ``the disk is full (No
+    space left on device)``."""
+    reason = WRITE_ERRNOS.get(exc.errno, exc.strerror or str(exc))
+    return f"{reason} ({exc.strerror or exc})"
+
+
+def as_user_error(
+    exc: BaseException, also: tuple[type[BaseException], ...] = ()
+) -> BaseException | None:
+    """``exc`` as an error the user can act on (its one-line message is the whole story), or
+    None for a bug: a ``SteerlabError`` or one of ``also`` as it is, a ``???`` option left unset
+    as a ``ConfigError`` naming it, a failed write (``WRITE_ERRNOS``) as an ``OutputWriteError``."""
+    if isinstance(exc, (SteerlabError, *also)):
+        return exc
+    if isinstance(exc, MissingMandatoryValue):
+        key = getattr(exc, "full_key", None) or "an option"
+        return ConfigError(f"{key} is required: pass {key}=VALUE")
+    if is_write_error(exc):
+        return write_error(exc)
+    return None
 
 
 def check_keys(option: str, keys: Iterable[str], valid: Iterable[str]) -> None:
@@ -88,20 +109,14 @@ def check_choice(option: str, value: object, choices: Iterable[object]) -> None:
 
 @contextmanager
 def exit_on_user_error(*also: type[BaseException]) -> Iterator[None]:
-    """For command-line entry points: a ``SteerlabError`` (or one of ``also``, or an ``OSError``
-    of a failed write: ``WRITE_ERRNOS``) is printed as one ``steerlab: error: ...`` message on
-    stderr and exits with code 2, without a traceback."""
+    """For command-line entry points: an error the user can act on (``as_user_error``: a
+    ``SteerlabError`` or one of ``also``, an unset ``???`` option, a failed write) is printed as
+    one ``steerlab: error: ...`` message on stderr and exits with code 2, without a traceback."""
     try:
         yield
-    except (SteerlabError, *also) as exc:
-        print(f"steerlab: error: {exc}", file=sys.stderr)
-        sys.exit(2)
-    except MissingMandatoryValue as exc:  # a ``???`` option left unset
-        key = getattr(exc, "full_key", None) or "an option"
-        print(f"steerlab: error: {key} is required: pass {key}=VALUE", file=sys.stderr)
-        sys.exit(2)
-    except OSError as exc:  # a write the user can fix (disk full, read-only folder, ...)
-        if not is_write_error(exc):
+    except Exception as exc:
+        user_error = as_user_error(exc, also)
+        if user_error is None:
             raise
-        print(f"steerlab: error: {write_error(exc)}", file=sys.stderr)
+        print(f"steerlab: error: {user_error}", file=sys.stderr)
         sys.exit(2)

@@ -101,9 +101,8 @@ class SteeringModule(L.LightningModule):
     def _log_eval(self, stage: str) -> None:
         """The evaluation metrics of the epoch, over every process's frames (torchmetrics
         states are summed across processes), logged only if some frame was labelled."""
-        labelled = self.all_gather(
-            torch.tensor(self._eval_frames.get(stage, 0), device=self.device)
-        )
+        mine = torch.tensor(float(self._eval_frames.get(stage, 0)), device=self.device)
+        labelled = self.trainer.strategy.reduce(mine, reduce_op="sum")
         self._eval_frames[stage] = 0
         loss, metrics = self.eval_loss[f"{stage}_"], self.metrics[f"{stage}_"]
         if int(labelled.sum()) == 0:

@@ -106,16 +106,6 @@ def iter_image_folder(
         yield i, i / float(fps), cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB)
 
 
-def video_fps(path: str | Path) -> float | None:
-    """The frame rate a video file declares (None when OpenCV reports none)."""
-    cap = cv2.VideoCapture(str(path))
-    try:
-        fps = float(cap.get(cv2.CAP_PROP_FPS)) if cap.isOpened() else 0.0
-    finally:
-        cap.release()
-    return fps if np.isfinite(fps) and fps > 0 else None
-
-
 def iter_video(
     path: str | Path, max_frames: int | None = None, fps: float | None = None
 ) -> Iterator[Frame]:
@@ -184,6 +174,7 @@ def open_source(path: str | Path, fps: float = 10.0, max_frames: int | None = No
     cap = cv2.VideoCapture(str(path))
     try:
         readable = cap.isOpened() and cap.read()[0]
+        declared = float(cap.get(cv2.CAP_PROP_FPS) or 0.0) if readable else 0.0
     finally:
         cap.release()
     if not readable:
@@ -191,7 +182,8 @@ def open_source(path: str | Path, fps: float = 10.0, max_frames: int | None = No
             f"source={path}: neither a video OpenCV can decode nor a folder of "
             f"{'/'.join(IMAGE_SUFFIXES)} images"
         )
-    return FrameSource(path, "video", video_fps(path) or float(fps), max_frames)
+    rate = declared if np.isfinite(declared) and declared > 0 else float(fps)
+    return FrameSource(path, "video", rate, max_frames)
 
 
 # ---------------------------------------------------------------------- the predictor
@@ -566,11 +558,9 @@ def run_predict(cfg) -> PredictResult:
     calibration = cfg.get("calibration")
     device = _check_device(cfg.get("device", "cpu"))
     threads = _option(cfg, "threads", int, "an integer >= 1 or null (one per core)")
-    if threads is not None and threads < 1:
-        raise ConfigError(f"threads={threads} must be an integer >= 1 or null (one per core)")
     fps = _option(cfg, "fps", float, "frames per second of an image folder, > 0")
     max_frames = _option(cfg, "max_frames", int, "an integer >= 1 or null (all frames)")
-    set_threads(threads)
+    set_threads(threads, option="threads")
     source = open_source(source_path, 10.0 if fps is None else fps, max_frames)
     predictor = Predictor.from_checkpoint(
         ckpt, calibration, device=device, rescale=bool(cfg.get("rescale", False))

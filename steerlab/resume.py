@@ -58,7 +58,6 @@ class ResumePoint:
     output_dir: Path
     checkpoint: Path
     mlflow_run_id: str | None
-    tracking_uri: str | None
 
 
 def read_run_state(folder: Path) -> dict | None:
@@ -76,6 +75,27 @@ def write_run_state(folder: Path, **fields: Any) -> None:
     tmp = folder / f".{RUN_STATE}.tmp-{os.getpid()}"
     tmp.write_text(json.dumps(state, indent=2, sort_keys=True, default=str) + "\n")
     os.replace(tmp, folder / RUN_STATE)
+
+
+def start_run_state(
+    folder: Path,
+    fingerprint: dict,
+    mlflow_run_id: str | None,
+    tracking_uri: str | None,
+    resumed: bool,
+) -> None:
+    """Mark the run in ``folder`` running: its fingerprint (hash and config), its MLflow run,
+    and how often it has been resumed (one more when ``resumed``)."""
+    count = int((read_run_state(folder) or {}).get("resumed", 0)) + bool(resumed)
+    write_run_state(
+        folder,
+        status="running",
+        fingerprint=fingerprint_hash(fingerprint),
+        config=fingerprint,
+        mlflow_run_id=mlflow_run_id,
+        tracking_uri=tracking_uri,
+        resumed=count,
+    )
 
 
 def _run_folders(outputs_dir: Path) -> list[Path]:
@@ -173,7 +193,6 @@ def _point(folder: Path, ckpt: Path | None = None) -> ResumePoint:
         output_dir=folder,
         checkpoint=ckpt or folder / LAST_CHECKPOINT,
         mlflow_run_id=state.get("mlflow_run_id"),
-        tracking_uri=state.get("tracking_uri"),
     )
 
 

@@ -68,12 +68,7 @@ def _mark_failed_in_mlflow(cfg: DictConfig, out_dir: Path, message: str, tags: d
     from mlflow import MlflowClient
 
     from steerlab.resume import read_run_state
-    from steerlab.tracking import (
-        artifact_location_for,
-        mlflow_logger_configs,
-        prepare_store,
-        resolve_tracking_uri,
-    )
+    from steerlab.tracking import mlflow_logger_configs, prepare_store, resolve_tracking_uri
 
     configs = mlflow_logger_configs(cfg)
     if not configs:
@@ -91,7 +86,7 @@ def _mark_failed_in_mlflow(cfg: DictConfig, out_dir: Path, message: str, tags: d
     exp_id = prepare_store(
         uri,
         OmegaConf.select(lcfg, "experiment_name") or "lightning_logs",
-        artifact_location_for(uri, OmegaConf.select(lcfg, "artifact_location")),
+        OmegaConf.select(lcfg, "artifact_location"),
     )
     all_tags = {**{k: str(v) for k, v in tags.items()}, "error": error}
     run = client.create_run(exp_id, run_name=str(tags.get("run_name", "failed")), tags=all_tags)
@@ -103,12 +98,9 @@ def _log_params(client, run_id: str, cfg: DictConfig) -> None:
     from lightning.fabric.utilities.logger import _convert_params, _flatten_dict
     from mlflow.entities import Param
 
-    params = {
-        k: OmegaConf.to_container(v, resolve=True) if OmegaConf.is_config(v) else v
-        for k, v in cfg.items_ex(resolve=False)
-        if k not in ("hydra", "resume")
-    }
-    flat = _flatten_dict(_convert_params(params))
+    from steerlab.train import logged_params  # the params a training run logs
+
+    flat = _flatten_dict(_convert_params(logged_params(cfg)))
     items = [Param(k, str(v)[:6000]) for k, v in flat.items()]
     for i in range(0, len(items), 100):
         client.log_batch(run_id, params=items[i : i + 100])

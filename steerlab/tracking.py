@@ -87,11 +87,13 @@ def prepare_store(
 
     Idempotent, and safe to call from several threads or processes at once: for a SQLite store
     the work is done under a file lock (``<database>.lock``). An experiment that exists keeps
-    its artifact location; a deleted one is left as it is (MLflow refuses to reuse its name).
+    its artifact location; a deleted one is left as it is (MLflow refuses to reuse its name). A new
+    one gets ``artifact_location_for(uri, artifact_location)``.
     """
     from filelock import FileLock
 
     uri = resolve_tracking_uri(tracking_uri)
+    artifact_location = artifact_location_for(uri, artifact_location)
     db = sqlite_path(uri)
     if db is None:
         return _get_or_create_experiment(uri, experiment_name, artifact_location)
@@ -99,7 +101,7 @@ def prepare_store(
         return _get_or_create_experiment(uri, experiment_name, artifact_location)
 
 
-def _get_or_create_experiment(uri: str, name: str, artifact_location: str | Path | None) -> str:
+def _get_or_create_experiment(uri: str, name: str, artifact_location: str | None) -> str:
     from mlflow import MlflowClient
     from mlflow.exceptions import MlflowException
 
@@ -108,7 +110,7 @@ def _get_or_create_experiment(uri: str, name: str, artifact_location: str | Path
     if exp is not None:
         return exp.experiment_id
     try:
-        return client.create_experiment(name, artifact_location=artifact_uri(artifact_location))
+        return client.create_experiment(name, artifact_location=artifact_location)
     except MlflowException as exc:  # created meanwhile by another client (a server store)
         if exc.error_code != "RESOURCE_ALREADY_EXISTS":
             raise
@@ -135,10 +137,7 @@ class PrepareMLflowStore(Callback):
         for lcfg in mlflow_logger_configs(config):
             uri = OmegaConf.select(lcfg, "tracking_uri")
             name = OmegaConf.select(lcfg, "experiment_name") or "lightning_logs"
-            artifacts = artifact_location_for(
-                resolve_tracking_uri(uri), OmegaConf.select(lcfg, "artifact_location")
-            )
-            exp_id = prepare_store(uri, name, artifacts)
+            exp_id = prepare_store(uri, name, OmegaConf.select(lcfg, "artifact_location"))
             log.info(
                 "MLflow store %s: experiment %s (id %s)", resolve_tracking_uri(uri), name, exp_id
             )

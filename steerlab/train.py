@@ -21,14 +21,7 @@ from omegaconf import DictConfig, OmegaConf
 from steerlab.checkpoints import checked_checkpoint_io
 from steerlab.data.datamodule import SteeringDataModule
 from steerlab.data.sources import SOURCES, DatasetSource, source_from_config
-from steerlab.errors import (
-    ConfigError,
-    SteerlabError,
-    check_choice,
-    exit_on_user_error,
-    is_write_error,
-    write_error,
-)
+from steerlab.errors import ConfigError, as_user_error, check_choice, exit_on_user_error
 from steerlab.evaluation import (
     compute_metrics,
     results_table,
@@ -183,12 +176,6 @@ def logged_params(cfg: DictConfig) -> dict:
     return {k: v for k, v in resolved_config(cfg).items() if k != "resume"}
 
 
-def resume_count(out_dir: Path) -> int:
-    from steerlab.resume import read_run_state
-
-    return int((read_run_state(out_dir) or {}).get("resumed", 0))
-
-
 def _existing_mlflow_run(lcfg: DictConfig, point) -> str:
     """The MLflow run a resumed run continues; it must still be in this store."""
     from mlflow import MlflowClient
@@ -209,7 +196,7 @@ def _existing_mlflow_run(lcfg: DictConfig, point) -> str:
 
 def train(cfg: DictConfig) -> dict[str, float]:
     """Train, validate and test one configuration; returns its metrics (``val/...``, ``test/``)."""
-    from steerlab.resume import fingerprint_hash, write_run_state
+    from steerlab.resume import start_run_state, write_run_state
 
     t0 = time.perf_counter()
     validate_config(cfg)
@@ -248,14 +235,12 @@ def train(cfg: DictConfig) -> dict[str, float]:
         lg.log_hyperparams(logged_params(cfg))
     mlflow = next((lg for lg in loggers if isinstance(lg, SteerlabMLFlowLogger)), None)
     if trainer.is_global_zero:
-        write_run_state(
+        start_run_state(
             out_dir,
-            status="running",
-            fingerprint=fingerprint_hash(fingerprint),
-            config=fingerprint,
+            fingerprint,
             mlflow_run_id=mlflow.run_id if mlflow is not None else None,
             tracking_uri=mlflow._tracking_uri if mlflow is not None else None,
-            resumed=resume_count(out_dir) + (point is not None),
+            resumed=point is not None,
         )
     if mlflow is not None:
         mlflow.set_tags(run_tags(cfg, source.name, source.root))
@@ -396,16 +381,12 @@ def main(cfg: DictConfig) -> float | None:
         except RunAlreadyFinished as done:  # resume=true over a sweep: this job is complete
             log.info("resume=true: this job finished before, in %s; skipped", done.folder)
             return None
-        except (SteerlabError, MisconfigurationException, OSError) as exc:
-            if isinstance(exc, OSError) and not is_write_error(exc):
-                record_failed_job(cfg, exc, _failed_job_tags(cfg))
-                raise
-            user_error = write_error(exc) if isinstance(exc, OSError) else exc
-            record_failed_job(cfg, user_error, _failed_job_tags(cfg))
-            return None
         except Exception as exc:
-            record_failed_job(cfg, exc, _failed_job_tags(cfg))
-            raise
+            user_error = as_user_error(exc, (MisconfigurationException,))
+            record_failed_job(cfg, user_error or exc, _failed_job_tags(cfg))
+            if user_error is None:  # a bug: Hydra shows its traceback
+                raise
+            return None
     value = metrics.get(cfg.optimized_metric)
     return None if value is None else float(value)
 

@@ -26,10 +26,16 @@ def open_mp4_writer(path: Path, fps: float, size: tuple[int, int]) -> cv2.VideoW
 
 
 class _Mp4File:
-    """An MP4 being written (``self._writer``, ``self.path``): ``close`` or use as a context."""
+    """An MP4 being written, ``size`` = (width, height) frames at ``fps``: ``close`` or use as a
+    context; ``frames`` counts what was written."""
 
-    path: Path
-    _writer: cv2.VideoWriter
+    def __init__(self, path: str | Path, fps: float, size: tuple[int, int]):
+        self.path = Path(path)
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        self.size = (int(size[0]), int(size[1]))
+        self.fps = float(fps)
+        self.frames = 0
+        self._writer = open_mp4_writer(self.path, self.fps, self.size)
 
     def close(self) -> Path:
         self._writer.release()
@@ -49,13 +55,8 @@ class DriveVideo(_Mp4File):
     status line; an intervention turns the border red for 1.5 s and names its cause."""
 
     def __init__(self, path: str | Path, fps: float, width: int, height: int, scale: int = 2):
-        self.path = Path(path)
-        self.path.parent.mkdir(parents=True, exist_ok=True)
         self.scale = int(scale)
-        self.size = (width * self.scale, height * self.scale + _PANEL_H)
-        self.fps = float(fps)
-        self.frames = 0
-        self._writer = open_mp4_writer(self.path, self.fps, self.size)
+        super().__init__(path, fps, (width * self.scale, height * self.scale + _PANEL_H))
 
     def add(self, image: np.ndarray, info: dict) -> None:
         w, h = self.size
@@ -134,14 +135,9 @@ class SteeringOverlayVideo(_Mp4File):
         height: int,
         box: tuple[int, int, int, int] | None = None,
     ):
-        self.path = Path(path)
-        self.path.parent.mkdir(parents=True, exist_ok=True)
-        self.size = (int(width), int(height))
-        self.fps = float(fps)
+        super().__init__(path, fps, (width, height))
         self.box = box
-        self.frames = 0
         self._k = max(0.5, height / 720.0)  # drawing scale: 1 at 720 rows
-        self._writer = open_mp4_writer(self.path, self.fps, self.size)
 
     def add(self, image: np.ndarray, steering_deg: float, timestamp_s: float, index: int) -> None:
         w, h = self.size
