@@ -30,9 +30,9 @@ import torch
 
 from steerlab.data.datamodule import SteeringDataModule
 from steerlab.data.sources import FolderSource
-from steerlab.losses import build_loss
 from steerlab.models import SteeringNet
 from steerlab.sim import SimConfig, generate_dataset
+from steerlab.training.losses import build_loss
 
 CROP = {"top": 252, "bottom": 576, "left": 0, "right": 1280}  # the sim crop scaled to 720p
 

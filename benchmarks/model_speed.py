@@ -40,9 +40,9 @@ from dataclasses import dataclass, replace
 import torch
 from torch import Tensor, nn
 
-from steerlab.compute import resolve_precision
-from steerlab.losses import build_loss
 from steerlab.models import SteeringNet
+from steerlab.training.compute import resolve_precision
+from steerlab.training.losses import build_loss
 
 SEQ_LEN = 16
 CLIPS = 4

@@ -23,10 +23,10 @@ from pathlib import Path
 import cv2
 import torch
 
-from steerlab.checkpoints import save_steering_checkpoint
-from steerlab.closed_loop import drive_seed, drive_world
 from steerlab.data.readers.folder import write_calibration
+from steerlab.evaluation.closed_loop import drive_seed, drive_world
 from steerlab.models import SteeringNet
+from steerlab.runs.checkpoints import save_steering_checkpoint
 from steerlab.sim import SimConfig, recommended_crop
 
 W, H = 1280, 720

@@ -40,13 +40,13 @@ data:
     brightness: 0.0      # scale a clip's pixels by a factor in [1 - b, 1 + b]
 
 # how the run uses the hardware (trainer.precision: auto picks the numeric precision;
-# steerlab/compute.py, benchmarks/README.md)
+# steerlab/training/compute.py, benchmarks/README.md)
 compute:
   channels_last: true    # NHWC convolutions: faster on CPU (oneDNN) and GPU, same numbers up to rounding
   threads: null          # torch intra-op threads; null = torch's default (one per core)
 
 # continue a killed or failed run: true = the newest unfinished run of this same configuration
-# under paths.outputs_dir; or PATH = its run folder (or a checkpoint in it). steerlab/resume.py
+# under paths.outputs_dir; or PATH = its run folder (or a checkpoint in it). steerlab/runs/resume.py
 resume: false
 
 # compute test metrics with the best val/acc@5 checkpoint after training

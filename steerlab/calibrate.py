@@ -34,11 +34,11 @@ import hydra
 import numpy as np
 from omegaconf import DictConfig, ListConfig, OmegaConf
 
+from steerlab.cli.conf_dir import CONF_DIR
 from steerlab.data.camera import Intrinsics
 from steerlab.data.readers.folder import write_calibration
 from steerlab.errors import ConfigError, DataError, check_choice, exit_on_user_error
 
-CONF_DIR = Path(__file__).resolve().parents[1] / "conf"
 IMAGE_EXTENSIONS = (".jpg", ".jpeg", ".png", ".bmp")
 MIN_BOARDS = 3
 OUTPUTS = ("text", "json")

@@ -1,10 +1,10 @@
 """``python -m steerlab.drive ckpt=PATH``: let a trained model steer the simulator.
 
 Drives ``closed_loop.episodes`` held-out roads of each scenario in ``closed_loop.scenarios``
-for ``closed_loop.distance_m`` each (``steerlab.closed_loop``: streaming LSTM, interventions,
-metrics), and the expert and zero steering on the same roads. Writes into the run folder
-``report.json``, ``episodes.csv`` (one row per episode and policy), ``drive_<scenario>.mp4``
-(camera view with predicted vs expert steering and the interventions) and
+for ``closed_loop.distance_m`` each (``steerlab.evaluation.closed_loop``: streaming LSTM,
+interventions, metrics), and the expert and zero steering on the same roads. Writes into the
+run folder ``report.json``, ``episodes.csv`` (one row per episode and policy),
+``drive_<scenario>.mp4`` (camera view with predicted vs expert steering and the interventions) and
 ``trajectory_<scenario>.png`` (top-down), and logs them with the metrics
 (``drive/<scenario>/<metric>``, ``drive/overall/<metric>``, ``drive/expert/...``,
 ``drive/zero/...``) to an MLflow run. ``output=json`` prints the report as one JSON object::
@@ -29,7 +29,9 @@ from pathlib import Path
 import hydra
 from omegaconf import DictConfig, OmegaConf
 
-from steerlab.closed_loop import (
+from steerlab.cli.conf_dir import CONF_DIR
+from steerlab.errors import ConfigError, check_choice, exit_on_user_error
+from steerlab.evaluation.closed_loop import (
     METRIC_KEYS,
     EpisodeResult,
     ExpertPolicy,
@@ -41,11 +43,9 @@ from steerlab.closed_loop import (
     drive_world,
     summarise,
 )
-from steerlab.errors import ConfigError, check_choice, exit_on_user_error
 from steerlab.sim.config import SimConfig
 from steerlab.sim.scenario import SCENARIOS
 
-CONF_DIR = Path(__file__).resolve().parents[1] / "conf"
 OUTPUTS = ("text", "json")
 log = logging.getLogger("steerlab.drive")
 
@@ -132,7 +132,7 @@ def run_closed_loop(net, preprocess: dict, cl: dict, out_dir: Path, name: str = 
                 results[policy.name].setdefault(sc, []).append(res)
                 on_road[policy.name] = res
             if ep == 0:
-                from steerlab.plots import plot_trajectory
+                from steerlab.evaluation.plots import plot_trajectory
 
                 path = plot_trajectory(
                     world,
@@ -169,7 +169,7 @@ def run_closed_loop(net, preprocess: dict, cl: dict, out_dir: Path, name: str = 
 
 
 def _open_video(path: Path, world):
-    from steerlab.video import DriveVideo
+    from steerlab.evaluation.video import DriveVideo
 
     w, h = world.renderer.size
     return DriveVideo(path, world.config.fps, w, h)
@@ -248,8 +248,8 @@ def _log_mlflow(cfg: DictConfig, report: dict, ckpt: Path, preprocess: dict) -> 
     import mlflow
     from mlflow.tracking import MlflowClient
 
-    from steerlab.metric_names import mlflow_metric_name
-    from steerlab.tracking import prepare_store
+    from steerlab.runs.contract import mlflow_metric_name
+    from steerlab.runs.tracking import prepare_store
 
     uri = cfg.paths.mlflow_uri
     prepare_store(uri, cfg.task_name, cfg.paths.mlflow_artifacts)
@@ -302,7 +302,7 @@ def _training_run(client, ckpt: Path):
 
 
 def drive(cfg: DictConfig) -> dict:
-    from steerlab.checkpoints import load_steering_checkpoint
+    from steerlab.runs.checkpoints import load_steering_checkpoint
 
     check_choice("output", cfg.output, OUTPUTS)
     ckpt = Path(str(cfg.ckpt)).expanduser()

@@ -27,6 +27,7 @@ from pathlib import Path
 import torch
 from torch import Tensor, nn
 
+from steerlab.cli.conf_dir import CONF_DIR
 from steerlab.errors import ConfigError
 from steerlab.models import SteeringNet
 
@@ -244,7 +245,7 @@ def export_checkpoint(
 ) -> dict:
     """Export a training checkpoint in ``formats`` into ``out_dir``, check every file, write
     ``export.json``; returns its content. Raises ``ConfigError`` past ``tolerance_deg``."""
-    from steerlab.checkpoints import load_steering_checkpoint
+    from steerlab.runs.checkpoints import load_steering_checkpoint
 
     formats = list(formats)
     for fmt in formats:
@@ -284,7 +285,6 @@ def export_checkpoint(
 
 
 # ---------------------------------------------------------------------- command line
-CONF_DIR = Path(__file__).resolve().parents[1] / "conf"
 
 
 def _hydra_main():

@@ -54,6 +54,7 @@ import numpy as np
 import yaml
 from omegaconf import DictConfig, OmegaConf
 
+from steerlab.cli.conf_dir import CONF_DIR
 from steerlab.data.camera import Intrinsics
 from steerlab.data.problems import DatasetScan, Problem
 from steerlab.data.sequence import SPLITS, Sequence
@@ -61,7 +62,6 @@ from steerlab.data.sources import DatasetSource, source_from_config
 from steerlab.data.validate import all_problems, check_images
 from steerlab.errors import ConfigError, DataError, check_choice, exit_on_user_error
 
-CONF_DIR = Path(__file__).resolve().parents[1] / "conf"
 OUTPUTS = ("text", "json")
 #: |steering| below this many degrees counts as "straight" in the text output
 SMALL_STEERING_DEG = 5.0
@@ -220,7 +220,7 @@ def steering_by_split(scan: DatasetScan) -> dict[str, np.ndarray]:
 
 def write_histogram(scan: DatasetScan, out: str | Path, title: str = "") -> Path | None:
     """The per-split steering histogram as a PNG at ``out``; None (nothing written) if no labels."""
-    from steerlab.plots import plot_steering_distribution
+    from steerlab.evaluation.plots import plot_steering_distribution
 
     splits = steering_by_split(scan)
     if not splits:

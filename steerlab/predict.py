@@ -42,6 +42,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from steerlab.cli.conf_dir import CONF_DIR
 from steerlab.errors import ConfigError, DataError
 
 log = logging.getLogger("steerlab.predict")
@@ -319,8 +320,8 @@ class Predictor:
     ) -> Predictor:
         """Load ``ckpt`` (``load_steering_checkpoint``: weights only) and the camera's
         calibration YAML (``None``: no camera, only for networks without orientation maps)."""
-        from steerlab.checkpoints import load_steering_checkpoint
         from steerlab.data.readers.folder import read_calibration
+        from steerlab.runs.checkpoints import load_steering_checkpoint
 
         intrinsics = distortion = None
         if calibration not in (None, ""):
@@ -458,8 +459,8 @@ def predict_to_folder(
 ) -> PredictResult:
     """Run ``predictor`` over ``source`` and write ``predictions.csv``, ``overlay.mp4`` (when
     ``overlay``) and ``steering.png`` (when ``plot``) into ``out_dir``."""
-    from steerlab.plots import plot_steering_over_time
-    from steerlab.video import SteeringOverlayVideo
+    from steerlab.evaluation.plots import plot_steering_over_time
+    from steerlab.evaluation.video import SteeringOverlayVideo
 
     out = Path(out_dir)
     files = {"csv": out / CSV_FILE}
@@ -513,7 +514,6 @@ def predict_to_folder(
 
 
 # ---------------------------------------------------------------------- command line
-CONF_DIR = Path(__file__).resolve().parents[1] / "conf"
 USAGE = "python -m steerlab.predict ckpt=PATH source=VIDEO_OR_FOLDER calibration=FILE"
 
 
@@ -551,7 +551,7 @@ def _option(cfg, key: str, convert, what: str):
 
 def run_predict(cfg) -> PredictResult:
     """The command's work from its (Hydra) config."""
-    from steerlab.compute import set_threads
+    from steerlab.training.compute import set_threads
 
     ckpt = _required(cfg, "ckpt", "a training checkpoint")
     source_path = _required(cfg, "source", "a video file or a folder of images")

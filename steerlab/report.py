@@ -82,10 +82,9 @@ import pandas as pd
 import yaml
 from omegaconf import DictConfig, ListConfig, OmegaConf
 
+from steerlab.cli.conf_dir import CONF_DIR
 from steerlab.errors import ConfigError, DataError, check_choice, exit_on_user_error
-from steerlab.metric_names import mlflow_metric_name
-
-CONF_DIR = Path(__file__).resolve().parents[1] / "conf"
+from steerlab.runs.contract import mlflow_metric_name
 
 #: tag that marks a summary run (``load_runs`` skips these runs)
 SUMMARY_TAG = "steerlab.report"
@@ -103,7 +102,7 @@ TAG_COLUMNS = (
     "experiment",
     "output_dir",
     "best_checkpoint",
-    "error",  # why a run FAILED (steerlab/sweeps.py)
+    "error",  # why a run FAILED (steerlab/runs/sweeps.py)
 )
 RUN_COLUMNS = ("run_id", "run_name", "status", "start_time", "end_time", "artifact_uri")
 #: the columns of ``run_status`` (and ``runs.csv``): one line per expected run
@@ -361,7 +360,7 @@ def _row_header(grid: dict[str, Any]) -> str:
 # --------------------------------------------------------------------------- reading MLflow
 def _store_uri(tracking_uri: str | None) -> str:
     """``tracking_uri``, else ``$MLFLOW_TRACKING_URI``, else ``outputs/mlflow.db``, with a
-    relative SQLite path made absolute (as ``steerlab.tracking.resolve_tracking_uri``) and a
+    relative SQLite path made absolute (as ``steerlab.runs.tracking.resolve_tracking_uri``) and a
     bare ``*.db`` path read as SQLite; a SQLite file that does not exist is refused (MLflow
     would create an empty store)."""
     uri = tracking_uri or os.environ.get("MLFLOW_TRACKING_URI") or "sqlite:///outputs/mlflow.db"
@@ -760,7 +759,7 @@ def _is_percent(metric: str) -> bool:
     return leaf.startswith("acc") or leaf == "autonomy"
 
 
-#: units of the closed-loop metrics (``steerlab.closed_loop.METRIC_KEYS``) as displayed
+#: units of the closed-loop metrics (``steerlab.evaluation.closed_loop.METRIC_KEYS``) as displayed
 DRIVE_UNITS = {
     "km": "km",
     "interventions": "count",
@@ -1192,7 +1191,7 @@ def trace_figure(
     grid row (its lowest finished seed), with a zoomed panel (the paper's plot0/plot1). Frames
     are those of the first row's ``predictions_test.csv``; the other runs are matched by
     (sequence, frame). None (and a ``no-predictions`` problem) when nothing can be drawn."""
-    from steerlab.plots import plot_prediction_trace
+    from steerlab.evaluation.plots import plot_prediction_trace
 
     ref: pd.DataFrame | None = None
     series: dict[str, np.ndarray] = {}
@@ -1228,7 +1227,7 @@ def trace_figure(
 def distribution_figure(tracking_uri: str | None, sel: Selection, out: str | Path) -> Path | None:
     """The test steering distribution of each data set (the labels of one representative run's
     ``predictions_test.csv``), one histogram per data set; None when there are none."""
-    from steerlab.plots import plot_steering_distribution
+    from steerlab.evaluation.plots import plot_steering_distribution
 
     splits = {}
     for d in sel.datasets:

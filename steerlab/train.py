@@ -18,24 +18,24 @@ from lightning.fabric.utilities.exceptions import MisconfigurationException
 from lightning.pytorch.callbacks import LearningRateMonitor
 from omegaconf import DictConfig, OmegaConf
 
-from steerlab.checkpoints import checked_checkpoint_io
+from steerlab.cli.conf_dir import CONF_DIR
 from steerlab.data.datamodule import SteeringDataModule
 from steerlab.data.sources import SOURCES, DatasetSource, source_from_config
 from steerlab.errors import ConfigError, as_user_error, check_choice, exit_on_user_error
-from steerlab.evaluation import (
+from steerlab.evaluation.plots import plot_prediction_trace, plot_steering_distribution
+from steerlab.evaluation.predictions import (
     compute_metrics,
     results_table,
     write_per_sequence_csv,
     write_predictions_csv,
     zero_baseline,
 )
-from steerlab.lit_module import SteeringModule
-from steerlab.plots import plot_prediction_trace, plot_steering_distribution
-from steerlab.resume import RunAlreadyFinished
-from steerlab.sweeps import in_multirun, record_failed_job
-from steerlab.tracking import SteerlabMLFlowLogger
+from steerlab.runs.checkpoints import checked_checkpoint_io
+from steerlab.runs.resume import RunAlreadyFinished
+from steerlab.runs.sweeps import in_multirun, record_failed_job
+from steerlab.runs.tracking import SteerlabMLFlowLogger
+from steerlab.training.module import SteeringModule
 
-CONF_DIR = Path(__file__).resolve().parents[1] / "conf"
 DATASETS: dict[str, type[DatasetSource]] = SOURCES
 log = logging.getLogger("steerlab.train")
 # Lightning's own use of a deprecated torch API; nothing a steerlab user can act on.
@@ -89,7 +89,7 @@ def build_module(cfg: DictConfig) -> SteeringModule:
 
 def preprocess_info(cfg: DictConfig) -> dict:
     """What the checkpoint must remember of the data: see ``SteeringModule``'s ``preprocess``."""
-    from steerlab.checkpoints import preprocess_from_config
+    from steerlab.runs.checkpoints import preprocess_from_config
 
     nodes = ("dataset", "data", "fusion")
     return preprocess_from_config({k: OmegaConf.to_container(cfg[k], resolve=True) for k in nodes})
@@ -98,7 +98,7 @@ def preprocess_info(cfg: DictConfig) -> dict:
 def apply_compute(cfg: DictConfig) -> None:
     """Resolve ``trainer.precision: auto`` in the config (so the run logs what it used) and set
     torch's threads (``compute.threads``)."""
-    from steerlab.compute import resolve_precision, set_threads
+    from steerlab.training.compute import resolve_precision, set_threads
 
     cfg.trainer.precision = resolve_precision(
         cfg.trainer.get("precision", "32-true"), cfg.trainer.get("accelerator", "auto")
@@ -130,8 +130,8 @@ def resolved_config(cfg: DictConfig) -> dict:
 
 def run_fingerprint(cfg: DictConfig) -> dict:
     """What a resumed run must share with the run it continues: the resolved config with the
-    run folder replaced by a placeholder (``steerlab.resume``)."""
-    from steerlab.resume import _RUN_FOLDER, config_fingerprint
+    run folder replaced by a placeholder (``steerlab.runs.resume``)."""
+    from steerlab.runs.resume import _RUN_FOLDER, config_fingerprint
 
     saved = cfg.paths.output_dir
     cfg.paths.output_dir = _RUN_FOLDER
@@ -144,7 +144,7 @@ def run_fingerprint(cfg: DictConfig) -> dict:
 def find_resume(cfg: DictConfig, fingerprint: dict):
     """The ``ResumePoint`` of ``resume=...`` (None for a fresh run); points ``paths.output_dir``
     at the resumed run's folder."""
-    from steerlab.resume import find_resume_point
+    from steerlab.runs.resume import find_resume_point
 
     point = find_resume_point(
         cfg.get("resume"), Path(cfg.paths.outputs_dir), fingerprint, sweep=in_multirun()
@@ -181,7 +181,7 @@ def _existing_mlflow_run(lcfg: DictConfig, point) -> str:
     from mlflow import MlflowClient
     from mlflow.exceptions import MlflowException
 
-    from steerlab.tracking import resolve_tracking_uri
+    from steerlab.runs.tracking import resolve_tracking_uri
 
     uri = resolve_tracking_uri(lcfg.get("tracking_uri"))
     try:
@@ -196,7 +196,7 @@ def _existing_mlflow_run(lcfg: DictConfig, point) -> str:
 
 def train(cfg: DictConfig) -> dict[str, float]:
     """Train, validate and test one configuration; returns its metrics (``val/...``, ``test/``)."""
-    from steerlab.resume import start_run_state, write_run_state
+    from steerlab.runs.resume import start_run_state, write_run_state
 
     t0 = time.perf_counter()
     validate_config(cfg)
@@ -375,7 +375,7 @@ def main(cfg: DictConfig) -> float | None:
     if not in_multirun():
         with exit_on_user_error(MisconfigurationException):
             metrics = train(cfg)
-    else:  # a failed job is recorded and the sweep goes on (steerlab/sweeps.py)
+    else:  # a failed job is recorded and the sweep goes on (steerlab/runs/sweeps.py)
         try:
             metrics = train(cfg)
         except RunAlreadyFinished as done:  # resume=true over a sweep: this job is complete

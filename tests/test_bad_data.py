@@ -9,7 +9,7 @@ import shutil
 import numpy as np
 import pytest
 from conftest import make_folder_dataset
-from layouts import write_livi, write_pandora, write_udacity_recording
+from helpers.layouts import write_livi, write_pandora, write_udacity_recording
 
 from steerlab.data.datamodule import SteeringDataModule
 from steerlab.data.problems import DataProblemsError, Problem, resolve_problems
@@ -98,7 +98,7 @@ def test_missing_empty_and_undecodable_images(tmp_path):
 
 def test_image_of_the_wrong_size(tmp_path):
     root = make_folder_dataset(tmp_path / "rec", {"train": [12], "val": [8], "test": [8]})
-    from layouts import write_jpeg
+    from helpers.layouts import write_jpeg
 
     img = root / "val" / "seq_00" / "images" / "000001.jpg"
     write_jpeg(img, 64, 40, 0.0)
@@ -249,7 +249,7 @@ def test_changed_data_rebuilds_the_cache(tmp_path):
     val = next(s for s in changed.sequences if s.name == "val/3")
     assert changed.steering_deg[val.start] == pytest.approx(33.5)
     # an image rewritten in place also counts
-    from layouts import write_jpeg
+    from helpers.layouts import write_jpeg
 
     write_jpeg(root / "train" / "1" / "dvr_66x200" / "0.jpg", 200, 66, 99.0, seed=5)
     assert setup_dm(LiviSource(root), tmp_path).cache.path != changed.path

@@ -16,7 +16,7 @@ def load(name):
 def test_phase_is_the_innermost_marked_frame(tmp_path, capsys):
     s = load("pyspy_summary")
     step = "Adam.step (torch/optim/adam.py:10)"
-    closure = "SteeringModule.training_step (steerlab/lit_module.py:5)"
+    closure = "SteeringModule.training_step (steerlab/training/module.py:5)"
     assert s.phase_of(["main (x.py:1)", step, closure, "conv (c.py:2)"]) == (
         "train: forward + loss"
     )

@@ -11,8 +11,8 @@ import cv2
 import numpy as np
 import pytest
 import yaml
-from chessboard import known_camera, standard_views, write_views
-from commands import run_command
+from helpers.chessboard import known_camera, standard_views, write_views
+from helpers.commands import run_command
 
 from steerlab.calibrate import CalibrationResult, calibrate_from_images, find_corners
 from steerlab.data.readers.folder import read_calibration

@@ -102,7 +102,7 @@ def test_bad_simulator_value_is_named(tmp_path):
 
 
 def _bad_livi(root: Path) -> Path:
-    from layouts import write_livi
+    from helpers.layouts import write_livi
 
     write_livi(root, {"train": {"1": 12, "2": 12}, "val": {"3": 10}, "test": {"4": 8}})
     csv = root / "train" / "1" / "behavior.csv"

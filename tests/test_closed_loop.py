@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 import torch
 
-from steerlab.checkpoints import load_steering_checkpoint
-from steerlab.closed_loop import (
+from steerlab.errors import ConfigError
+from steerlab.evaluation.closed_loop import (
     EpisodeResult,
     ExpertPolicy,
     InterventionRule,
@@ -19,13 +19,13 @@ from steerlab.closed_loop import (
     drive_world,
     summarise,
 )
-from steerlab.errors import ConfigError
+from steerlab.evaluation.video import DriveVideo, mp4_frame_count
 from steerlab.models import SteeringNet
+from steerlab.runs.checkpoints import load_steering_checkpoint
 from steerlab.sim import Road, SimConfig, SimWorld, sequence_seed
 from steerlab.sim.road import CrossSection
 from steerlab.sim.scenario import SCENARIOS
 from steerlab.sim.scene import Obstacle, Scene
-from steerlab.video import DriveVideo, mp4_frame_count
 
 
 def _episode(n=600, events=(), in_control=None, commands=None, dt=0.1):

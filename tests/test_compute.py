@@ -4,11 +4,11 @@ bfloat16 autocast, the one-step LSTM, fused Adam)."""
 import pytest
 import torch
 
-from steerlab import compute
-from steerlab.compute import resolve_precision, set_threads
 from steerlab.errors import ConfigError
-from steerlab.lit_module import SteeringModule
 from steerlab.models import SteeringNet
+from steerlab.training import compute
+from steerlab.training.compute import resolve_precision, set_threads
+from steerlab.training.module import SteeringModule
 
 
 def frames(*shape, seed=0):

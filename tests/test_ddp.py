@@ -14,7 +14,7 @@ from hydra import compose, initialize_config_dir
 from hydra.core.global_hydra import GlobalHydra
 
 from steerlab.data.datamodule import PADDING, ShardedEvalSampler, interleave_shards
-from steerlab.metric_names import mlflow_metric_name
+from steerlab.runs.contract import mlflow_metric_name
 
 CONF_DIR = Path(__file__).resolve().parents[1] / "conf"
 
@@ -45,10 +45,10 @@ def _read_predictions(path: Path) -> list[tuple[str, int, float]]:
 
 @pytest.mark.slow
 def test_two_process_ddp_logs_one_run_with_the_single_process_metrics(tmp_path, sim_root):
-    from commands import run_command
+    from helpers.commands import run_command
 
-    from steerlab.lit_module import SteeringModule
     from steerlab.train import build_datamodule, build_source
+    from steerlab.training.module import SteeringModule
 
     # 2 validation and 3 test sequences: both processes evaluate some, one of them pads
     overrides = [

@@ -6,9 +6,9 @@ import json
 from pathlib import Path
 
 import pytest
-from commands import run_command
+from helpers.commands import run_command
 
-from steerlab.video import mp4_frame_count
+from steerlab.evaluation.video import mp4_frame_count
 
 pytestmark = pytest.mark.slow
 

@@ -7,11 +7,11 @@ import json
 import numpy as np
 import pytest
 import torch
-from commands import run_command
-from tiny_nets import save_tiny_checkpoint
+from helpers.commands import run_command
+from helpers.tiny_nets import save_tiny_checkpoint
 
-from steerlab.closed_loop import ModelPolicy, drive_seed, drive_world
 from steerlab.errors import ConfigError
+from steerlab.evaluation.closed_loop import ModelPolicy, drive_seed, drive_world
 from steerlab.export import _runners, export_checkpoint, max_errors
 from steerlab.sim import SimConfig
 

@@ -10,8 +10,8 @@ from pathlib import Path
 import mlflow
 import numpy as np
 import pytest
-from commands import run_command
 from conftest import make_folder_dataset
+from helpers.commands import run_command
 
 from steerlab.errors import OutputWriteError, exit_on_user_error, write_error
 
@@ -166,7 +166,7 @@ def test_two_runs_started_in_the_same_second_get_their_own_folders(tmp_path):
     from hydra import compose, initialize_config_dir
     from hydra.core.global_hydra import GlobalHydra
 
-    from steerlab.run_folders import CheckRunFolder
+    from steerlab.runs.folders import CheckRunFolder
 
     conf = Path(__file__).resolve().parents[1] / "conf"
     folders = []

@@ -10,8 +10,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from commands import run_command
 from conftest import make_folder_dataset
+from helpers.commands import run_command
 
 from steerlab.data.camera import Crop
 from steerlab.data.readers.folder import read_folder_dataset

@@ -3,7 +3,7 @@
 import pytest
 import torch
 
-from steerlab.lit_module import SteeringModule, lr_factor
+from steerlab.training.module import SteeringModule, lr_factor
 
 
 def test_lr_factor_released_schedule():

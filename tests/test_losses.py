@@ -6,7 +6,7 @@ import pytest
 import torch
 
 from steerlab.errors import ConfigError
-from steerlab.losses import MAELoss, MSELoss, SteeringLoss, SteeringLoss2, build_loss
+from steerlab.training.losses import MAELoss, MSELoss, SteeringLoss, SteeringLoss2, build_loss
 
 R = 180.0 / math.pi  # degrees per radian
 

@@ -6,7 +6,12 @@ import numpy as np
 import pytest
 import torch
 
-from steerlab.metrics import BucketAccuracy, PredictionStd, ToleranceAccuracy, steering_metrics
+from steerlab.training.metrics import (
+    BucketAccuracy,
+    PredictionStd,
+    ToleranceAccuracy,
+    steering_metrics,
+)
 
 
 def t(*xs):

@@ -174,7 +174,7 @@ def test_unknown_experiment_is_a_404(server):
 def test_training_logs_through_the_server_and_uploads_artifacts(server, tmp_path, sim_root):
     """What a cluster does: ``MLFLOW_TRACKING_URI`` names the server; the run and its artifacts
     end up in the server's store, none in the job's own outputs/."""
-    from commands import run_command
+    from helpers.commands import run_command
 
     base, _, artifacts = server
     run = run_command(

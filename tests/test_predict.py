@@ -9,14 +9,15 @@ import cv2
 import numpy as np
 import pytest
 import torch
-from commands import run_command
-from tiny_nets import save_tiny_checkpoint
+from helpers.commands import run_command
+from helpers.tiny_nets import save_tiny_checkpoint
 
-from steerlab.closed_loop import drive_seed, drive_world
 from steerlab.data.cache import crop_resize_bgr
 from steerlab.data.camera import Crop, network_orientation_maps, normalise_orientation_maps
 from steerlab.data.readers.folder import read_calibration, write_calibration
 from steerlab.errors import ConfigError, DataError
+from steerlab.evaluation.closed_loop import drive_seed, drive_world
+from steerlab.evaluation.video import mp4_frame_count
 from steerlab.predict import (
     CSV_HEADER,
     Predictor,
@@ -26,7 +27,6 @@ from steerlab.predict import (
     predict_to_folder,
 )
 from steerlab.sim import SimConfig, recommended_crop
-from steerlab.video import mp4_frame_count
 
 W, H = 1280, 720
 N_FRAMES = 24

@@ -8,7 +8,7 @@ from pathlib import Path
 import mlflow
 import pytest
 from conftest import make_folder_dataset
-from layouts import (
+from helpers.layouts import (
     write_livi,
     write_pandora,
     write_udacity_evaluation,

@@ -7,7 +7,7 @@ import math
 
 import numpy as np
 import pytest
-from layouts import (
+from helpers.layouts import (
     write_livi,
     write_pandora,
     write_udacity_evaluation,

@@ -15,11 +15,11 @@ from pathlib import Path
 
 import pandas as pd
 import pytest
-from commands import run_command
+from helpers.commands import run_command
+from helpers.report_store import fill_store, new_store
 from hydra import compose, initialize_config_dir
 from mlflow import MlflowClient
 from PIL import Image
-from report_store import fill_store, new_store
 
 from steerlab import report as R
 from steerlab.errors import ConfigError, DataError

@@ -8,7 +8,7 @@ import shutil
 import subprocess
 
 import pytest
-from report_store import fill_store, new_store
+from helpers.report_store import fill_store, new_store
 from test_review_notebook import metrics
 
 from steerlab import report as R

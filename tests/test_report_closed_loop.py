@@ -22,8 +22,8 @@ from pathlib import Path
 
 import pandas as pd
 import pytest
+from helpers.report_store import drive_metrics, fill_store, new_store
 from mlflow import MlflowClient
-from report_store import drive_metrics, fill_store, new_store
 
 from steerlab import report as R
 

@@ -18,7 +18,7 @@ import pytest
 import torch
 
 from steerlab.errors import ConfigError
-from steerlab.resume import (
+from steerlab.runs.resume import (
     LAST_CHECKPOINT,
     RNGState,
     RunAlreadyFinished,

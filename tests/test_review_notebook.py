@@ -7,8 +7,8 @@ from pathlib import Path
 
 import nbformat
 import pytest
+from helpers.report_store import fill_store, new_store
 from nbclient import NotebookClient
-from report_store import fill_store, new_store
 
 NOTEBOOK = Path(__file__).resolve().parents[1] / "notebooks" / "review.ipynb"
 

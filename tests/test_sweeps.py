@@ -15,7 +15,7 @@ import pytest
 from hydra import compose, initialize_config_dir
 from omegaconf import OmegaConf
 
-from steerlab.tracking import PrepareMLflowStore, StandardStartMethod, prepare_store
+from steerlab.runs.tracking import PrepareMLflowStore, StandardStartMethod, prepare_store
 
 CONF_DIR = Path(__file__).resolve().parents[1] / "conf"
 LOSSES = ["mae", "mse", "steeringloss", "steeringloss2"]
@@ -75,10 +75,10 @@ def test_callback_prepares_the_store_the_jobs_use(tmp_path, monkeypatch):
     cfg = _compose(f"paths.root_dir={tmp_path}", "experiment=table1")
     callbacks = {c._target_ for c in cfg.hydra.callbacks.values()}
     assert callbacks == {
-        "steerlab.tracking.PrepareMLflowStore",
-        "steerlab.tracking.StandardStartMethod",
-        "steerlab.sweeps.SweepSummary",
-        "steerlab.run_folders.CheckRunFolder",
+        "steerlab.runs.tracking.PrepareMLflowStore",
+        "steerlab.runs.tracking.StandardStartMethod",
+        "steerlab.runs.sweeps.SweepSummary",
+        "steerlab.runs.folders.CheckRunFolder",
     }
     PrepareMLflowStore().on_multirun_start(cfg)
     uri = f"sqlite:///{tmp_path}/outputs/mlflow.db"
@@ -194,8 +194,8 @@ def test_closed_loop_experiments_compose(tmp_path, experiment, budget, test_came
 
 @pytest.mark.slow
 def test_sweep_with_a_failed_job_records_it_and_the_report_shows_the_gap(tmp_path, sim_root):
-    from commands import run_command
-    from layouts import write_livi
+    from helpers.commands import run_command
+    from helpers.layouts import write_livi
 
     livi = tmp_path / "data" / "livi"
     write_livi(livi, {"train": {"1": 12}, "val": {"3": 10}, "test": {"4": 8}})

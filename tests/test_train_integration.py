@@ -12,9 +12,9 @@ from hydra.core.global_hydra import GlobalHydra
 from hydra.core.hydra_config import HydraConfig
 from omegaconf import open_dict
 
-from steerlab.compute import resolve_precision
 from steerlab.errors import ConfigError
 from steerlab.train import CONF_DIR, train
+from steerlab.training.compute import resolve_precision
 
 GROUP_OPTIONS = {
     group: sorted(p.stem for p in (CONF_DIR / group).glob("*.yaml"))
@@ -171,7 +171,7 @@ def test_nan_loss_stops_with_the_step_and_the_kept_checkpoint():
     import torch
 
     from steerlab.errors import TrainingDivergedError
-    from steerlab.lit_module import SteeringModule
+    from steerlab.training.module import SteeringModule
 
     module = SteeringModule(net={"lstm_hidden": 8, "fc_dim": 16})
     ckpt = SimpleNamespace(last_model_path="/runs/x/checkpoints/last.ckpt", best_model_path="")
@@ -192,7 +192,7 @@ def test_nan_loss_stops_with_the_step_and_the_kept_checkpoint():
 
 @pytest.mark.slow
 def test_nan_loss_from_the_command_line_is_one_message_and_a_failed_run(tmp_path):
-    from commands import run_command
+    from helpers.commands import run_command
 
     run = run_command("train", tmp_path, "debug=smoke", "model.optimizer.lr=1e30", timeout=600)
     assert run.returncode == 2, run.stderr[-2000:]

@@ -14,6 +14,6 @@ progress_bar:
   _target_: lightning.pytorch.callbacks.TQDMProgressBar
   refresh_rate: 10
 epoch_summary:
-  _target_: steerlab.callbacks.EpochSummary
+  _target_: steerlab.training.callbacks.EpochSummary
 rng_state:                # random generators in every checkpoint: a resumed run draws what an uninterrupted one would
-  _target_: steerlab.resume.RNGState
+  _target_: steerlab.runs.resume.RNGState

@@ -7,13 +7,13 @@ sweep:
 job:
   chdir: false
 # Multiruns: the MLflow store (schema, experiment) is prepared once before parallel jobs start;
-# jobs in joblib workers get the standard multiprocessing start method (steerlab/tracking.py).
+# jobs in joblib workers get the standard multiprocessing start method (steerlab/runs/tracking.py).
 callbacks:
-  check_run_folder:       # a run folder that cannot be written: one message, exit 2 (steerlab/run_folders.py)
-    _target_: steerlab.run_folders.CheckRunFolder
+  check_run_folder:       # a run folder that cannot be written: one message, exit 2 (steerlab/runs/folders.py)
+    _target_: steerlab.runs.folders.CheckRunFolder
   prepare_mlflow_store:
-    _target_: steerlab.tracking.PrepareMLflowStore
+    _target_: steerlab.runs.tracking.PrepareMLflowStore
   standard_start_method:
-    _target_: steerlab.tracking.StandardStartMethod
-  sweep_summary:          # after a multirun: which jobs failed and why, exit code 2 (steerlab/sweeps.py)
-    _target_: steerlab.sweeps.SweepSummary
+    _target_: steerlab.runs.tracking.StandardStartMethod
+  sweep_summary:          # after a multirun: which jobs failed and why, exit code 2 (steerlab/runs/sweeps.py)
+    _target_: steerlab.runs.sweeps.SweepSummary

@@ -3,4 +3,4 @@ defaults:
   - default
 accelerator: gpu
 devices: 1
-precision: auto   # bf16-mixed on Ampere and later, else 16-mixed (steerlab/compute.py)
+precision: auto   # bf16-mixed on Ampere and later, else 16-mixed (steerlab/training/compute.py)

@@ -119,7 +119,7 @@ def network_frame(img: np.ndarray, seq: Sequence, height: int, width: int, inter
 def crop_resize_bgr(img: np.ndarray, crop: Crop, height: int, width: int, interp: int):
     """What the network sees of a raw BGR image: ``crop``, resize to ``width`` x ``height``
     (``interp``, an OpenCV flag from ``INTERPOLATIONS``), as (3, H, W) uint8 RGB. Training
-    (the cache) and driving (``steerlab.closed_loop``) both prepare frames with it."""
+    (the cache) and driving (``steerlab.evaluation.closed_loop``) both prepare frames with it."""
     img = crop.apply_to_image(img)
     img = cv2.resize(img, (width, height), interpolation=interp)
     return np.ascontiguousarray(img[..., ::-1].transpose(2, 0, 1))

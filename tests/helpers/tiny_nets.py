@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import torch
 
-from steerlab.checkpoints import save_steering_checkpoint
 from steerlab.models import SteeringNet
+from steerlab.runs.checkpoints import save_steering_checkpoint
 
 #: a small network: fast to export and to step
 NET = {"lstm_hidden": 16, "fc_dim": 32}

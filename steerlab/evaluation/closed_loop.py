@@ -308,7 +308,7 @@ class ModelPolicy:
 
     @classmethod
     def from_checkpoint(cls, path: str | Path, device: str = "cpu", **kwargs) -> ModelPolicy:
-        from steerlab.checkpoints import load_steering_checkpoint
+        from steerlab.runs.checkpoints import load_steering_checkpoint
 
         net, preprocess = load_steering_checkpoint(path, device=device)
         return cls(net, preprocess, device=device, **kwargs)

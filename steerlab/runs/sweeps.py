@@ -67,8 +67,8 @@ def record_failed_job(cfg: DictConfig, exc: BaseException, tags: dict[str, Any])
 def _mark_failed_in_mlflow(cfg: DictConfig, out_dir: Path, message: str, tags: dict) -> None:
     from mlflow import MlflowClient
 
-    from steerlab.resume import read_run_state
-    from steerlab.tracking import mlflow_logger_configs, prepare_store, resolve_tracking_uri
+    from steerlab.runs.resume import read_run_state
+    from steerlab.runs.tracking import mlflow_logger_configs, prepare_store, resolve_tracking_uri
 
     configs = mlflow_logger_configs(cfg)
     if not configs:

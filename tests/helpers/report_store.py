@@ -2,8 +2,8 @@
 
 ``fill_store`` writes no checkpoints and trains nothing: each run gets the tags, a few params,
 the test/val/baseline (and closed-loop ``drive/...``, see ``drive_metrics``) metrics
-``metrics_fn`` returns (steerlab names, '@' mapped to '_at_' as ``steerlab.tracking`` does), and
-a small ``predictions/predictions_test.csv`` artifact.
+``metrics_fn`` returns (steerlab names, '@' mapped to '_at_' as ``steerlab.runs.tracking``
+does), and a small ``predictions/predictions_test.csv`` artifact.
 """
 
 from __future__ import annotations
@@ -19,7 +19,7 @@ import numpy as np
 from mlflow import MlflowClient
 from mlflow.entities import Metric, Param, RunTag
 
-from steerlab.metric_names import mlflow_metric_name
+from steerlab.runs.contract import mlflow_metric_name
 
 #: the fixed group of each paper experiment (what its ``override /group:`` sets); a grid that
 #: sweeps both (closed_loop) fixes none

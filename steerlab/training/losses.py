@@ -16,7 +16,7 @@ import torch
 from torch import Tensor, nn
 
 from steerlab.errors import ConfigError, check_choice
-from steerlab.units import UNITS, degrees_to
+from steerlab.training.units import UNITS, degrees_to
 
 
 class _SteeringLossBase(nn.Module):

@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from steerlab.metrics import steering_metrics
+from steerlab.training.metrics import steering_metrics
 
 SUMMARY_METRICS = ("acc@5", "sd", "mae", "rmse", "acc@5_y0-5", "acc@5_y5-20", "acc@5_y20-inf")
 

@@ -24,7 +24,7 @@ from hydra.experimental.callback import Callback
 from lightning.pytorch.loggers import MLFlowLogger
 from omegaconf import DictConfig, OmegaConf
 
-from steerlab.metric_names import mlflow_metric_name
+from steerlab.runs.contract import mlflow_metric_name
 
 log = logging.getLogger(__name__)
 

@@ -1,0 +1,65 @@
+"""One shape for every command's ``main``: Hydra composes the command's config from
+``CONF_DIR``, the composed config is checked (``steerlab.cli.schema``), the command's
+``run(cfg)`` does the work, and an error the user can act on leaves as one
+``steerlab: error:`` line with exit code 2 (``errors.exit_on_user_error``).
+
+    @command("drive")
+    def main(cfg: DictConfig) -> None: ...
+
+``main()`` is then the console script and ``python -m`` entry point; ``main.run(cfg)`` calls
+the command on a config composed elsewhere (tests, notebooks) without Hydra's run.
+"""
+
+from __future__ import annotations
+
+import functools
+import sys
+from collections.abc import Callable, Sequence
+from typing import Any
+
+import hydra
+from omegaconf import DictConfig
+
+from steerlab.cli.conf_dir import CONF_DIR
+from steerlab.errors import exit_on_user_error
+
+
+def check_config(cfg: DictConfig, config_name: str) -> None:
+    """The typed checks of ``config_name``'s composed config (``steerlab.cli.schema``)."""
+    from steerlab.cli import schema  # the schema imports every config's option lists
+
+    schema.check(cfg, config_name)
+
+
+def command(
+    config_name: str,
+    *,
+    user_errors: tuple[type[BaseException], ...] = (),
+    rewrite_argv: Callable[[Sequence[str]], list[str]] | None = None,
+) -> Callable[[Callable[[DictConfig], Any]], Callable[[], Any]]:
+    """Turn ``run(cfg)`` into the command ``main()`` composing ``conf/<config_name>.yaml``.
+
+    ``user_errors``: further exception types whose message is the whole story (printed as one
+    line, exit 2). ``rewrite_argv``: checks (and may rewrite) the command line before Hydra
+    parses it; a ``ConfigError`` it raises is the user's.
+    """
+
+    def wrap(run: Callable[[DictConfig], Any]) -> Callable[[], Any]:
+        @hydra.main(version_base="1.3", config_path=str(CONF_DIR), config_name=config_name)
+        def task(cfg: DictConfig) -> Any:
+            with exit_on_user_error(*user_errors):
+                check_config(cfg, config_name)
+                return run(cfg)
+
+        @functools.wraps(run)
+        def main() -> Any:
+            if rewrite_argv is not None:
+                with exit_on_user_error(*user_errors):
+                    sys.argv = [sys.argv[0], *rewrite_argv(sys.argv[1:])]
+            return task()
+
+        main.run = run  # type: ignore[attr-defined]
+        main.config_name = config_name  # type: ignore[attr-defined]
+        return main
+
+    return wrap
