@@ -17,6 +17,9 @@ from __future__ import annotations
 import logging
 import multiprocessing
 import os
+import time
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
@@ -187,3 +190,74 @@ class SteerlabMLFlowLogger(MLFlowLogger):
     def set_tags(self, tags: dict[str, Any]) -> None:
         for k, v in tags.items():
             self.experiment.set_tag(self.run_id, k, str(v))
+
+
+# ------------------------------------------------------------------ runs outside Lightning
+class TrackedRun:
+    """An MLflow run that a command opens itself (drive, report's summary, a failed sweep job):
+    the one way steerlab creates, fills and marks a run outside the Lightning logger. Metric
+    names get the MLflow form (``mlflow_metric_name``)."""
+
+    def __init__(self, client: Any, run_id: str, tracking_uri: str) -> None:
+        self.client, self.run_id, self.tracking_uri = client, run_id, tracking_uri
+
+    def log_metrics(self, metrics: dict[str, float], step: int = 0) -> None:
+        from mlflow.entities import Metric
+
+        now = int(time.time() * 1000)
+        batch = [Metric(mlflow_metric_name(k), float(v), now, step) for k, v in metrics.items()]
+        for i in range(0, len(batch), 500):  # MLflow's largest batch
+            self.client.log_batch(self.run_id, metrics=batch[i : i + 500])
+
+    def log_params(self, params: dict[str, Any]) -> None:
+        from mlflow.entities import Param
+
+        batch = [Param(k, str(v)) for k, v in params.items()]
+        for i in range(0, len(batch), 100):  # MLflow's largest param batch
+            self.client.log_batch(self.run_id, params=batch[i : i + 100])
+
+    def set_tags(self, tags: dict[str, Any]) -> None:
+        for k, v in tags.items():
+            self.client.set_tag(self.run_id, k, str(v))
+
+    def log_artifact(self, path: str | Path, artifact_path: str | None = None) -> None:
+        self.client.log_artifact(self.run_id, str(path), artifact_path)
+
+    def end(self, status: str = "FINISHED") -> None:
+        self.client.set_terminated(self.run_id, status)
+
+
+def start_run(
+    tracking_uri: str | None,
+    experiment_name: str,
+    run_name: str,
+    tags: dict[str, Any] | None = None,
+    artifact_location: str | Path | None = None,
+) -> TrackedRun:
+    """Create a RUNNING run in ``experiment_name`` (store and experiment prepared if absent)."""
+    from mlflow import MlflowClient
+
+    uri = resolve_tracking_uri(tracking_uri)
+    exp_id = prepare_store(uri, experiment_name, artifact_location)
+    client = MlflowClient(uri)
+    tags = {k: str(v) for k, v in (tags or {}).items()}
+    run = client.create_run(exp_id, run_name=run_name, tags=tags)
+    return TrackedRun(client, run.info.run_id, uri)
+
+
+@contextmanager
+def tracked_run(
+    tracking_uri: str | None,
+    experiment_name: str,
+    run_name: str,
+    tags: dict[str, Any] | None = None,
+    artifact_location: str | Path | None = None,
+) -> Iterator[TrackedRun]:
+    """``start_run`` as a block: the run is FINISHED when the block ends, FAILED if it raises."""
+    run = start_run(tracking_uri, experiment_name, run_name, tags, artifact_location)
+    try:
+        yield run
+    except BaseException:
+        run.end("FAILED")
+        raise
+    run.end("FINISHED")
