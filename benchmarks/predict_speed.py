@@ -23,7 +23,7 @@ from pathlib import Path
 import cv2
 import torch
 
-from steerlab.data.readers.folder import write_calibration
+from steerlab.data.calibration import write_calibration
 from steerlab.evaluation.closed_loop import drive_seed, drive_world
 from steerlab.models import SteeringNet
 from steerlab.runs.checkpoints import save_steering_checkpoint

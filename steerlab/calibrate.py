@@ -35,8 +35,8 @@ import numpy as np
 from omegaconf import DictConfig, ListConfig, OmegaConf
 
 from steerlab.cli.conf_dir import CONF_DIR
+from steerlab.data.calibration import write_calibration
 from steerlab.data.camera import Intrinsics
-from steerlab.data.readers.folder import write_calibration
 from steerlab.errors import ConfigError, DataError, check_choice, exit_on_user_error
 
 IMAGE_EXTENSIONS = (".jpg", ".jpeg", ".png", ".bmp")

@@ -320,7 +320,7 @@ class Predictor:
     ) -> Predictor:
         """Load ``ckpt`` (``load_steering_checkpoint``: weights only) and the camera's
         calibration YAML (``None``: no camera, only for networks without orientation maps)."""
-        from steerlab.data.readers.folder import read_calibration
+        from steerlab.data.calibration import read_calibration
         from steerlab.runs.checkpoints import load_steering_checkpoint
 
         intrinsics = distortion = None

@@ -95,6 +95,14 @@ def preprocess_info(cfg: DictConfig) -> dict:
     return preprocess_from_config({k: OmegaConf.to_container(cfg[k], resolve=True) for k in nodes})
 
 
+def preprocess_raw_size(dm: SteeringDataModule, module: SteeringModule) -> list[int] | None:
+    """``[width, height]`` of the training data's raw frames (the simulator's from its config)."""
+    size = dm.cache.raw_frame_size()
+    if size is None:
+        return module.hparams.preprocess.get("raw_size")
+    return [int(size[0]), int(size[1])]
+
+
 def apply_compute(cfg: DictConfig) -> None:
     """Resolve ``trainer.precision: auto`` in the config (so the run logs what it used) and set
     torch's threads (``compute.threads``)."""
@@ -214,6 +222,8 @@ def train(cfg: DictConfig) -> dict[str, float]:
     # the data first: a data set with problems stops the run before any MLflow run exists
     dm.prepare_data()
     dm.setup("fit")
+    # the raw frame size the crop was given for, known once the data is read
+    module.hparams.preprocess["raw_size"] = preprocess_raw_size(dm, module)
     t_data = time.perf_counter() - t0
 
     loggers = []

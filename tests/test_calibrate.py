@@ -15,7 +15,7 @@ from helpers.chessboard import known_camera, standard_views, write_views
 from helpers.commands import run_command
 
 from steerlab.calibrate import CalibrationResult, calibrate_from_images, find_corners
-from steerlab.data.readers.folder import read_calibration
+from steerlab.data.calibration import read_calibration
 from steerlab.errors import ConfigError, DataError
 
 CAM = known_camera()  # 640x480, fx=520, fy=508, cx=331.5, cy=226, barrel distortion

@@ -13,8 +13,8 @@ from helpers.commands import run_command
 from helpers.tiny_nets import save_tiny_checkpoint
 
 from steerlab.data.cache import crop_resize_bgr
+from steerlab.data.calibration import read_calibration, write_calibration
 from steerlab.data.camera import Crop, network_orientation_maps, normalise_orientation_maps
-from steerlab.data.readers.folder import read_calibration, write_calibration
 from steerlab.errors import ConfigError, DataError
 from steerlab.evaluation.closed_loop import drive_seed, drive_world
 from steerlab.evaluation.video import mp4_frame_count

@@ -15,8 +15,8 @@ from helpers.layouts import (
     write_udacity_sim,
 )
 
+from steerlab.data.calibration import write_calibration
 from steerlab.data.camera import Crop, Intrinsics
-from steerlab.data.readers.folder import write_calibration
 from steerlab.data.readers.livi import read_livi
 from steerlab.data.readers.pandora import PANDORA_CROP, read_pandora
 from steerlab.data.readers.udacity import read_udacity

@@ -45,7 +45,7 @@ from steerlab.data.sequence import SPLITS, Sequence
 from steerlab.data.validate import all_problems, flagged_frames, read_checked_image
 from steerlab.errors import ConfigError, check_choice, is_write_error, write_error
 
-CACHE_VERSION = 2
+CACHE_VERSION = 3
 INTERPOLATIONS = {"area": cv2.INTER_AREA, "linear": cv2.INTER_LINEAR}
 
 
@@ -58,6 +58,7 @@ class SequenceEntry:
     intrinsics: dict
     labelled: bool
     first_frame: int = 0  # index of the segment's first frame in the reader's sequence
+    raw_size: list[int] | None = None  # [width, height] of the raw images the crop applies to
 
 
 @dataclass
@@ -89,6 +90,14 @@ class FrameCache:
             skipped=index.get("skipped", []),
             dropped_frames=int(index.get("dropped_frames", 0)),
         )
+
+    def raw_frame_size(self) -> tuple[int, int] | None:
+        """``(width, height)`` of the raw images when every sequence shares it (the size a crop
+        in raw pixels was given for), else None (or a cache written before sizes were kept)."""
+        sizes = {tuple(s.raw_size) if s.raw_size else None for s in self.sequences}
+        if len(sizes) != 1 or None in sizes:
+            return None
+        return next(iter(sizes))
 
     def split(self, name: str) -> list[int]:
         """Indices (into ``sequences``) of the sequences of one split."""
@@ -276,6 +285,7 @@ def _write_cache(
             intrinsics=net.as_dict(),
             labelled=seq.labelled,
             first_frame=seg.start,
+            raw_size=[seq.intrinsics.width, seq.intrinsics.height],
         )
         entries.append(entry.__dict__)
         maps.append(seq_maps[seg.index])

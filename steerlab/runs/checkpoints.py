@@ -12,6 +12,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from steerlab.errors import ConfigError
+from steerlab.sim.config import SimConfig
 
 
 def load_steering_checkpoint(path: str | Path, device: str = "cpu"):
@@ -72,18 +73,27 @@ def save_steering_checkpoint(net, net_kwargs: dict, preprocess: dict, path: str 
     return path
 
 
-def preprocess_from_config(cfg: dict) -> dict:
+def preprocess_from_config(cfg: dict, raw_size: tuple[int, int] | None = None) -> dict:
     """The ``preprocess`` of a run from its resolved config (``config.yaml``'s content, or the
-    training job's ``dataset``/``data``/``fusion`` nodes as plain dicts)."""
+    training job's ``dataset``/``data``/``fusion`` nodes as plain dicts).
+
+    ``raw_size``: ``(width, height)`` of the training data's raw frames, the size ``crop`` (raw
+    pixels) was given for (``data.sequence.raw_frame_size``); for the simulator it follows from
+    its config when not given."""
     ds, data = cfg.get("dataset") or {}, cfg.get("data") or {}
+    sim = ds.get("sim") if ds.get("name") == "sim" else None
+    if raw_size is None and sim is not None:
+        defaults = SimConfig()
+        raw_size = (int(sim.get("width", defaults.width)), int(sim.get("height", defaults.height)))
     return {
+        "raw_size": None if raw_size is None else [int(raw_size[0]), int(raw_size[1])],
         "dataset": ds.get("name"),
         "crop": ds.get("crop"),
         "height": int(data.get("height", 66)),
         "width": int(data.get("width", 200)),
         "interpolation": str(data.get("interpolation", "area")),
         "orientation_norm": str((cfg.get("fusion") or {}).get("norm", "scale")),
-        "sim": ds.get("sim") if ds.get("name") == "sim" else None,
+        "sim": sim,
     }
 
 

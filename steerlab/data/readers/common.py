@@ -10,10 +10,11 @@ from pathlib import Path
 
 import numpy as np
 
+from steerlab.data.calibration import read_calibration
 from steerlab.data.camera import Intrinsics
 from steerlab.data.problems import DatasetScan, Problem
 from steerlab.data.sequence import SPLITS, Sequence, split_by_ratio
-from steerlab.errors import ConfigError
+from steerlab.errors import ConfigError, DataError
 
 IMAGE_SUFFIXES = (".jpg", ".jpeg", ".png", ".bmp")
 
@@ -187,9 +188,6 @@ def camera_from_options(
 
 def read_calibration_option(calibration: str | Path) -> tuple[Intrinsics, np.ndarray | None]:
     """The calibration YAML named by ``dataset.calibration`` (a bad one is a ``ConfigError``)."""
-    from steerlab.data.readers.folder import read_calibration
-    from steerlab.errors import DataError
-
     try:
         return read_calibration(Path(calibration).expanduser())
     except DataError as exc:
