@@ -15,6 +15,7 @@ from __future__ import annotations
 import functools
 import sys
 from collections.abc import Callable, Sequence
+from pathlib import Path
 from typing import Any
 
 import hydra
@@ -36,16 +37,20 @@ def command(
     *,
     user_errors: tuple[type[BaseException], ...] = (),
     rewrite_argv: Callable[[Sequence[str]], list[str]] | None = None,
+    config_dir: Path | None = None,
 ) -> Callable[[Callable[[DictConfig], Any]], Callable[[], Any]]:
     """Turn ``run(cfg)`` into the command ``main()`` composing ``conf/<config_name>.yaml``.
 
     ``user_errors``: further exception types whose message is the whole story (printed as one
     line, exit 2). ``rewrite_argv``: checks (and may rewrite) the command line before Hydra
-    parses it; a ``ConfigError`` it raises is the user's.
+    parses it; a ``ConfigError`` it raises is the user's. ``config_dir``: another folder than
+    ``CONF_DIR`` to compose from (a command whose options must not meet the training groups).
     """
 
     def wrap(run: Callable[[DictConfig], Any]) -> Callable[[], Any]:
-        @hydra.main(version_base="1.3", config_path=str(CONF_DIR), config_name=config_name)
+        @hydra.main(
+            version_base="1.3", config_path=str(config_dir or CONF_DIR), config_name=config_name
+        )
         def task(cfg: DictConfig) -> Any:
             with exit_on_user_error(*user_errors):
                 check_config(cfg, config_name)

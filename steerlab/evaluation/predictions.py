@@ -8,6 +8,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from steerlab.evaluation.text_table import text_table
 from steerlab.training.metrics import steering_metrics
 
 SUMMARY_METRICS = ("acc@5", "sd", "mae", "rmse", "acc@5_y0-5", "acc@5_y5-20", "acc@5_y20-inf")
@@ -92,20 +93,18 @@ def results_table(
     rows: dict[str, dict[str, float]], keys: tuple[str, ...] = SUMMARY_METRICS
 ) -> str:
     """A fixed-width text table: one row per model, accuracies in %, angles in degrees."""
-    name_w = max([len(n) for n in rows] + [5]) + 2
-    widths = [max(len(k), 7) + 2 for k in keys]
-    head = "model".ljust(name_w) + "".join(k.rjust(w) for k, w in zip(keys, widths, strict=True))
-    lines = [head, "-" * len(head)]
+    body = []
     for name, metrics in rows.items():
-        cells = []
-        for k, w in zip(keys, widths, strict=True):
+        cells = [name]
+        for k in keys:
             v = metrics.get(k, float("nan"))
             if v != v:  # NaN: an empty |label| bucket
-                text = "-"
+                cells.append("-")
             else:
-                text = f"{100 * v:.1f}%" if k.startswith("acc") else f"{v:.2f}"
-            cells.append(text.rjust(w))
-        lines.append(name.ljust(name_w) + "".join(cells))
+                cells.append(f"{100 * v:.1f}%" if k.startswith("acc") else f"{v:.2f}")
+        body.append(cells)
+    widths = (max([len(n) for n in rows] + [5]) + 2, *(max(len(k), 7) for k in keys))
+    lines = [text_table(["model", *keys], body, min_widths=widths, rule="-")]
     lines.append(
         "acc: % of frames with |error| < 5 deg; sd (of predictions), mae, rmse: deg; "
         "acc@5_yA-B: among frames with A <= |label| < B deg"
