@@ -48,7 +48,13 @@ def write_recording(folder: Path, frames: int) -> tuple[Path, Path]:
 def write_checkpoint(path: Path, fusion: str) -> Path:
     torch.manual_seed(0)
     crop = recommended_crop(SimConfig(width=W, height=H))
-    preprocess = {"crop": crop, "height": 66, "width": 200, "interpolation": "area"}
+    preprocess = {
+        "crop": crop,
+        "height": 66,
+        "width": 200,
+        "interpolation": "area",
+        "raw_size": [W, H],  # trained on frames of the recording's size: the crop is for them
+    }
     return save_steering_checkpoint(
         SteeringNet(fusion=fusion), {"fusion": fusion}, preprocess, path
     )

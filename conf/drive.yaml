@@ -12,7 +12,7 @@ defaults:
   - _self_
 
 task_name: drive
-ckpt: ???              # a training checkpoint (.ckpt), e.g. outputs/runs/<date>/checkpoints/last.ckpt
+ckpt: ???              # a training checkpoint (.ckpt), e.g. outputs/runs/<date>/checkpoints/best.ckpt
 output: text           # text | json (exactly one JSON object on stdout; the rest goes to stderr)
 mlflow: true           # log the drive as an MLflow run (experiment ${task_name}) in paths.mlflow_uri
 tags: {}

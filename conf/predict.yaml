@@ -12,15 +12,23 @@ defaults:
   - _self_
 
 task_name: predict
-ckpt: ???            # a training checkpoint (.ckpt), e.g. outputs/runs/<date>/checkpoints/last.ckpt
+ckpt: ???            # a training checkpoint (.ckpt), e.g. outputs/runs/<date>/checkpoints/best.ckpt
 source: ???          # a video file (.mp4, ...) or a folder of images
-calibration: null    # the camera's calibration YAML (fx, fy, cx, cy, width, height[, distortion]),
-                     # e.g. from python -m steerlab.calibrate. Required for a checkpoint fed
-                     # orientation maps (fusion other than none); distortion -> undistorted rays.
-                     # Frames must have its width x height. Without one (fusion=none only) frames
-                     # are cropped as the checkpoint says at their own size, unchecked.
-rescale: false       # true: resize frames of another size to the calibration's (cv2.INTER_AREA)
-                     # before the crop; the aspect ratio must match within 1%
+calibration: null    # the calibration YAML (fx, fy, cx, cy, width, height[, distortion]) of the
+                     # camera that recorded the source, e.g. from python -m steerlab.calibrate.
+                     # Required for a checkpoint fed orientation maps (fusion other than none);
+                     # distortion -> undistorted rays. The source's frames must have its size.
+# Sizes: the checkpoint's crop is in raw pixels of its training frames (preprocess.raw_size, e.g.
+# 320x160 for the simulator). A source (or calibration) of another size is refused, both sizes
+# named, unless crop or rescale says how to meet it. An older checkpoint without raw_size (not
+# trained on the simulator) is cropped unchecked, with a warning.
+crop: null           # the crop for THIS camera in its raw pixels, as dataset.crop:
+                     # crop={top:252,bottom:576,left:0,right:1280} (null: the checkpoint's crop).
+                     # The orientation maps follow it; the overlay outlines it
+rescale: false       # true: resize frames (and the calibration) to the training frames' size
+                     # (cv2.INTER_AREA) before the checkpoint's crop; the aspect ratio must match
+                     # within 1%. An older checkpoint without raw_size: to the calibration's size.
+                     # Excludes crop
 fps: 10              # frames per second of an image folder (timestamps = index / fps), and of a
                      # video that declares no frame rate
 max_frames: null     # stop after this many frames (null: all)

@@ -45,11 +45,15 @@ compute:
   channels_last: true    # NHWC convolutions: faster on CPU (oneDNN) and GPU, same numbers up to rounding
   threads: null          # torch intra-op threads; null = torch's default (one per core)
 
-# continue a killed or failed run: true = the newest unfinished run of this same configuration
-# under paths.outputs_dir; or PATH = its run folder (or a checkpoint in it). steerlab/runs/resume.py
+# continue a killed or failed run from its last finished epoch (checkpoints/last.ckpt): true =
+# the newest unfinished run of this same configuration under paths.outputs_dir; or PATH = its
+# run folder (or a checkpoint in it). steerlab/runs/resume.py
 resume: false
 
-# compute test metrics with the best val/acc@5 checkpoint after training
+# checkpoints (conf/callbacks/default.yaml): checkpoints/last.ckpt = the last finished epoch
+# (resume continues from it), checkpoints/best.ckpt = the best val/acc@5 epoch.
+# test: after training, validate and test the best checkpoint (best.ckpt); its predictions,
+# metrics and closed-loop drive are the run's results (MLflow tag best_checkpoint)
 test: true
 # the metric returned to sweepers (hydra optimisers maximise/minimise it)
 optimized_metric: val/acc@5

@@ -8,8 +8,9 @@ there is a fixed set, the valid choices.
 from __future__ import annotations
 
 import errno
+import re
 import sys
-from collections.abc import Iterable, Iterator
+from collections.abc import Iterable, Iterator, Mapping, Sequence
 from contextlib import contextmanager
 
 from omegaconf.errors import MissingMandatoryValue
@@ -20,7 +21,58 @@ class SteerlabError(Exception):
 
 
 class ConfigError(SteerlabError, ValueError):
-    """A configuration value is invalid."""
+    """A configuration value is invalid.
+
+    ``key``: the parameter (or parameters) the message names, written in the message as the
+    library knows it (``lstm_hidden=-1 must be >= 1``). Library code names its own parameters;
+    the code that built the object from a config node renames them to config keys with
+    ``key_scope`` (``steerlab.cli.scope.config_scope`` in the commands): the message then reads
+    ``model.net.lstm_hidden=-1 must be >= 1``.
+    """
+
+    def __init__(self, message: str, key: str | Sequence[str] | None = None) -> None:
+        super().__init__(message)
+        self.keys: tuple[str, ...] = (key,) if isinstance(key, str) else tuple(key or ())
+
+    def renamed(self, rename: Mapping[str, str]) -> ConfigError:
+        """This error with each of its keys renamed by ``rename`` (``key_scope``'s rule)."""
+        message, keys = str(self), []
+        for key in self.keys:
+            new = rename_key(key, rename)
+            # the key as a word of its own: not a part of a longer name or dotted path
+            word = rf"(?<![\w.]){re.escape(key)}(?![\w])"
+            message = re.sub(word, lambda _, new=new: new, message)
+            keys.append(new)
+        return ConfigError(message, tuple(keys))
+
+
+def rename_key(key: str, rename: Mapping[str, str]) -> str:
+    """``key`` by ``rename``: the longest entry that is ``key`` or a dotted prefix of it is
+    replaced by its value (``{"net": "model.net"}``: ``net.fc_dim`` -> ``model.net.fc_dim``);
+    the entry ``""`` (if any) prefixes every other key (``{"": "data"}``: ``seq_len`` ->
+    ``data.seq_len``). A key no entry matches stays as it is."""
+    parts = key.split(".")
+    for n in range(len(parts), 0, -1):
+        head = ".".join(parts[:n])
+        if head in rename:
+            return ".".join([rename[head], *parts[n:]]).strip(".")
+    if "" in rename and rename[""]:
+        return f"{rename['']}.{key}"
+    return key
+
+
+@contextmanager
+def key_scope(rename: str | Mapping[str, str]) -> Iterator[None]:
+    """A ``ConfigError`` with keys raised inside leaves with its keys renamed (``rename_key``):
+    a string puts every key under it (``key_scope("augment")``: ``flip_prob`` ->
+    ``augment.flip_prob``), as a class does for the parts it builds from its own parameters."""
+    mapping = {"": rename} if isinstance(rename, str) else dict(rename)
+    try:
+        yield
+    except ConfigError as exc:
+        if not exc.keys:
+            raise
+        raise exc.renamed(mapping).with_traceback(exc.__traceback__) from exc.__cause__
 
 
 class DataError(SteerlabError, ValueError):
@@ -85,7 +137,7 @@ def as_user_error(
         return exc
     if isinstance(exc, MissingMandatoryValue):
         key = getattr(exc, "full_key", None) or "an option"
-        return ConfigError(f"{key} is required: pass {key}=VALUE")
+        return ConfigError(f"{key} is required: pass {key}=VALUE", key)
     if is_write_error(exc):
         return write_error(exc)
     return None
@@ -96,7 +148,7 @@ def check_keys(option: str, keys: Iterable[str], valid: Iterable[str]) -> None:
     valid = list(valid)
     unknown = sorted(set(keys) - set(valid))
     if unknown:
-        raise ConfigError(f"{option} has unknown keys {unknown}; valid: {', '.join(valid)}")
+        raise ConfigError(f"{option} has unknown keys {unknown}; valid: {', '.join(valid)}", option)
 
 
 def check_choice(option: str, value: object, choices: Iterable[object]) -> None:
@@ -104,7 +156,7 @@ def check_choice(option: str, value: object, choices: Iterable[object]) -> None:
     choices = list(choices)
     if value not in choices:
         valid = ", ".join(str(c) for c in choices)
-        raise ConfigError(f"{option}={value!r} is not valid; choose one of: {valid}")
+        raise ConfigError(f"{option}={value!r} is not valid; choose one of: {valid}", option)
 
 
 @contextmanager

@@ -14,9 +14,9 @@ import yaml
 from helpers.chessboard import known_camera, standard_views, write_views
 from helpers.commands import run_command
 
-from steerlab.calibrate import CalibrationResult, calibrate_from_images, find_corners
 from steerlab.data.calibration import read_calibration
 from steerlab.errors import ConfigError, DataError
+from steerlab.inference.chessboard import CalibrationResult, calibrate_from_images, find_corners
 
 CAM = known_camera()  # 640x480, fx=520, fy=508, cx=331.5, cy=226, barrel distortion
 
@@ -243,8 +243,6 @@ def test_cli_bad_pattern_and_missing_option_exit_2(tmp_path, boards):
 
 @pytest.mark.parametrize("kind", ["binary", "folder"])
 def test_a_calibration_that_is_no_yaml_file_is_named(tmp_path, kind):
-    from steerlab.errors import DataError
-
     path = tmp_path / "cal.yaml"
     if kind == "binary":
         path.write_bytes(b"\xff\xd8\xff\xe0 a jpeg")

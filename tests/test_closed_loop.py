@@ -3,10 +3,17 @@ the model policy's input and state, safe checkpoint loading and the MP4 writer."
 
 from __future__ import annotations
 
+import os
+import pickle
+
+import cv2
 import numpy as np
 import pytest
 import torch
 
+from steerlab.data.cache import crop_resize_bgr, network_frame
+from steerlab.data.camera import Crop
+from steerlab.data.sequence import Sequence
 from steerlab.errors import ConfigError
 from steerlab.evaluation.closed_loop import (
     EpisodeResult,
@@ -161,10 +168,6 @@ def _tiny_net(fusion="input"):
 
 
 def test_model_policy_input_is_the_training_frame():
-    from steerlab.data.cache import network_frame
-    from steerlab.data.camera import Crop
-    from steerlab.data.sequence import Sequence
-
     world = drive_world(SimConfig(), drive_seed(0, "rural", 0), 100.0)
     crop = {"top": 56, "bottom": 128, "left": 0, "right": 320}
     pre = {"crop": crop, "height": 66, "width": 200, "jpeg_quality": 0}
@@ -181,8 +184,28 @@ def test_model_policy_input_is_the_training_frame():
         crop=Crop(**crop),
     )
     expected = network_frame(np.ascontiguousarray(img[..., ::-1]), seq, 66, 200, 3)  # INTER_AREA
-    got = policy.frame_tensor(img)[0].numpy()
+    got = policy.stream.network_input(img)[0].numpy()
     assert got.dtype == np.uint8 and np.array_equal(got, expected)
+
+
+def test_model_policy_jpeg_round_trip_is_the_training_frames():
+    """``jpeg_quality`` > 0: the frame goes through a JPEG file as the simulator's training frames
+    did (BGR, OpenCV's encoder), then the cache's crop and resize."""
+    world = drive_world(SimConfig(), drive_seed(0, "rural", 0), 100.0)
+    crop = {"top": 56, "bottom": 128}
+    policy = ModelPolicy(
+        _tiny_net(), {"crop": crop, "height": 66, "width": 200, "jpeg_quality": 80}
+    )
+    policy.reset(world)
+    img = world.observe()
+    _, buf = cv2.imencode(
+        ".jpg", np.ascontiguousarray(img[..., ::-1]), [cv2.IMWRITE_JPEG_QUALITY, 80]
+    )
+    expected = crop_resize_bgr(cv2.imdecode(buf, cv2.IMREAD_COLOR), Crop(**crop), 66, 200, 3)
+    got = policy.stream.network_input(img)[0].numpy()
+    assert np.array_equal(got, expected)
+    plain = crop_resize_bgr(np.ascontiguousarray(img[..., ::-1]), Crop(**crop), 66, 200, 3)
+    assert not np.array_equal(got, plain)  # the round trip changes pixels: the check is not vacuous
 
 
 @pytest.mark.parametrize("context", [None, 4])
@@ -196,11 +219,11 @@ def test_model_policy_matches_causal_sequence_prediction(context):
     preds = []
     for _ in range(10):
         img = world.observe()
-        images.append(policy.frame_tensor(img)[0])
+        images.append(policy.stream.network_input(img)[0])
         preds.append(policy.act(world, img))
         world.step(world.expert_steering())
     frames = torch.stack(images)
-    ref = net.predict_sequence(frames, policy._maps[0], context=context)
+    ref = net.predict_sequence(frames, policy.stream.maps[0], context=context)
     assert np.allclose(preds, ref.numpy(), atol=1e-4)
 
 
@@ -230,14 +253,10 @@ class _Payload:
         self.marker = marker
 
     def __reduce__(self):
-        import os
-
         return (os.system, (f"touch {self.marker}",))
 
 
 def test_malicious_checkpoint_is_refused_and_runs_nothing(tmp_path):
-    import pickle
-
     marker = tmp_path / "pwned"
     path = tmp_path / "evil.ckpt"
     with path.open("wb") as f:

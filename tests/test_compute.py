@@ -42,8 +42,9 @@ def test_threads_are_set_and_bad_values_named():
         assert set_threads(None) == 1  # None keeps what is set
     finally:
         torch.set_num_threads(before)
-    with pytest.raises(ConfigError, match="compute.threads=0"):
+    with pytest.raises(ConfigError, match="^threads=0") as err:  # the command: compute.threads
         set_threads(0)
+    assert err.value.keys == ("threads",)
 
 
 @pytest.mark.parametrize("fusion", ["none", "input", "conv3", "conv5"])

@@ -13,10 +13,11 @@ import torch
 from hydra import compose, initialize_config_dir
 from hydra.core.global_hydra import GlobalHydra
 
+from steerlab.cli.conf_dir import CONF_DIR
 from steerlab.data.datamodule import PADDING, ShardedEvalSampler, interleave_shards
 from steerlab.runs.contract import mlflow_metric_name
-
-CONF_DIR = Path(__file__).resolve().parents[1] / "conf"
+from steerlab.training.module import SteeringModule
+from steerlab.training.setup import build_datamodule, build_source
 
 
 class _Items(torch.utils.data.Dataset):
@@ -47,9 +48,6 @@ def _read_predictions(path: Path) -> list[tuple[str, int, float]]:
 def test_two_process_ddp_logs_one_run_with_the_single_process_metrics(tmp_path, sim_root):
     from helpers.commands import run_command
 
-    from steerlab.train import build_datamodule, build_source
-    from steerlab.training.module import SteeringModule
-
     # 2 validation and 3 test sequences: both processes evaluate some, one of them pads
     overrides = [
         "debug=smoke",
@@ -75,6 +73,8 @@ def test_two_process_ddp_logs_one_run_with_the_single_process_metrics(tmp_path, 
     assert mlrun.data.params["trainer/strategy"] == "ddp"
     assert mlrun.data.params["trainer/devices"] == "2"
     out_dir = Path(mlrun.data.tags["output_dir"])
+    # one best and one last checkpoint, whatever the number of processes
+    assert sorted(p.name for p in (out_dir / "checkpoints").iterdir()) == ["best.ckpt", "last.ckpt"]
 
     # one process evaluates the same weights on the same data
     GlobalHydra.instance().clear()

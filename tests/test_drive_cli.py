@@ -38,8 +38,9 @@ def trained(tmp_path_factory) -> tuple[Path, Path]:
     )
     assert proc.returncode == 0, proc.stderr[-3000:]
     assert "Closed loop" in proc.stdout and "expert: overall" in proc.stdout
-    ckpt = next(root.glob("outputs/runs/*/checkpoints/last.ckpt"))
-    return root, ckpt
+    (folder,) = root.glob("outputs/runs/*/checkpoints")
+    assert sorted(p.name for p in folder.iterdir()) == ["best.ckpt", "last.ckpt"]
+    return root, folder / "best.ckpt"  # the weights the run was tested and driven with
 
 
 def _store(root: Path):
@@ -94,6 +95,11 @@ def test_drive_json_report_video_and_mlflow_run(trained, tmp_path):
     assert len(drive_runs) == 1
     run = drive_runs[0]
     assert run.data.tags["command"] == "drive" and run.data.tags.get("train_run_id")
+    assert run.info.run_name == f"drive-{ckpt.parent.parent.name}"
+    assert run.info.status == "FINISHED"
+    train = client.get_run(run.data.tags["train_run_id"])
+    assert train.data.tags["best_checkpoint"] == str(ckpt)
+    assert run.data.tags["loss"] == train.data.tags["loss"]
     assert run.data.metrics["drive/overall/km"] == pytest.approx(report["overall"]["km"])
 
 

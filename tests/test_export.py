@@ -11,8 +11,9 @@ from helpers.commands import run_command
 from helpers.tiny_nets import save_tiny_checkpoint
 
 from steerlab.errors import ConfigError
-from steerlab.evaluation.closed_loop import ModelPolicy, drive_seed, drive_world
-from steerlab.export import _runners, export_checkpoint, max_errors
+from steerlab.evaluation.closed_loop import drive_seed, drive_world
+from steerlab.inference.export import export_checkpoint, max_errors, runners
+from steerlab.inference.streaming import FramePrep, StreamingStep
 from steerlab.sim import SimConfig
 
 pytest.importorskip("onnxruntime")
@@ -33,16 +34,17 @@ def exported(request, tmp_path_factory):
 
 
 def simulator_frames(net, n=50):
-    """``n`` consecutive camera frames of an expert drive, prepared as for the network."""
+    """``n`` consecutive camera frames of an expert drive and the camera's maps, prepared by the
+    streaming step (the exported models' inputs)."""
     world = drive_world(SimConfig(), drive_seed(0, "rural", 3), 200.0)
-    policy = ModelPolicy(net, PRE)
-    policy.reset(world)
+    stream = StreamingStep(net, FramePrep.from_preprocess(PRE, net))
+    stream.set_camera(world.rig.intrinsics)
     frames = []
     for _ in range(n):
         img = world.observe()
-        frames.append(policy.frame_tensor(img)[0])
+        frames.append(stream.network_input(img)[0])
         world.step(world.expert_steering())
-    maps = policy._maps
+    maps = stream.maps
     return torch.stack(frames).contiguous(), (maps.contiguous() if maps is not None else None)
 
 
@@ -76,7 +78,7 @@ def test_exported_models_match_pytorch_on_simulator_frames(exported, fmt):
 
 def test_onnx_batch_and_clip_length_are_dynamic(exported):
     net, out, _ = exported
-    step, clip = _runners(
+    step, clip = runners(
         "onnx", {"step": out / "steering_step.onnx", "clip": out / "steering_clip.onnx"}, net
     )
     g = torch.Generator().manual_seed(5)

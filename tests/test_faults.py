@@ -13,6 +13,7 @@ import pytest
 from conftest import make_folder_dataset
 from helpers.commands import run_command
 
+from steerlab.cli.conf_dir import CONF_DIR
 from steerlab.errors import OutputWriteError, exit_on_user_error, write_error
 
 MB = 1 << 20
@@ -168,11 +169,10 @@ def test_two_runs_started_in_the_same_second_get_their_own_folders(tmp_path):
 
     from steerlab.runs.folders import CheckRunFolder
 
-    conf = Path(__file__).resolve().parents[1] / "conf"
     folders = []
     for _ in range(3):  # the same ${now:...} second: the same configured folder each time
         GlobalHydra.instance().clear()
-        with initialize_config_dir(str(conf), version_base="1.3"):
+        with initialize_config_dir(str(CONF_DIR), version_base="1.3"):
             cfg = compose(
                 "train",
                 overrides=[f"paths.root_dir={tmp_path}", "hydra.run.dir=${paths.outputs_dir}/r"],

@@ -14,17 +14,17 @@ from conftest import make_folder_dataset
 from helpers.commands import run_command
 
 from steerlab.data.camera import Crop
-from steerlab.data.readers.folder import read_folder_dataset
-from steerlab.data.sources import FolderSource
-from steerlab.data.validate import check_images
-from steerlab.errors import ConfigError
-from steerlab.inspect import (
+from steerlab.data.inspection import (
     format_json,
     format_text,
     inspect_source,
     summarise,
     write_histogram,
 )
+from steerlab.data.readers.folder import read_folder_dataset
+from steerlab.data.sources import FolderSource
+from steerlab.data.validate import check_images
+from steerlab.errors import ConfigError
 
 LENGTHS = {"train": [30, 25], "val": [20], "test": [18]}
 ROOT = Path(__file__).resolve().parents[1]
@@ -175,7 +175,7 @@ def test_no_sequences_and_bad_sizes(tmp_path):
         f"{tmp_path / 'nowhere'}: dataset root does not exist or is not a folder"
     ]
     assert "no sequences" in format_text(s)
-    with pytest.raises(ConfigError, match="data.width=0"):
+    with pytest.raises(ConfigError, match="^width=0 is not valid"):
         summarise(read_folder_dataset(tmp_path / "nowhere"), height=66, width=0)
 
 
@@ -259,7 +259,8 @@ def test_cli_unknown_dataset_and_bad_option_are_one_line_errors(tmp_path):
 
 
 def test_known_dataset_names_come_from_the_config_folder():
-    from steerlab.inspect import CONF_DIR, check_group_overrides
+    from steerlab.cli.conf_dir import CONF_DIR
+    from steerlab.inspect import check_group_overrides
 
     for name in (p.stem for p in (CONF_DIR / "dataset").glob("*.yaml")):
         check_group_overrides([f"dataset={name}"])

@@ -3,6 +3,7 @@
 import pytest
 import torch
 
+from steerlab.errors import ConfigError
 from steerlab.training.module import SteeringModule, lr_factor
 
 
@@ -34,3 +35,13 @@ def test_module_rebuilds_from_its_hyperparameters():
     again.eval()
     assert torch.equal(module.net(x, maps), again.net(x, maps))
     assert again.loss_fn.unit == "rad"
+
+
+@pytest.mark.parametrize("lr", [0, 0.0, -1e-3, float("nan"), "fast", None])
+def test_a_learning_rate_that_is_not_positive_is_refused_by_name(lr):
+    # the module's own parameter (the training command says model.optimizer.lr)
+    with pytest.raises(ConfigError, match=r"^optimizer.lr=.* must be a number > 0") as err:
+        SteeringModule(net={"lstm_hidden": 8, "fc_dim": 16}, optimizer={"lr": lr})
+    assert err.value.keys == ("optimizer.lr",)
+    module = SteeringModule(net={"lstm_hidden": 8, "fc_dim": 16}, optimizer={"lr": "2e-4"})
+    assert module.optimizer_cfg["lr"] == 2e-4

@@ -66,13 +66,14 @@ def test_gradients_flow_and_losses_are_means():
 
 
 def test_build_loss_errors_name_the_option():
-    with pytest.raises(
-        ConfigError, match="loss.name='huber'.*mae, mse, steeringloss, steeringloss2"
-    ):
+    # the library names its own parameters (the error's keys); a command places them
+    # (``loss.name``: tests/test_train_integration.py)
+    with pytest.raises(ConfigError, match="^name='huber'.*mae, mse, steeringloss, steeringloss2"):
         build_loss("huber")
     with pytest.raises(ConfigError, match="no option delta; its options: alpha, gamma, beta, unit"):
         build_loss("steeringloss2", delta=1)
-    with pytest.raises(ConfigError, match="loss.unit='radian'.*rad, deg"):
+    with pytest.raises(ConfigError, match="^unit='radian'.*rad, deg") as err:
         build_loss("mae", unit="radian")
+    assert err.value.keys == ("unit",)
     with pytest.raises(ConfigError, match="beta"):
         SteeringLoss2(beta=0)

@@ -6,6 +6,13 @@ import numpy as np
 import pytest
 import torch
 
+from steerlab.evaluation.driving import drive_metrics
+from steerlab.runs.contract import (
+    DriveMetric,
+    drive_metric_name,
+    mlflow_metric_name,
+    parse_drive_metric_name,
+)
 from steerlab.training.metrics import (
     BucketAccuracy,
     PredictionStd,
@@ -59,3 +66,27 @@ def test_collection_values_and_batch_split_invariance():
     assert a["acc@5_y5-20"].item() == pytest.approx(0.0)  # |y| = 9, error 6
     assert a["acc@5_y20-inf"].item() == pytest.approx(0.0)  # |y| = 30, error 20
     assert a["sd"].item() == pytest.approx(np.std([0, 3, 10, -2]), rel=1e-5)
+
+
+# ------------------------------------------------------------------ closed-loop metric names
+def test_drive_metric_names_round_trip_through_the_report():
+    block = {"km": 0.2, "autonomy": 0.9, "whiteness_deg_s": float("nan")}
+    report = {
+        "scenarios": {"rural": block, "obstacles": block},
+        "overall": block,
+        "baselines": {"expert": block, "zero": block},
+        "baseline_scenarios": {"expert": {"rural": block}, "zero": {"obstacles": block}},
+    }
+    names = drive_metrics(report)
+    assert "drive/rural/autonomy" in names and "drive/overall/km" in names
+    assert "drive/expert/overall/autonomy" in names and "drive/zero/obstacles/km" in names
+    assert not any(n.endswith("whiteness_deg_s") for n in names)  # NaN: left out
+    assert len(names) == 2 * 7
+    for name in names:
+        parsed = parse_drive_metric_name(name)
+        assert drive_metric_name(parsed.metric, parsed.scenario, parsed.policy) == name
+        assert mlflow_metric_name(name) == name  # stored in MLflow under the same name
+    assert parse_drive_metric_name("drive/zero/rural/km") == DriveMetric("zero", "rural", "km")
+    assert parse_drive_metric_name("drive/highway/autonomy") == ("model", "highway", "autonomy")
+    for other in ("val/acc@5", "drive/km", "drive//km", "drive/model/rural/km", "baseline/x/y"):
+        assert parse_drive_metric_name(other) is None

@@ -69,7 +69,7 @@ def test_released_variant_has_batch_norm_and_no_fc():
 def test_bad_options_name_the_choices():
     with pytest.raises(ConfigError, match="fusion='conv6'.*none, input, conv1"):
         PilotNetEncoder(fusion="conv6")
-    with pytest.raises(ConfigError, match="model.activation='gelu'.*relu, elu"):
+    with pytest.raises(ConfigError, match="^activation='gelu'.*relu, elu"):
         PilotNetEncoder(activation="gelu")
 
 
@@ -144,7 +144,7 @@ def test_feature_norm_option():
     net = SteeringNet(feature_norm="layer", lstm_hidden=8).eval()
     feats = net.encode(frames(4, 3, 66, 200))
     assert feats.mean(-1).abs().max() < 1e-4  # LayerNorm: each frame's features centred
-    with pytest.raises(ConfigError, match="model.feature_norm='batch'.*none, layer"):
+    with pytest.raises(ConfigError, match="^feature_norm='batch'.*none, layer"):
         SteeringNet(feature_norm="batch")
 
 

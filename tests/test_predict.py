@@ -1,37 +1,44 @@
 """``steerlab.predict``: the streaming model over a 1280x720 video or an image folder gives what
 ``net.step`` gives on the same decoded frames with the state carried (1e-4 deg); frame order and
 timestamps; the calibration's size (refused, or rescaled when asked), distortion in the maps;
-the CSV, overlay MP4 and plot; the errors a user can make; the command line."""
+a checkpoint of 320x160 training frames on a 1280x720 video (refused, ``crop=`` for the new
+camera, ``rescale=true``); the CSV, overlay MP4 and plot; the errors a user can make; the
+command line."""
 
 import csv
+import logging
 
 import cv2
 import numpy as np
 import pytest
 import torch
 from helpers.commands import run_command
-from helpers.tiny_nets import save_tiny_checkpoint
+from helpers.tiny_nets import save_tiny_checkpoint, sim_trained_preprocess
 
 from steerlab.data.cache import crop_resize_bgr
 from steerlab.data.calibration import read_calibration, write_calibration
-from steerlab.data.camera import Crop, network_orientation_maps, normalise_orientation_maps
+from steerlab.data.camera import (
+    Crop,
+    network_orientation_maps,
+    normalise_orientation_maps,
+    orientation_maps,
+)
 from steerlab.errors import ConfigError, DataError
 from steerlab.evaluation.closed_loop import drive_seed, drive_world
 from steerlab.evaluation.video import mp4_frame_count
-from steerlab.predict import (
-    CSV_HEADER,
-    Predictor,
-    image_files,
-    iter_video,
-    open_source,
-    predict_to_folder,
-)
+from steerlab.inference.frames import image_files, iter_video, open_source
+from steerlab.inference.framing import parse_crop
+from steerlab.inference.predictor import CSV_HEADER, Predictor, predict_to_folder
 from steerlab.sim import SimConfig, recommended_crop
 
 W, H = 1280, 720
 N_FRAMES = 24
 CROP = recommended_crop(SimConfig(width=W, height=H))
-PRE = {"crop": CROP, "height": 66, "width": 200, "interpolation": "area"}
+PRE = {"crop": CROP, "height": 66, "width": 200, "interpolation": "area", "raw_size": [W, H]}
+#: a checkpoint written before preprocess recorded raw_size, of a real data set
+OLD_PRE = {key: value for key, value in PRE.items() if key != "raw_size"}
+#: the main job's checkpoint: simulator frames of 320x160, crop rows 56:128, cols 0:320
+SIM320 = sim_trained_preprocess(320, 160)
 TOL_DEG = 1e-4
 
 
@@ -57,6 +64,11 @@ def recording(tmp_path_factory):
     writer.release()
     write_calibration(root / "cal.yaml", world.rig.intrinsics)
     nets = {f: save_checkpoint(root / f"{f}.ckpt", f) for f in ("none", "conv3")}
+    # more checkpoints in a sub-folder: the command-line test lists the files beside the source
+    (root / "more").mkdir()
+    for f in ("none", "conv3"):
+        save_tiny_checkpoint(root / "more" / f"sim320_{f}.ckpt", f, SIM320)
+    save_tiny_checkpoint(root / "more" / "old_none.ckpt", "none", OLD_PRE)
     return {"root": root, "frames": frames, "nets": nets, "intrinsics": world.rig.intrinsics}
 
 
@@ -73,9 +85,9 @@ def decoded_video(path):
     return out
 
 
-def manual_steps(net, bgr_frames, intrinsics, distortion=None):
+def manual_steps(net, bgr_frames, intrinsics, distortion=None, crop=CROP):
     """``net.step`` over frames cropped/resized like the frame cache, the state carried."""
-    crop = Crop(**CROP)
+    crop = Crop(**crop)
     maps = None
     if net.uses_orientations:
         rad = network_orientation_maps(intrinsics, crop, 66, 200, distortion)
@@ -197,7 +209,7 @@ def test_user_errors_are_named(recording, tmp_path):
     with pytest.raises(ConfigError, match="calibration is required: this checkpoint"):
         Predictor.from_checkpoint(root / "conv3.ckpt", None)
     with pytest.raises(ConfigError, match="rescale=true needs calibration"):
-        Predictor.from_checkpoint(root / "none.ckpt", None, rescale=True)
+        Predictor.from_checkpoint(root / "more" / "old_none.ckpt", None, rescale=True)
     assert Predictor.from_checkpoint(root / "none.ckpt", None).maps is None  # RGB: allowed
     with pytest.raises(ConfigError, match="source=.*missing.mp4: no such file or folder"):
         open_source(tmp_path / "missing.mp4")
@@ -270,3 +282,144 @@ def test_predict_command_line_user_errors(recording, tmp_path):
         assert len(lines) == 1 and lines[0].startswith("steerlab: error: "), run.stderr
         assert message in lines[0]
         assert "Traceback" not in run.stderr
+
+
+# ------------------------------------------------ a checkpoint of 320x160 frames, another camera
+def hand_cropped_steps(net, bgr_frames, intrinsics, top, bottom, left, right):
+    """``net.step`` over frames sliced by hand ``[top:bottom, left:right]`` and resized to 200x66
+    (INTER_AREA), with the maps of the sliced camera: independent of ``Crop``."""
+    maps = None
+    if net.uses_orientations:
+        cam = intrinsics.crop(top, left, bottom - top, right - left).resize(200, 66)
+        maps = torch.from_numpy(normalise_orientation_maps(orientation_maps(cam)))[None]
+    state, out = None, []
+    with torch.no_grad():
+        for bgr in bgr_frames:
+            small = cv2.resize(bgr[top:bottom, left:right], (200, 66), interpolation=cv2.INTER_AREA)
+            x = torch.from_numpy(np.ascontiguousarray(small[..., ::-1].transpose(2, 0, 1)))[None]
+            pred, state = net.step(x, maps, state)
+            out.append(float(pred[0]))
+    return np.array(out)
+
+
+def test_a_320x160_checkpoint_refuses_a_1280x720_source_naming_both_sizes(recording):
+    root, more = recording["root"], recording["root"] / "more"
+    plain = Predictor.from_checkpoint(more / "sim320_none.ckpt", None)
+    with pytest.raises(ConfigError) as err:
+        list(plain.run(open_source(root / "drive.mp4"), source="drive.mp4"))
+    msg = str(err.value)
+    assert msg.startswith("source=drive.mp4 is 1280x720 but the checkpoint's crop (rows 56:128,")
+    assert "is for 320x160 frames" in msg and "crop={top:" in msg and "rescale=true" in msg
+    assert "\n" not in msg
+    # a fused network: the calibration (the source's camera) already says 1280x720
+    with pytest.raises(ConfigError, match=r"cal.yaml is for 1280x720 frames but .* 320x160 frames"):
+        Predictor.from_checkpoint(more / "sim320_conv3.ckpt", root / "cal.yaml")
+    # an older simulator checkpoint without raw_size: the size of its simulator config
+    old_sim = {key: value for key, value in SIM320.items() if key != "raw_size"}
+    save_tiny_checkpoint(more / "old_sim.ckpt", "none", old_sim)
+    refused = Predictor.from_checkpoint(more / "old_sim.ckpt", None)
+    with pytest.raises(ConfigError, match="is 1280x720 but .* is for 320x160 frames"):
+        refused(recording["frames"][0])
+
+
+def test_unknown_raw_size_of_an_older_checkpoint_is_unchecked_with_a_warning(recording, caplog):
+    with caplog.at_level(logging.WARNING, logger="steerlab.predict"):
+        predictor = Predictor.from_checkpoint(recording["root"] / "more" / "old_none.ckpt")
+    assert "does not record the raw frame size" in caplog.text and "unchecked" in caplog.text
+    assert np.isfinite(predictor(recording["frames"][0]))  # the crop applied as it is
+
+
+@pytest.mark.parametrize("crop", [CROP, {"top": 300, "bottom": 620, "left": 160, "right": 1120}])
+def test_crop_option_gives_the_new_cameras_crop_and_its_maps(recording, crop, tmp_path):
+    root = recording["root"]
+    net = save_tiny_checkpoint(tmp_path / "c.ckpt", "conv3", SIM320)
+    predictor = Predictor.from_checkpoint(tmp_path / "c.ckpt", root / "cal.yaml", crop=Crop(**crop))
+    got = np.array([p.steering_deg for p in predictor.run(open_source(root / "drive.mp4"))])
+    box = (crop["top"], crop["bottom"], crop["left"], crop["right"])
+    assert predictor.crop_box == box  # what the overlay outlines
+    bgr = decoded_video(root / "drive.mp4")
+    ref = hand_cropped_steps(net, bgr, recording["intrinsics"], *box)
+    assert np.abs(got - ref).max() < TOL_DEG
+    assert ref.std() > 0.01
+    want = network_orientation_maps(recording["intrinsics"], Crop(**crop), 66, 200)
+    np.testing.assert_allclose(predictor.maps_rad, want, atol=1e-7)
+    # the maps follow the crop: the training crop's maps on this camera are others
+    trained = network_orientation_maps(recording["intrinsics"], Crop(**SIM320["crop"]), 66, 200)
+    assert np.abs(predictor.maps_rad - trained).max() > 1e-2
+
+
+def test_rescale_to_the_training_size_of_the_same_aspect_ratio(recording, tmp_path):
+    net = save_tiny_checkpoint(tmp_path / "c.ckpt", "conv3", SIM320)
+    world = drive_world(SimConfig(width=640, height=320), drive_seed(0, "rural", 4), 100.0)
+    frames = []
+    for _ in range(8):
+        frames.append(world.observe())
+        world.step(world.expert_steering())
+    cam = world.rig.intrinsics
+    write_calibration(tmp_path / "cam640.yaml", cam)
+    predictor = Predictor.from_checkpoint(
+        tmp_path / "c.ckpt", tmp_path / "cam640.yaml", rescale=True
+    )
+    got = [p for p in predictor.run([(i, i / 10, f) for i, f in enumerate(frames)])]
+    assert got[0].image.shape == (160, 320, 3) and predictor.crop_box == (56, 128, 0, 320)
+    small = [cv2.resize(f, (320, 160), interpolation=cv2.INTER_AREA)[..., ::-1] for f in frames]
+    ref = manual_steps(net, small, cam.resize(320, 160), crop=SIM320["crop"])
+    assert np.abs(np.array([p.steering_deg for p in got]) - ref).max() < TOL_DEG
+    # 16:9 is not 2:1: refused, for the calibration and for the frames of an RGB network
+    with pytest.raises(ConfigError, match=r"1280x720 \(aspect 1.778\) but .* 320x160 \(aspect"):
+        Predictor.from_checkpoint(tmp_path / "c.ckpt", recording["root"] / "cal.yaml", rescale=True)
+    plain = Predictor.from_checkpoint(recording["root"] / "more" / "sim320_none.ckpt", rescale=True)
+    with pytest.raises(ConfigError, match=r"source=hd is 1280x720 \(aspect 1.778\) but the chec"):
+        list(plain.run([(0, 0.0, recording["frames"][0])], source="hd"))
+    with pytest.raises(ConfigError, match="crop= and rescale=true exclude each other"):
+        Predictor.from_checkpoint(
+            tmp_path / "c.ckpt", tmp_path / "cam640.yaml", rescale=True, crop=Crop(**CROP)
+        )
+
+
+def test_crop_option_values_are_checked(recording):
+    assert parse_crop(None) is None
+    assert parse_crop({"top": 10, "bottom": None}) == Crop(top=10)
+    with pytest.raises(ConfigError, match="crop: unknown key 'rows'"):
+        parse_crop({"rows": 3})
+    with pytest.raises(ConfigError, match="crop.top='a' is not valid"):
+        parse_crop({"top": "a"})
+    with pytest.raises(ConfigError, match="crop=56 is not valid"):
+        parse_crop(56)
+    with pytest.raises(ConfigError, match="crop: the crop does not fit calibration="):
+        Predictor.from_checkpoint(
+            recording["root"] / "conv3.ckpt",
+            recording["root"] / "cal.yaml",
+            crop=Crop(top=800),
+        )
+
+
+@pytest.mark.slow
+def test_command_line_refuses_another_size_and_runs_with_crop(recording, tmp_path):
+    root, more = recording["root"], recording["root"] / "more"
+    refused = run_command(
+        "predict", tmp_path, f"ckpt={more / 'sim320_none.ckpt'}", f"source={root / 'drive.mp4'}"
+    )
+    assert refused.returncode == 2, refused.stderr[-2000:]
+    lines = [x for x in refused.stderr.splitlines() if x.strip()]
+    assert len(lines) == 1 and lines[0].startswith("steerlab: error: source="), refused.stderr
+    assert "is 1280x720 but" in lines[0] and "320x160 frames" in lines[0]
+    top, bottom, left, right = 300, 620, 160, 1120
+    run = run_command(
+        "predict",
+        tmp_path,
+        f"ckpt={more / 'sim320_conv3.ckpt'}",
+        f"source={root / 'drive.mp4'}",
+        f"calibration={root / 'cal.yaml'}",
+        f"crop={{top:{top},bottom:{bottom},left:{left},right:{right}}}",
+        "max_frames=5",
+        "overlay=false",
+        timeout=300,
+    )
+    assert run.returncode == 0, run.stderr[-2000:]
+    (csv_file,) = (tmp_path / "outputs" / "predict").glob("*/predictions.csv")
+    _, rows = read_csv(csv_file)
+    bgr = decoded_video(root / "drive.mp4")[:5]
+    net = save_tiny_checkpoint(tmp_path / "same.ckpt", "conv3", SIM320)  # the same seeded net
+    ref = hand_cropped_steps(net, bgr, recording["intrinsics"], top, bottom, left, right)
+    assert np.abs(rows[:, 2] - ref).max() < 1e-5  # the CSV keeps 6 decimals

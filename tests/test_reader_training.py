@@ -17,7 +17,7 @@ from helpers.layouts import (
 )
 from test_train_integration import compose_cfg
 
-from steerlab.train import train
+from steerlab.training.run import train
 
 
 def livi(root: Path) -> list[str]:

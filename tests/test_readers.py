@@ -78,9 +78,9 @@ def test_livi_hfov_and_calibration_overrides(livi, tmp_path):
     seq = read_livi(root, calibration=cal).splits["val"][0]
     assert (seq.intrinsics.fx, seq.intrinsics.cy) == (150.0, 34.0)
     assert seq.distortion is not None and seq.distortion[0] == pytest.approx(0.1)
-    with pytest.raises(ConfigError, match="dataset.calibration"):
+    with pytest.raises(ConfigError, match="^calibration: .*missing.yaml"):
         read_livi(root, calibration=tmp_path / "missing.yaml")
-    with pytest.raises(ConfigError, match="dataset.images='dvr_640x480'.*dvr_66x200"):
+    with pytest.raises(ConfigError, match="^images='dvr_640x480'.*dvr_66x200"):
         read_livi(root, images="dvr_640x480")
 
 
@@ -207,7 +207,7 @@ def test_udacity_side_cameras_get_their_offset(udacity):
     np.testing.assert_allclose(seqs["HMB_2/left"].steering_deg, want + 3.0, atol=1e-4)
     np.testing.assert_allclose(seqs["HMB_2/right"].steering_deg, want - 3.0, atol=1e-4)
     assert seqs["HMB_2/left"].image_paths[0].parent.name == "left"
-    with pytest.raises(ConfigError, match="dataset.cameras.*center, left, right"):
+    with pytest.raises(ConfigError, match="^cameras has .*center, left, right"):
         read_udacity(root, cameras=["front"])
 
 

@@ -1,4 +1,5 @@
-"""``steerlab.report`` on MLflow stores filled directly (``report_store.fill_store``): no training.
+"""``steerlab.report`` (the command) and ``steerlab.reporting`` (the library) on MLflow stores
+filled directly (``report_store.fill_store``): no training.
 
 The metrics are chosen so the table's arithmetic can be checked by hand: for row ``i`` (0 = MAE,
 1 = MSE, ...) and seed ``s``, test acc@5 = 60 + 5 i + 2 s (+1 on livi, +2 on pandora) % and
@@ -15,14 +16,24 @@ from pathlib import Path
 
 import pandas as pd
 import pytest
+import yaml
 from helpers.commands import run_command
 from helpers.report_store import fill_store, new_store
 from hydra import compose, initialize_config_dir
 from mlflow import MlflowClient
 from PIL import Image
 
-from steerlab import report as R
 from steerlab.errors import ConfigError, DataError
+from steerlab.report import REPORT_CONF_DIR, check_command_line, dataset_names
+from steerlab.report import main as report_command
+from steerlab.reporting.grid import expected_grid
+from steerlab.reporting.html import external_references
+from steerlab.reporting.make import Report, make_report
+from steerlab.reporting.runs import load_runs
+from steerlab.reporting.selection import Problem, run_status
+from steerlab.reporting.summary import log_summary_run
+from steerlab.reporting.tables import extended_table, paper_table
+from steerlab.runs.contract import mlflow_metric_name
 
 LOSSES = ["mae", "mse", "steeringloss", "steeringloss2"]
 TABLE1 = {"loss": LOSSES, "seed": [0, 1, 2]}
@@ -102,43 +113,43 @@ def incomplete_store(tmp_path_factory) -> str:
 
 
 @pytest.fixture(scope="module")
-def made(store, tmp_path_factory) -> R.Report:
-    return R.make_report("table1", store, tmp_path_factory.mktemp("out") / "table1")
+def made(store, tmp_path_factory) -> Report:
+    return make_report("table1", store, tmp_path_factory.mktemp("out") / "table1")
 
 
 # --------------------------------------------------------------------------- grid
 def test_expected_grid_comes_from_the_experiment_configs():
-    g = R.expected_grid("table1")
+    g = expected_grid("table1")
     assert (g["row_key"], g["rows"], g["seeds"]) == ("loss", LOSSES, [0, 1, 2])
     assert g["fixed"] == {"fusion": "none"} and g["mlflow_experiment"] == "table1"
     assert [g["labels"][r] for r in LOSSES] == ["MAE", "MSE", "SteeringLoss", "SteeringLoss2"]
-    g2 = R.expected_grid("table2")
+    g2 = expected_grid("table2")
     assert g2["rows"] == ["none", "input"] and g2["fixed"] == {"loss": "steeringloss2"}
     assert [g2["labels"][r] for r in g2["rows"]] == ["RGB", "RGB + orientations"]
-    g3 = R.expected_grid("table3")
+    g3 = expected_grid("table3")
     assert g3["rows"] == ["input", "conv1", "conv2", "conv3", "conv4", "conv5"]
     with pytest.raises(ConfigError, match="table9.*table1, table2, table3"):
-        R.expected_grid("table9")
+        expected_grid("table9")
 
 
 def test_metric_names_are_steerlabs_mlflow_names():
-    assert R.mlflow_metric_name("test/acc@5_y20-inf") == "test/acc_at_5_y20-inf"
-    assert R.mlflow_metric_name("val/acc@1") == "val/acc_at_1"
+    assert mlflow_metric_name("test/acc@5_y20-inf") == "test/acc_at_5_y20-inf"
+    assert mlflow_metric_name("val/acc@1") == "val/acc_at_1"
 
 
 # --------------------------------------------------------------------------- tables
 def test_load_runs_one_row_per_training_run(store):
-    runs = R.load_runs(store, "table1")
+    runs = load_runs(store, "table1")
     assert len(runs) == 36 and set(runs["status"]) == {"FINISHED"}
     assert runs["seed"].tolist()[:3] == [0, 1, 2]  # oldest first, seeds as ints
     assert {"dataset", "loss", "fusion", "budget", "test/acc_at_5", "test/sd"} <= set(runs)
-    assert R.load_runs(store, "table1", budget="smoke").empty
+    assert load_runs(store, "table1", budget="smoke").empty
     with pytest.raises(DataError, match="no MLflow experiment 'table3'"):
-        R.load_runs(store, "table3")
+        load_runs(store, "table3")
 
 
 def test_paper_table_rows_cells_and_published_values(store):
-    t = R.paper_table("table1", R.load_runs(store, "table1"))
+    t = paper_table("table1", load_runs(store, "table1"))
     assert [r.id for r in t.rows] == [f"paper-{x}" for x in LOSSES] + ["paper-baseline"]
     assert [r.labels[0] for r in t.rows][:4] == ["MAE", "MSE", "SteeringLoss", "SteeringLoss2"]
     assert [c.key for c in t.columns][:2] == ["livi:acc@5", "livi:sd"]  # paper data sets first
@@ -160,11 +171,11 @@ def test_paper_table_rows_cells_and_published_values(store):
     assert frame.loc[0, "sim acc@5 paper"] == "-" and frame.loc[0, "sim SD paper"] == "-"
     base = t.row("baseline").cells
     assert base["sim:acc@5"].text == "67.7 ± 0.0 (n=12)" and base["sim:sd"].mean == 0.0
-    assert t.complete and not [p for p in t.problems if p.kind in R.Problem.INCOMPLETE]
+    assert t.complete and not [p for p in t.problems if p.kind in Problem.INCOMPLETE]
 
 
 def test_extended_table_all_accuracies_errors_and_buckets(store):
-    t = R.extended_table("table1", R.load_runs(store, "table1"), datasets=["sim"])
+    t = extended_table("table1", load_runs(store, "table1"), datasets=["sim"])
     assert [r.id for r in t.rows] == [f"extended-sim-{x}" for x in LOSSES] + [
         "extended-sim-baseline"
     ]
@@ -177,8 +188,8 @@ def test_extended_table_all_accuracies_errors_and_buckets(store):
 
 
 def test_incomplete_cells_are_flagged_not_averaged(incomplete_store):
-    runs = R.load_runs(incomplete_store, "table1")
-    t = R.paper_table("table1", runs)
+    runs = load_runs(incomplete_store, "table1")
+    t = paper_table("table1", runs)
     assert [c.dataset for c in t.columns] == ["sim", "sim"]
     cells = {r.key: r.cells["sim:acc@5"] for r in t.rows}
     assert cells["mae"].text == "2/3 seeds" and cells["mae"].status == "incomplete"  # RUNNING
@@ -193,13 +204,13 @@ def test_incomplete_cells_are_flagged_not_averaged(incomplete_store):
     assert ("missing", "sim-steeringloss2-none-s0") in kinds
     assert ("outside-grid", "sim-mae-conv3-s0") in kinds  # listed, never counted
 
-    partial = R.paper_table("table1", runs, partial=True)
+    partial = paper_table("table1", runs, partial=True)
     sl = partial.row("steeringloss").cells["sim:acc@5"]
     # seeds 0 and 2 only: 70 and 74 % (the failed seed's 99 % is not in it)
     assert sl.text == "72.0 ± 2.8 (n=2) [2/3 seeds]" and sl.status == "partial"
     assert partial.row("steeringloss2").cells["sim:acc@5"].text == "missing"
 
-    status = R.run_status("table1", runs)
+    status = run_status("table1", runs)
     assert len(status) == 12
     assert status["status"].value_counts().to_dict() == {
         "finished": 6,
@@ -221,7 +232,7 @@ def test_table3_rows_are_fusion_points_with_their_published_values(tmp_path):
         predictions=False,
         artifact_root=tmp_path / "a",
     )
-    t = R.paper_table("table3", R.load_runs(uri, "table3"))
+    t = paper_table("table3", load_runs(uri, "table3"))
     assert [r.labels[0] for r in t.rows] == [*fusions, "all-zeros baseline"]
     conv3 = t.row("conv3").cells
     assert conv3["pandora:acc@5"].text == "79.0 ± 2.0 (n=3)"  # 60 + 5*3 + 2 + 2
@@ -242,13 +253,13 @@ def test_several_budgets_must_be_chosen(tmp_path):
         predictions=False,
         start_ms=1_800_000_000_000,
     )
-    runs = R.load_runs(uri, "table1")
+    runs = load_runs(uri, "table1")
     with pytest.raises(ConfigError, match=r"smoke \(4 runs\), standard \(4 runs\); choose one"):
-        R.paper_table("table1", runs)
-    t = R.paper_table("table1", runs, budget="smoke")
+        paper_table("table1", runs)
+    t = paper_table("table1", runs, budget="smoke")
     assert t.row("mae").cells["sim:acc@5"].text == "1/3 seeds"  # only seed 0 in this store
     with pytest.raises(DataError, match="budget='paper'"):
-        R.paper_table("table1", runs, budget="paper")
+        paper_table("table1", runs, budget="paper")
 
 
 def test_a_rerun_replaces_its_failed_run(tmp_path):
@@ -271,7 +282,7 @@ def test_a_rerun_replaces_its_failed_run(tmp_path):
         predictions=False,
         start_ms=1_800_000_000_000,
     )
-    t = R.paper_table("table1", R.load_runs(uri, "table1"))
+    t = paper_table("table1", load_runs(uri, "table1"))
     assert t.row("mae").cells["sim:acc@5"].text == "62.0 ± 2.0 (n=3)"
     assert [p.kind for p in t.problems] == ["duplicate"]
 
@@ -316,7 +327,7 @@ def test_report_writes_tables_figures_and_one_offline_page(made):
         assert re.search(rf'<img id="{img}" [^>]*src="data:image/png;base64,', page)
     assert page.count("<img ") == 4
     # self-contained: no reference outside the page
-    assert R.external_references(page) == []
+    assert external_references(page) == []
     assert "http" not in page and "<script" not in page and "<link" not in page
     assert re.findall(r'src="([^"]{0,5})', page) == ["data:"] * 4
     assert '<tr id="paper-mae" class="run-row complete"' in page
@@ -333,7 +344,7 @@ def test_runs_without_predictions_get_no_figures(tmp_path):
         predictions=False,
         artifact_root=tmp_path / "a",
     )
-    report = R.make_report("table1", uri, tmp_path / "out", summary_run=False)
+    report = make_report("table1", uri, tmp_path / "out", summary_run=False)
     assert report.figures == {} and report.summary_run_id is None
     assert ("no-predictions", "sim-mae-none-s0") in {(p.kind, p.what) for p in report.problems}
     assert "<img" not in (tmp_path / "out" / "report.html").read_text()
@@ -352,11 +363,11 @@ def test_summary_run_holds_the_outputs_and_is_replaced(made, store, tmp_path):
     table = json.loads(Path(path).read_text())
     assert table["columns"][0] == "loss" and table["data"][0][0] == "MAE"
     assert "62.0 ± 2.0 (n=3)" in table["data"][0]
-    assert len(R.load_runs(store, "table1")) == 36  # not a training run
+    assert len(load_runs(store, "table1")) == 36  # not a training run
 
     # the next report of the same selection replaces it
     files = [made.out / "paper_table.md"]
-    again = R.log_summary_run(store, "table1", files, made.paper, "budget=standard;datasets=all")
+    again = log_summary_run(store, "table1", files, made.paper, "budget=standard;datasets=all")
     exp = client.get_experiment_by_name("table1")
     summaries = [
         r.info.run_id
@@ -368,14 +379,14 @@ def test_summary_run_holds_the_outputs_and_is_replaced(made, store, tmp_path):
 
 
 def test_incomplete_report_says_so(incomplete_store, tmp_path, capsys):
-    with initialize_config_dir(version_base="1.3", config_dir=str(R.CONF_DIR)):
+    with initialize_config_dir(version_base="1.3", config_dir=str(REPORT_CONF_DIR)):
         cfg = compose(
             "report",
-            overrides=R.command_line(
+            overrides=check_command_line(
                 ["experiment=table1", f"tracking_uri={incomplete_store}", f"out={tmp_path}"]
             ),
         )
-    report = R.run(cfg)
+    report = report_command.run(cfg)
     printed = capsys.readouterr()
     assert not report.complete
     assert "INCOMPLETE: 6 expected runs did not finish" in printed.out
@@ -390,17 +401,33 @@ def test_incomplete_report_says_so(incomplete_store, tmp_path, capsys):
 
 def test_library_errors_a_user_can_cause(tmp_path, store):
     with pytest.raises(DataError, match="no MLflow store there"):
-        R.make_report("table1", f"sqlite:///{tmp_path}/nope.db", tmp_path / "o")
+        make_report("table1", f"sqlite:///{tmp_path}/nope.db", tmp_path / "o")
     empty = new_store(tmp_path / "empty.db")
     MlflowClient(empty).create_experiment("table1", artifact_location=tmp_path.as_uri())
     with pytest.raises(DataError, match="has no training runs"):
-        R.make_report("table1", empty, tmp_path / "o")
+        make_report("table1", empty, tmp_path / "o")
     with pytest.raises(ConfigError, match="unknown option 'budgt'"):
-        R.command_line(["experiment=table1", "budgt=smoke"])
+        check_command_line(["experiment=table1", "budgt=smoke"])
+    with initialize_config_dir(version_base="1.3", config_dir=str(REPORT_CONF_DIR)):
+        cfg = compose("report", overrides=["budget=smoke"])
     with pytest.raises(ConfigError, match="experiment is required"):
-        R.command_line(["budget=smoke"])
+        report_command.run(cfg)
     with pytest.raises(ConfigError, match="dataset='nope'"):
-        R._names("nope")
+        dataset_names("nope")
+
+
+def test_report_options_are_not_the_training_groups():
+    """The report composes from its own folder: ``experiment``, ``budget`` and ``dataset`` are
+    plain options there (in conf/ they are config groups), and ``dataset=a,b`` is a list."""
+    argv = ["experiment=table2", "budget=standard", "dataset=livi,pandora", "partial=true"]
+    overrides = check_command_line(argv)
+    assert overrides == [*argv[:2], "dataset=[livi,pandora]", "partial=true"]
+    with initialize_config_dir(version_base="1.3", config_dir=str(REPORT_CONF_DIR)):
+        cfg = compose("report", overrides=overrides)
+    assert (cfg.experiment, cfg.budget, cfg.partial) == ("table2", "standard", True)
+    assert dataset_names(cfg.dataset) == ["livi", "pandora"]
+    assert cfg.out.endswith("/outputs/reports/table2")
+    assert check_command_line(["dataset=sim", "--cfg", "job"]) == ["dataset=sim", "--cfg", "job"]
 
 
 # --------------------------------------------------------------------------- command line
@@ -429,6 +456,8 @@ def test_cli_prints_the_paper_table(made, store, tmp_path):
         ),
         (["experiment=table1", "budgt=smoke"], "unknown option 'budgt'"),
         (["experiment=table3", "tracking_uri={store}"], "no MLflow experiment 'table3'"),
+        (["budget=smoke"], "experiment is required: python -m steerlab.report experiment=NAME"),
+        (["experiment=table1", "partial=maybe"], "partial='maybe' is not valid"),
     ],
 )
 def test_cli_user_errors_exit_2_with_one_line(store, tmp_path, args, message):
@@ -438,6 +467,19 @@ def test_cli_user_errors_exit_2_with_one_line(store, tmp_path, args, message):
     lines = proc.stderr.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("steerlab: error: "), proc.stderr
     assert message in lines[0]
+
+
+def test_cli_cfg_job_prints_the_report_options(tmp_path):
+    args = ["experiment=table2", "dataset=livi,pandora", "summary_run=false", "--cfg", "job"]
+    proc = run_command("report", tmp_path, *args)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    cfg = yaml.safe_load(proc.stdout)
+    assert (cfg["experiment"], cfg["dataset"], cfg["summary_run"]) == (
+        "table2",
+        ["livi", "pandora"],
+        False,
+    )
+    assert cfg["out"] == "${paths.outputs_dir}/reports/${experiment}" and cfg["budget"] is None
 
 
 @pytest.mark.slow

@@ -11,7 +11,7 @@ import pytest
 from helpers.report_store import fill_store, new_store
 from test_review_notebook import metrics
 
-from steerlab import report as R
+from steerlab.reporting.make import make_report
 
 BROWSER = shutil.which("chromium") or shutil.which("chromium-browser")
 
@@ -21,7 +21,7 @@ def test_report_page_renders_rows_and_figures_in_headless_chromium(tmp_path):
     uri = new_store(tmp_path / "mlflow.db")
     grid = {"loss": ["mae", "mse", "steeringloss", "steeringloss2"], "seed": [0, 1, 2]}
     fill_store(uri, "table1", grid, metrics, artifact_root=tmp_path / "artifacts")
-    rep = R.make_report("table1", uri, tmp_path / "report", summary_run=False)
+    rep = make_report("table1", uri, tmp_path / "report", summary_run=False)
     page = tmp_path / "report" / "report.html"
     proc = subprocess.run(
         [BROWSER, "--headless", "--no-sandbox", "--disable-gpu", "--dump-dom", page.as_uri()],

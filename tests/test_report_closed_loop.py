@@ -1,4 +1,4 @@
-"""``steerlab.report`` for the closed-loop experiments (``closed_loop``: fusion x loss;
+"""``steerlab.reporting`` for the closed-loop experiments (``closed_loop``: fusion x loss;
 ``camera_shift``: fusion), on MLflow stores filled directly (``report_store.fill_store``).
 
 The metrics are chosen so the cells can be checked by hand. For fusion index f (none, input,
@@ -25,7 +25,13 @@ import pytest
 from helpers.report_store import drive_metrics, fill_store, new_store
 from mlflow import MlflowClient
 
-from steerlab import report as R
+from steerlab.reporting.closed_loop_table import closed_loop_table, has_drive_metrics
+from steerlab.reporting.grid import expected_grid
+from steerlab.reporting.html import external_references
+from steerlab.reporting.make import Report, make_report, summary_text
+from steerlab.reporting.runs import load_runs
+from steerlab.reporting.selection import select
+from steerlab.reporting.tables import ReportTable, paper_table
 
 FUSIONS = ["none", "input", "conv4"]
 LOSSES = ["steeringloss2", "mae"]
@@ -117,18 +123,18 @@ def store(tmp_path_factory) -> str:
 
 
 @pytest.fixture(scope="module")
-def table(store) -> R.ReportTable:
-    return R.closed_loop_table("closed_loop", R.load_runs(store, "closed_loop"))
+def table(store) -> ReportTable:
+    return closed_loop_table("closed_loop", load_runs(store, "closed_loop"))
 
 
 @pytest.fixture(scope="module")
-def made(store, tmp_path_factory) -> R.Report:
-    return R.make_report("closed_loop", store, tmp_path_factory.mktemp("out") / "closed_loop")
+def made(store, tmp_path_factory) -> Report:
+    return make_report("closed_loop", store, tmp_path_factory.mktemp("out") / "closed_loop")
 
 
 # --------------------------------------------------------------------------- grid
 def test_grid_of_two_swept_groups_fusion_outer_loss_inner():
-    g = R.expected_grid("closed_loop")
+    g = expected_grid("closed_loop")
     assert g["row_keys"] == ["fusion", "loss"] and g["row_key"] == "fusion+loss"
     assert g["rows"] == ROWS
     assert [g["labels"][r] for r in ROWS] == LABELS
@@ -136,7 +142,7 @@ def test_grid_of_two_swept_groups_fusion_outer_loss_inner():
     assert g["fixed"] == {} and g["seeds"] == [0, 1, 2] and g["datasets"] is None
     assert g["mlflow_experiment"] == "closed_loop"
 
-    c = R.expected_grid("camera_shift")
+    c = expected_grid("camera_shift")
     assert (c["row_key"], c["rows"]) == ("fusion", ["none", "input", "conv4"])
     assert c["fixed"] == {"loss": "steeringloss2"}
     assert [c["labels"][r] for r in c["rows"]] == [
@@ -145,13 +151,13 @@ def test_grid_of_two_swept_groups_fusion_outer_loss_inner():
         "orientations after conv4",
     ]
     # the paper's tables keep their one key and labels
-    t1 = R.expected_grid("table1")
+    t1 = expected_grid("table1")
     assert t1["row_keys"] == ["loss"] and t1["rows"][0] == "mae" and t1["labels"]["mae"] == "MAE"
 
 
 def test_runs_match_a_row_on_both_tags(store):
-    runs = R.load_runs(store, "closed_loop")
-    sel = R.select("closed_loop", runs)
+    runs = load_runs(store, "closed_loop")
+    sel = select("closed_loop", runs)
     st = sel.status
     assert len(st) == 18 and list(st["row"].drop_duplicates()) == ROWS
     line = st[(st["row"] == "conv4+mae") & (st["seed"] == 1)].iloc[0]
@@ -166,7 +172,7 @@ def test_runs_match_a_row_on_both_tags(store):
         "fusion=conv3, loss=mae is not in the grid",
     ) in kinds
 
-    paper = R.paper_table("closed_loop", runs)
+    paper = paper_table("closed_loop", runs)
     assert paper.index == ["fusion · loss"]
     assert [r.labels[0] for r in paper.rows] == [*LABELS, "all-zeros baseline"]
     assert [r.id for r in paper.rows][:2] == ["paper-none-steeringloss2", "paper-none-mae"]
@@ -232,7 +238,7 @@ def test_a_missing_seed_says_k_of_n_seeds(store, table):
     cell = table.row("input+mae").cells["overall:autonomy"]
     assert cell.text == "2/3 seeds" and cell.status == "incomplete"
     assert not table.row("input+mae").complete and not table.complete
-    partial = R.closed_loop_table("closed_loop", R.load_runs(store, "closed_loop"), partial=True)
+    partial = closed_loop_table("closed_loop", load_runs(store, "closed_loop"), partial=True)
     cell = partial.row("input+mae").cells["overall:autonomy"]  # f = 1, l = 1: 66, 68 %
     assert cell.text == "67.0 ± 1.4 (n=2) [2/3 seeds]" and cell.status == "partial"
 
@@ -292,9 +298,9 @@ def test_report_writes_the_closed_loop_table_and_its_html_section(made, store, t
     for row_id in ids["rows"]["closed_loop-table"]:
         assert f'<tr id="{row_id}"' in page
     assert '<tr id="closed_loop-sim-input-mae" class="run-row incomplete"' in page
-    assert R.external_references(page) == []
+    assert external_references(page) == []
 
-    printed = R.summary_text(made)
+    printed = summary_text(made)
     assert printed.index("| fusion · loss | sim acc@5 (%)") < printed.index("Closed-loop table:")
     assert "| sim | RGB · SteeringLoss2 | 71.0 ± 1.0 (n=3) |" in printed
 
@@ -311,7 +317,7 @@ def test_camera_shift_paper_and_closed_loop_tables(tmp_path):
     uri = new_store(tmp_path / "mlflow.db")
     grid = {"fusion": FUSIONS, "seed": [0, 1, 2]}
     fill_store(uri, "camera_shift", grid, metrics, predictions=False, artifact_root=tmp_path / "a")
-    report = R.make_report("camera_shift", uri, tmp_path / "out", summary_run=False)
+    report = make_report("camera_shift", uri, tmp_path / "out", summary_run=False)
     assert [r.labels[0] for r in report.paper.rows] == [
         "RGB",
         "orientations at input",
@@ -331,14 +337,14 @@ def test_no_closed_loop_table_without_drive_metrics(tmp_path):
     uri = new_store(tmp_path / "mlflow.db")
     grid = {"loss": ["mae", "mse", "steeringloss", "steeringloss2"], "seed": [0, 1]}
     fill_store(uri, "table1", grid, open_loop_only, predictions=False, artifact_root=tmp_path / "a")
-    runs = R.load_runs(uri, "table1")
-    assert not R.has_drive_metrics(runs)
-    assert R.closed_loop_table("table1", runs) is None
-    report = R.make_report("table1", uri, tmp_path / "out", summary_run=False)
+    runs = load_runs(uri, "table1")
+    assert not has_drive_metrics(runs)
+    assert closed_loop_table("table1", runs) is None
+    report = make_report("table1", uri, tmp_path / "out", summary_run=False)
     assert report.closed_loop is None
     assert not list((tmp_path / "out").glob("closed_loop_table.*"))
     page = (tmp_path / "out" / "report.html").read_text()
     assert 'id="closed-loop"' not in page and 'id="closed_loop-table"' not in page
     ids = report.dom_ids()
     assert ids["tables"] == ["paper-table", "extended-table"] and ids["sections"] == []
-    assert "Closed-loop table:" not in R.summary_text(report)
+    assert "Closed-loop table:" not in summary_text(report)

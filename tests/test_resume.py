@@ -18,6 +18,7 @@ import pytest
 import torch
 
 from steerlab.errors import ConfigError
+from steerlab.runs.contract import BEST_CHECKPOINT
 from steerlab.runs.resume import (
     LAST_CHECKPOINT,
     RNGState,
@@ -121,6 +122,10 @@ ARGS = (
     "trainer.deterministic=true",
     "data.batch_size=1",
     "dataset.sim.frames_per_sequence=120",
+    # the epoch index as the monitored metric, minimised: epoch 0 stays the best, so the
+    # run is killed after an epoch that did not improve (the best and last checkpoints differ)
+    "callbacks.model_checkpoint.monitor=epoch",
+    "callbacks.model_checkpoint.mode=min",
 )
 
 
@@ -151,22 +156,30 @@ def _runs(root: Path) -> list:
 
 def _final_metrics(run) -> dict[str, float]:
     keys = ("val/acc_at_5", "val/sd", "val/mae", "test/acc_at_5", "test/sd", "test/mae")
+    # the last epoch's training loss: the weights trained after the resume, not only the best
+    keys += ("train/loss_epoch",)
     return {k: run.data.metrics[k] for k in keys}
+
+
+def _weights(ckpt: Path) -> dict[str, torch.Tensor]:
+    state = torch.load(ckpt, weights_only=True)["state_dict"]
+    return {k: v for k, v in state.items() if k.startswith("net.")}
 
 
 @pytest.mark.slow
 def test_sigkill_mid_epoch_then_resume_ends_at_the_uninterrupted_metrics(tmp_path):
     sim = tmp_path / "sim"
     whole = _finish(_train(tmp_path / "whole", sim))
-    assert "epoch 3/3" in whole
+    assert "epoch 3/3:" in whole
     (reference,) = _runs(tmp_path / "whole")
+    (whole_folder,) = (tmp_path / "whole" / "outputs" / "runs").iterdir()
 
     proc = _train(tmp_path / "killed", sim)
     seen = []
-    for line in proc.stdout:  # the log line of epoch 1 comes after its checkpoint is written
+    for line in proc.stdout:  # the log line of an epoch comes after its checkpoints are written
         seen.append(line)
-        if "epoch 1/3" in line:
-            time.sleep(0.5)  # well inside epoch 2 (about 2 s of training steps)
+        if "epoch 2/3:" in line:  # epoch 2 did not improve on epoch 1 (the best)
+            time.sleep(0.5)  # well inside epoch 3 (about 2 s of training steps)
             proc.send_signal(signal.SIGKILL)
             break
     proc.wait(timeout=60)
@@ -174,22 +187,29 @@ def test_sigkill_mid_epoch_then_resume_ends_at_the_uninterrupted_metrics(tmp_pat
     (folder,) = (tmp_path / "killed" / "outputs" / "runs").iterdir()
     state = json.loads((folder / "run_state.json").read_text())
     assert state["status"] == "running"  # killed: it never got to say otherwise
-    ckpt = torch.load(folder / LAST_CHECKPOINT, weights_only=True)
-    assert ckpt["epoch"] == 0  # the last checkpoint is the end of epoch 1
+    assert torch.load(folder / LAST_CHECKPOINT, weights_only=True)["epoch"] == 1  # epoch 2
+    assert torch.load(folder / BEST_CHECKPOINT, weights_only=True)["epoch"] == 0  # epoch 1
     (killed,) = _runs(tmp_path / "killed")
     assert killed.info.status == "RUNNING"
 
     resumed = _finish(_train(tmp_path / "killed", sim, "resume=true"))
-    assert f"resuming {folder}" in resumed
-    assert "epoch 1/3" not in resumed and "epoch 3/3" in resumed
+    assert f"resuming {folder} from {folder / LAST_CHECKPOINT}" in resumed
+    # only the interrupted epoch is redone (one log line per epoch: "epoch N/3: ...")
+    assert "epoch 1/3:" not in resumed and "epoch 2/3:" not in resumed
+    assert "epoch 3/3:" in resumed
+    assert "best checkpoint (epoch 1 of 3, epoch=0.0000)" in resumed
     (run,) = _runs(tmp_path / "killed")  # the same MLflow run, no duplicate
     assert run.info.run_id == killed.info.run_id
     assert run.info.status == "FINISHED"
+    assert run.data.tags["best_checkpoint"] == str(folder / BEST_CHECKPOINT)
+    assert run.data.tags["best_epoch"] == "0"  # known from the checkpoint resumed from
     assert json.loads((folder / "run_state.json").read_text())["status"] == "finished"
     assert json.loads((folder / "run_state.json").read_text())["resumed"] == 1
     for k, v in _final_metrics(reference).items():
         print(f"{k}: uninterrupted {v!r}, killed and resumed {_final_metrics(run)[k]!r}")
     assert _final_metrics(run) == pytest.approx(_final_metrics(reference), abs=1e-6)
+    mine, theirs = _weights(folder / LAST_CHECKPOINT), _weights(whole_folder / LAST_CHECKPOINT)
+    assert all(torch.allclose(mine[k], theirs[k], atol=1e-6) for k in theirs)
 
     again = _train(tmp_path / "killed", sim, "resume=true")
     out, _ = again.communicate(timeout=300)

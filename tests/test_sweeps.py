@@ -8,16 +8,15 @@ import sys
 import threading
 from concurrent.futures import ProcessPoolExecutor
 from multiprocessing import get_context
-from pathlib import Path
 
 import mlflow
 import pytest
 from hydra import compose, initialize_config_dir
 from omegaconf import OmegaConf
 
+from steerlab.cli.conf_dir import CONF_DIR
 from steerlab.runs.tracking import PrepareMLflowStore, StandardStartMethod, prepare_store
 
-CONF_DIR = Path(__file__).resolve().parents[1] / "conf"
 LOSSES = ["mae", "mse", "steeringloss", "steeringloss2"]
 
 

@@ -3,18 +3,21 @@ runs; MLflow receives params, metrics and artifacts."""
 
 from __future__ import annotations
 
+import re
 from pathlib import Path
 
 import mlflow
 import pytest
+import torch
 from hydra import compose, initialize_config_dir
 from hydra.core.global_hydra import GlobalHydra
 from hydra.core.hydra_config import HydraConfig
 from omegaconf import open_dict
 
+from steerlab.cli.conf_dir import CONF_DIR
 from steerlab.errors import ConfigError
-from steerlab.train import CONF_DIR, train
 from steerlab.training.compute import resolve_precision
+from steerlab.training.run import train
 
 GROUP_OPTIONS = {
     group: sorted(p.stem for p in (CONF_DIR / group).glob("*.yaml"))
@@ -89,7 +92,42 @@ def test_smoke_training_runs(sim_root, tmp_path, overrides):
     out = Path(cfg.paths.output_dir)
     assert (out / "predictions_test.csv").is_file()
     assert (out / "plot_test_trace.png").is_file()
-    assert list((out / "checkpoints").glob("last.ckpt"))
+    assert sorted(p.name for p in (out / "checkpoints").iterdir()) == ["best.ckpt", "last.ckpt"]
+
+
+@pytest.mark.slow
+def test_last_checkpoint_holds_the_last_epoch_and_best_the_best_one(sim_root, tmp_path, capsys):
+    # the epoch index as the monitored metric, minimised: epoch 0 stays the best, and the two
+    # epochs after it never improve on it
+    cfg = compose_cfg(
+        tmp_path,
+        [
+            f"dataset.root={sim_root}",
+            "trainer.max_epochs=3",
+            "callbacks.model_checkpoint.monitor=epoch",
+            "callbacks.model_checkpoint.mode=min",
+        ],
+    )
+    train(cfg)
+    folder = Path(cfg.paths.output_dir) / "checkpoints"
+    assert sorted(p.name for p in folder.iterdir()) == ["best.ckpt", "last.ckpt"]
+    last = torch.load(folder / "last.ckpt", weights_only=True)
+    best = torch.load(folder / "best.ckpt", weights_only=True)
+    assert (last["epoch"], best["epoch"]) == (2, 0)
+    weights = [k for k in best["state_dict"] if k.startswith("net.")]
+    assert any(not torch.equal(last["state_dict"][k], best["state_dict"][k]) for k in weights)
+    # what a resumed run restores: the best checkpoint's file and epoch
+    (state,) = [v for k, v in last["callbacks"].items() if k.startswith("BestCheckpoint")]
+    assert state["best_model_path"] == str(folder / "best.ckpt") and state["best_epoch"] == 0
+    # the run is evaluated with the best weights, and says which they are
+    assert f"best checkpoint (epoch 1 of 3, epoch=0.0000): {folder / 'best.ckpt'}" in (
+        capsys.readouterr().out
+    )
+    client = mlflow.MlflowClient(f"sqlite:///{tmp_path}/mlflow.db")
+    (run,) = client.search_runs([client.get_experiment_by_name("train").experiment_id])
+    tags = run.data.tags
+    assert tags["best_checkpoint"] == str(folder / "best.ckpt")
+    assert (tags["best_epoch"], tags["best_monitor"], tags["best_score"]) == ("0", "epoch", "0.0")
 
 
 @pytest.mark.slow
@@ -146,6 +184,20 @@ def test_bad_values_get_clear_errors(tmp_path):
     cfg = compose_cfg(tmp_path, ["loss.unit=radians"])
     with pytest.raises(ConfigError, match=r"loss.unit='radians'.*rad, deg"):
         train(cfg)
+    for lr in ("0", "-0.001"):
+        cfg = compose_cfg(tmp_path, [f"model.optimizer.lr={lr}"])
+        with pytest.raises(ConfigError, match=rf"model.optimizer.lr={lr} must be a number > 0"):
+            train(cfg)
+    # the library's own parameter names, placed in the config by the builders
+    for override, expected in (
+        ("compute.threads=0", "compute.threads=0 must be >= 1"),
+        ("data.seq_len=0", "data.seq_len=0 must be >= 1"),
+        ("model.net.lstm_hidden=0", "model.net.lstm_hidden=0 must be >= 1"),
+        ("model.scheduler.warmup_steps=-1", "model.scheduler.warmup_steps=-1 must be >= 0"),
+        ("loss.beta=0", "loss.beta=0 must be > 0"),
+    ):
+        with pytest.raises(ConfigError, match=f"^{re.escape(expected)}"):
+            train(compose_cfg(tmp_path, [override]))
 
 
 def test_sim_dataset_config_uses_the_simulators_crop(tmp_path):

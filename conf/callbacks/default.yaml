@@ -1,12 +1,12 @@
-model_checkpoint:
-  _target_: lightning.pytorch.callbacks.ModelCheckpoint
+# A run's two checkpoint files (steerlab/training/callbacks.py):
+model_checkpoint:         # checkpoints/best.ckpt: the best epoch by val/acc@5, replaced at each improvement; validate/test/drive after training use it
+  _target_: steerlab.training.callbacks.BestCheckpoint
   dirpath: ${paths.output_dir}/checkpoints
-  filename: "epoch{epoch:03d}-acc{val/acc@5:.4f}"
   monitor: val/acc@5
   mode: max
-  save_last: true
-  save_top_k: 1
-  auto_insert_metric_name: false
+last_checkpoint:          # checkpoints/last.ckpt: the last finished epoch, rewritten every epoch; resume=true continues from it
+  _target_: steerlab.training.callbacks.LastCheckpoint
+  dirpath: ${paths.output_dir}/checkpoints
 lr_monitor:
   _target_: lightning.pytorch.callbacks.LearningRateMonitor
   logging_interval: epoch

@@ -1,6 +1,6 @@
 # Closed-loop driving in the simulator: python -m steerlab.drive ckpt=PATH, or after training
 # with closed_loop.enabled=true (experiment=closed_loop). README "Closed-loop driving".
-enabled: false          # steerlab.train: drive the best checkpoint after testing it
+enabled: false          # steerlab.train: drive the best checkpoint (best.ckpt) after testing it
 scenarios: [highway, rural, urban, obstacles]   # steerlab.sim.scenario presets
 episodes: 2             # per scenario, each on its own held-out road (never a training sequence)
 distance_m: 500.0       # metres driven per episode

@@ -8,6 +8,11 @@
 
 ``main()`` is then the console script and ``python -m`` entry point; ``main.run(cfg)`` calls
 the command on a config composed elsewhere (tests, notebooks) without Hydra's run.
+
+In a multirun every job's config is checked the same way. A command that records failed jobs
+and lets the sweep go on passes ``job_failed``: in a multirun, an exception of a job (of the
+check or of ``run``) goes to ``job_failed(cfg, exc)``, whose return value is the job's (it
+re-raises what must stop the sweep); without it the first refused job ends the sweep, exit 2.
 """
 
 from __future__ import annotations
@@ -21,14 +26,13 @@ from typing import Any
 import hydra
 from omegaconf import DictConfig
 
+from steerlab.cli import schema
 from steerlab.cli.conf_dir import CONF_DIR
 from steerlab.errors import exit_on_user_error
 
 
 def check_config(cfg: DictConfig, config_name: str) -> None:
     """The typed checks of ``config_name``'s composed config (``steerlab.cli.schema``)."""
-    from steerlab.cli import schema  # the schema imports every config's option lists
-
     schema.check(cfg, config_name)
 
 
@@ -38,6 +42,7 @@ def command(
     user_errors: tuple[type[BaseException], ...] = (),
     rewrite_argv: Callable[[Sequence[str]], list[str]] | None = None,
     config_dir: Path | None = None,
+    job_failed: Callable[[DictConfig, Exception], Any] | None = None,
 ) -> Callable[[Callable[[DictConfig], Any]], Callable[[], Any]]:
     """Turn ``run(cfg)`` into the command ``main()`` composing ``conf/<config_name>.yaml``.
 
@@ -45,6 +50,7 @@ def command(
     line, exit 2). ``rewrite_argv``: checks (and may rewrite) the command line before Hydra
     parses it; a ``ConfigError`` it raises is the user's. ``config_dir``: another folder than
     ``CONF_DIR`` to compose from (a command whose options must not meet the training groups).
+    ``job_failed``: what becomes of a failed multirun job (see the module docstring).
     """
 
     def wrap(run: Callable[[DictConfig], Any]) -> Callable[[], Any]:
@@ -52,6 +58,12 @@ def command(
             version_base="1.3", config_path=str(config_dir or CONF_DIR), config_name=config_name
         )
         def task(cfg: DictConfig) -> Any:
+            if job_failed is not None and _in_multirun():
+                try:
+                    check_config(cfg, config_name)
+                    return run(cfg)
+                except Exception as exc:
+                    return job_failed(cfg, exc)
             with exit_on_user_error(*user_errors):
                 check_config(cfg, config_name)
                 return run(cfg)
@@ -65,6 +77,14 @@ def command(
 
         main.run = run  # type: ignore[attr-defined]
         main.config_name = config_name  # type: ignore[attr-defined]
+        main.config_dir = Path(config_dir or CONF_DIR)  # type: ignore[attr-defined]
         return main
 
     return wrap
+
+
+def _in_multirun() -> bool:
+    # only a command that records failed sweep jobs asks; runs.sweeps imports Lightning
+    from steerlab.runs.sweeps import in_multirun
+
+    return in_multirun()

@@ -34,9 +34,9 @@ class ClipAugment:
 
     def __post_init__(self) -> None:
         if not 0.0 <= self.flip_prob <= 1.0:
-            raise ConfigError(f"data.augment.flip_prob={self.flip_prob} must be in [0, 1]")
+            raise ConfigError(f"flip_prob={self.flip_prob} must be in [0, 1]", "flip_prob")
         if not 0.0 <= self.brightness < 1.0:
-            raise ConfigError(f"data.augment.brightness={self.brightness} must be in [0, 1)")
+            raise ConfigError(f"brightness={self.brightness} must be in [0, 1)", "brightness")
 
     @property
     def active(self) -> bool:

@@ -152,7 +152,7 @@ def build_frame_cache(
     ``identity`` must name everything the frames depend on (reader, options, a fingerprint of
     the files; see ``DatasetSource.identity``), so changed data gets a new cache.
     """
-    check_choice("data.interpolation", interpolation, INTERPOLATIONS)
+    check_choice("interpolation", interpolation, INTERPOLATIONS)
     check_bad_frame_policy(on_bad_frame)
     if not scan.sequences:  # nothing to decode: the reader's problems say why
         problems = all_problems(scan, [], required_splits) or [
@@ -166,7 +166,7 @@ def build_frame_cache(
     try:
         Path(cache_dir).mkdir(parents=True, exist_ok=True)
     except OSError as exc:
-        raise ConfigError(f"paths.cache_dir={cache_dir}: cannot create it ({exc})") from None
+        raise ConfigError(f"cache_dir={cache_dir}: cannot create it ({exc})", "cache_dir") from None
     tmp = Path(cache_dir) / f".{key}.tmp-{os.getpid()}-{uuid.uuid4().hex[:8]}"
     try:
         tmp.mkdir()

@@ -11,10 +11,10 @@ import torch
 from torch.utils.data import DataLoader, Dataset, DistributedSampler
 
 from steerlab.data.augment import ClipAugment, mirror_orientation_maps
-from steerlab.data.cache import FrameCache, build_frame_cache
+from steerlab.data.cache import INTERPOLATIONS, FrameCache, build_frame_cache
 from steerlab.data.camera import ORIENTATION_NORMS, normalise_orientation_maps
 from steerlab.data.sources import DatasetSource
-from steerlab.errors import ConfigError, DataError, check_choice, check_keys
+from steerlab.errors import ConfigError, DataError, check_choice, check_keys, key_scope
 
 log = logging.getLogger("steerlab.data")
 
@@ -161,6 +161,9 @@ class SteeringDataModule(L.LightningDataModule):
     Each sequence's orientation maps are computed from its camera's intrinsics (after crop and
     resize) once, normalised with ``orientation_norm`` (see ``normalise_orientation_maps``), and
     travel with every clip as one (2, H, W) map per clip, not per frame.
+
+    A ``ConfigError`` names the parameter (``seq_len``, ``augment.flip_prob``); one of the
+    source's, raised while the data is prepared, is named ``source.<its parameter>``.
     """
 
     def __init__(
@@ -182,16 +185,17 @@ class SteeringDataModule(L.LightningDataModule):
         progress: bool = True,
     ) -> None:
         super().__init__()
-        check_choice("fusion.norm", orientation_norm, ORIENTATION_NORMS)
+        check_choice("orientation_norm", orientation_norm, ORIENTATION_NORMS)
+        check_choice("interpolation", interpolation, INTERPOLATIONS)
         for name, value in (
             ("seq_len", seq_len),
             ("batch_size", batch_size),
             ("eval_chunk", eval_chunk),
         ):
             if int(value) < 1:
-                raise ConfigError(f"data.{name}={value} must be >= 1")
+                raise ConfigError(f"{name}={value} must be >= 1", name)
         if num_workers < 0:
-            raise ConfigError(f"data.num_workers={num_workers} must be >= 0")
+            raise ConfigError(f"num_workers={num_workers} must be >= 0", "num_workers")
         self.source = source
         self.cache_dir = Path(cache_dir).expanduser().resolve()
         self.seq_len, self.clip_stride, self.clip_jitter = seq_len, clip_stride, clip_jitter
@@ -200,16 +204,18 @@ class SteeringDataModule(L.LightningDataModule):
         self.orientation_norm = orientation_norm
         self.eval_context, self.eval_chunk = eval_context, eval_chunk
         if not isinstance(augment, ClipAugment):
-            check_keys("data.augment", augment or {}, ("flip_prob", "brightness"))
-            augment = ClipAugment(**(augment or {}))
+            check_keys("augment", augment or {}, ("flip_prob", "brightness"))
+            with key_scope("augment"):
+                augment = ClipAugment(**(augment or {}))
         self.augment = augment
         self.progress = progress
         self.cache: FrameCache | None = None
 
     # ------------------------------------------------------------------ building
     def _build(self) -> FrameCache:
-        self.source.prepare()
-        scan = self.source.scan()
+        with key_scope("source"):
+            self.source.prepare()
+            scan = self.source.scan()
         cache = build_frame_cache(
             scan,
             self.source.identity(scan),

@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from steerlab.data.sequence import SPLITS, Sequence
-from steerlab.errors import DataError
+from steerlab.errors import ConfigError, DataError
 
 BAD_FRAME_POLICIES = ("error", "skip")
 #: How many problems an error message lists before "... and N more".
@@ -106,11 +106,10 @@ def empty_split_problems(scan: DatasetScan, required: tuple[str, ...] = SPLITS) 
 
 def check_bad_frame_policy(policy: str) -> None:
     if policy not in BAD_FRAME_POLICIES:
-        from steerlab.errors import ConfigError
-
         raise ConfigError(
-            f"dataset.on_bad_frame={policy!r} is not valid; choose one of: "
-            + ", ".join(BAD_FRAME_POLICIES)
+            f"on_bad_frame={policy!r} is not valid; choose one of: "
+            + ", ".join(BAD_FRAME_POLICIES),
+            "on_bad_frame",
         )
 
 

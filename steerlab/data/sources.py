@@ -22,7 +22,9 @@ from steerlab.data.readers.livi import read_livi
 from steerlab.data.readers.pandora import read_pandora
 from steerlab.data.readers.udacity import read_udacity
 from steerlab.data.readers.udacity_sim import read_udacity_sim
-from steerlab.errors import ConfigError, DataError, check_choice, check_keys
+from steerlab.errors import ConfigError, DataError, check_choice, check_keys, key_scope
+from steerlab.sim import generate_dataset
+from steerlab.sim.config import DEFAULT_CROP, SIM_VERSION, SimConfig
 
 #: bump when a reader's output for the same files changes (invalidates frame caches)
 READER_VERSION = 2
@@ -33,11 +35,11 @@ def _crop(crop: dict | Crop | None) -> Crop:
         return Crop()
     if isinstance(crop, Crop):
         return crop
-    check_keys("dataset.crop", crop, ("top", "bottom", "left", "right"))
+    check_keys("crop", crop, ("top", "bottom", "left", "right"))
     try:
         return Crop(**{k: (None if v is None else int(v)) for k, v in crop.items()})
     except (TypeError, ValueError):
-        raise ConfigError(f"dataset.crop={crop}: values must be integers or null") from None
+        raise ConfigError(f"crop={crop}: values must be integers or null", "crop") from None
 
 
 def fingerprint(scan: DatasetScan) -> str:
@@ -60,9 +62,7 @@ class DatasetSource:
 
     def __init__(self, root: str | Path | None, on_bad_frame: str = "error") -> None:
         if root is None or str(root) in ("", "???"):
-            raise ConfigError(
-                f"dataset.root is not set: pass dataset={self.name} dataset.root=PATH"
-            )
+            raise ConfigError(f"root is not set: the {self.name} data set needs root=PATH", "root")
         self.root = Path(root).expanduser().resolve()
         check_bad_frame_policy(on_bad_frame)
         self.on_bad_frame = on_bad_frame
@@ -95,7 +95,7 @@ class ReaderSource(DatasetSource):
     def __init__(self, root: str | Path | None, on_bad_frame: str = "error", **options) -> None:
         super().__init__(root, on_bad_frame)
         valid = [p for p in inspect.signature(type(self).reader).parameters if p != "root"]
-        check_keys(f"dataset={self.name}", options, ["root", "on_bad_frame", *valid])
+        check_keys("options", options, ["root", "on_bad_frame", *valid])
         if "crop" in options:
             options["crop"] = _crop(options["crop"])
         for key in ("split_ratios", "cameras"):
@@ -161,12 +161,10 @@ class SimSource(FolderSource):
         sim: dict | None = None,
         on_bad_frame: str = "error",
     ) -> None:
-        from steerlab.sim.config import DEFAULT_CROP, SIM_VERSION, SimConfig
-
         try:
             self.config = SimConfig.from_dict(dict(sim or {}))
         except ConfigError as exc:
-            raise ConfigError(f"dataset.sim: {exc}") from None
+            raise ConfigError(f"sim: {exc}", "sim") from None
         identity = self.config.to_dict()
         identity.pop("workers")  # how many processes generate it does not change the data
         identity["sim_version"] = SIM_VERSION  # a new generator makes new data
@@ -179,14 +177,12 @@ class SimSource(FolderSource):
         )
 
     def prepare(self) -> None:
-        from steerlab.sim import generate_dataset
-
         if (self.root / "dataset.yaml").is_file():
             return
         try:
             self.base.mkdir(parents=True, exist_ok=True)
         except OSError as exc:
-            raise ConfigError(f"dataset.root={self.base}: cannot create it ({exc})") from None
+            raise ConfigError(f"root={self.base}: cannot create it ({exc})", "root") from None
         try:
             generate_dataset(self.config, self.root, progress=self.progress)
         except (OSError, DataError):
@@ -207,14 +203,16 @@ SOURCES: dict[str, type[DatasetSource]] = {
 
 def source_from_config(dataset: dict) -> DatasetSource:
     """The source a ``dataset:`` config block describes (its ``name`` picks the reader;
-    ``progress`` switches progress bars)."""
+    ``progress`` switches progress bars). A ``ConfigError`` names the entry of ``dataset``
+    (``dataset.root``, ``dataset.sim: ...``; a reader's unknown options: ``dataset=NAME``)."""
     params = dict(dataset)
     name = params.pop("name", None)
     progress = bool(params.pop("progress", True))
-    check_choice("dataset.name", name, SOURCES)
-    try:
-        source = SOURCES[name](**params)
-    except TypeError as exc:
-        raise ConfigError(f"dataset={name}: {exc}") from None
+    with key_scope({"": "dataset", "options": f"dataset={name}"}):
+        check_choice("name", name, SOURCES)
+        try:
+            source = SOURCES[name](**params)
+        except TypeError as exc:
+            raise ConfigError(f"dataset={name}: {exc}") from None
     source.progress = progress
     return source

@@ -1,8 +1,9 @@
 """Closed-loop driving: a policy steers the simulator's car, a virtual driver intervenes.
 
-Plain Python (``steerlab.drive`` is the command around it)::
+Plain Python (``steerlab.evaluation.driving`` drives a model and the baselines over scenarios
+with it; ``steerlab.drive`` is the command)::
 
-    policy = ModelPolicy.from_checkpoint("outputs/runs/.../checkpoints/last.ckpt")
+    policy = ModelPolicy.from_checkpoint("outputs/runs/.../checkpoints/best.ckpt")
     world = drive_world(SimConfig(scenario="obstacles"), seed=drive_seed(0, "obstacles", 0),
                         distance_m=1000)
     result = drive_episode(world, policy, distance_m=1000)
@@ -36,8 +37,12 @@ from pathlib import Path
 from typing import Protocol
 
 import numpy as np
+import torch
 
 from steerlab.errors import ConfigError
+from steerlab.inference.streaming import FramePrep, StreamingStep
+from steerlab.models import SteeringNet
+from steerlab.runs.checkpoints import load_steering_checkpoint
 from steerlab.sim.config import SimConfig
 from steerlab.sim.world import END_MARGIN_M, START_S_M, SimWorld
 
@@ -272,87 +277,59 @@ def summarise(results: list[EpisodeResult]) -> dict[str, float]:
 
 # ---------------------------------------------------------------------------- model policy
 class ModelPolicy:
-    """A trained ``SteeringNet`` driving through the streaming ``step`` (LSTM state carried).
+    """A trained ``SteeringNet`` driving through the streaming step
+    (``steerlab.inference.streaming.StreamingStep``: the frame cropped and resized as in
+    training, the camera's orientation maps, the LSTM state carried).
 
     ``preprocess``: ``crop`` (rows/cols of the raw image, as ``dataset.crop``), ``height``,
     ``width``, ``interpolation`` (area | linear), ``orientation_norm`` (as ``fusion.norm``),
     ``jpeg_quality`` (the frames go through a JPEG round trip as the training data did; 0 =
-    none). ``context``: None (default) = the streaming step, the LSTM state carried from
-    frame to frame for the whole drive; N = each frame predicted by running the LSTM from a
-    zero state over the last N frames' features (what evaluation does with
-    ``data.eval_context``; each frame is still encoded once).
+    none; default 95). The crop is applied to the simulator's frames unchecked: the caller
+    chooses it for the driving config's image size. ``context``: None (default) = the
+    streaming step, the LSTM state carried from frame to frame for the whole drive; N = each
+    frame predicted by running the LSTM from a zero state over the last N frames' features
+    (what evaluation does with ``data.eval_context``; each frame is still encoded once).
+    ``stream`` is the step (``stream.network_input``, ``stream.maps``).
     """
 
     needs_images = True
 
     def __init__(
         self,
-        net,
+        net: SteeringNet,
         preprocess: dict,
         name: str = "model",
         device: str = "cpu",
         context: int | None = None,
     ):
-        import torch
-
-        self.torch = torch
-        # NHWC convolutions: the batch-1 step is faster (benchmarks/README.md, figure 5)
-        self.net = net.eval().to(device).to(memory_format=torch.channels_last)
-        self.device = device
         self.pre = dict(preprocess)
+        quality = int(self.pre.get("jpeg_quality", 95) or 0)
+        prep = FramePrep.from_preprocess(self.pre, net, raw_size=None, jpeg_quality=quality)
+        self.stream = StreamingStep(net, prep, device)
+        self.net = self.stream.net
+        self.device = device
         self.name = name
         self.context = context
-        self._maps = None
-        self._state = None
         self._feats: list = []
 
     @classmethod
     def from_checkpoint(cls, path: str | Path, device: str = "cpu", **kwargs) -> ModelPolicy:
-        from steerlab.runs.checkpoints import load_steering_checkpoint
-
         net, preprocess = load_steering_checkpoint(path, device=device)
         return cls(net, preprocess, device=device, **kwargs)
 
     def reset(self, world: SimWorld) -> None:
-        from steerlab.data.camera import Crop, network_orientation_maps, normalise_orientation_maps
-
-        torch = self.torch
-        self._crop = Crop(**(self.pre.get("crop") or {}))
-        self._state = None
+        self.stream.set_camera(world.rig.intrinsics)
+        self.stream.reset()
         self._feats = []
-        self._maps = None
-        if self.net.uses_orientations:
-            maps = network_orientation_maps(
-                world.rig.intrinsics, self._crop, self.pre["height"], self.pre["width"]
-            )
-            maps = normalise_orientation_maps(maps, self.pre.get("orientation_norm", "scale"))
-            self._maps = torch.from_numpy(maps)[None].to(self.device)
-
-    def frame_tensor(self, image: np.ndarray):
-        """The network input (1, 3, H, W) uint8 of one RGB camera frame, prepared exactly as
-        the frame cache prepares training frames (``crop_resize_bgr``)."""
-        import cv2
-
-        from steerlab.data.cache import INTERPOLATIONS, crop_resize_bgr
-
-        bgr = np.ascontiguousarray(image[..., ::-1])
-        q = int(self.pre.get("jpeg_quality", 95) or 0)
-        if q > 0:  # the training frames were JPEGs
-            _, buf = cv2.imencode(".jpg", bgr, [cv2.IMWRITE_JPEG_QUALITY, q])
-            bgr = cv2.imdecode(buf, cv2.IMREAD_COLOR)
-        interp = INTERPOLATIONS[self.pre.get("interpolation", "area")]
-        chw = crop_resize_bgr(bgr, self._crop, self.pre["height"], self.pre["width"], interp)
-        return self.torch.from_numpy(chw)[None].to(self.device)
 
     def act(self, world: SimWorld, image: np.ndarray | None) -> float:
         if image is None:
             raise ValueError("ModelPolicy needs the camera image")
-        with self.torch.inference_mode():
-            frame = self.frame_tensor(image)
-            if not self.context:
-                pred, self._state = self.net.step(frame, self._maps, self._state)
-                return float(pred[0])
-            self._feats.append(self.net.encode(frame, self._maps))
+        if not self.context:
+            return self.stream(image)
+        with torch.inference_mode():
+            frame = self.stream.network_input(image)
+            self._feats.append(self.net.encode(frame, self.stream.maps))
             del self._feats[: -int(self.context)]
-            window = self.torch.cat(self._feats, dim=0).unsqueeze(0)
+            window = torch.cat(self._feats, dim=0).unsqueeze(0)
             return float(self.net.temporal(window)[0][0, -1])

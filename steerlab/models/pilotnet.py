@@ -17,7 +17,7 @@ import torch
 import torch.nn.functional as F
 from torch import Tensor, nn
 
-from steerlab.errors import ConfigError, check_choice
+from steerlab.errors import ConfigError, check_choice, key_scope
 
 FUSIONS = ("none", "input", "conv1", "conv2", "conv3", "conv4", "conv5")
 ACTIVATIONS = {"relu": nn.ReLU, "elu": nn.ELU}
@@ -35,8 +35,9 @@ def conv_output_sizes(height: int, width: int) -> list[tuple[int, int]]:
         h, w = (h - k) // s + 1, (w - k) // s + 1
         if h < 1 or w < 1:
             raise ConfigError(
-                f"data.height x data.width = {height}x{width} is too small for PilotNet's five "
-                "VALID convolutions (the paper uses 66x200)"
+                f"height x width = {height}x{width} is too small for PilotNet's five "
+                "VALID convolutions (the paper uses 66x200)",
+                ("height", "width"),
             )
         sizes.append((h, w))
     return sizes
@@ -64,14 +65,15 @@ class PilotNetEncoder(nn.Module):
     ) -> None:
         super().__init__()
         check_choice("fusion", fusion, FUSIONS)
-        check_choice("model.activation", activation, ACTIVATIONS)
-        check_choice("model.init", init, INITS)
+        check_choice("activation", activation, ACTIVATIONS)
+        check_choice("init", init, INITS)
         if not 0.0 <= dropout < 1.0:
-            raise ConfigError(f"model.dropout={dropout} must be in [0, 1)")
+            raise ConfigError(f"dropout={dropout} must be in [0, 1)", "dropout")
         self.fusion = fusion
         self.input_size = (input_height, input_width)
         self.fuse_after = FUSIONS.index(fusion) - 1  # -1: none, 0: input, k: after conv k
-        self.sizes = conv_output_sizes(input_height, input_width)
+        with key_scope({"height": "input_height", "width": "input_width"}):
+            self.sizes = conv_output_sizes(input_height, input_width)
         act = ACTIVATIONS[activation]
 
         self.convs = nn.ModuleList()

@@ -69,16 +69,17 @@ class SteeringNet(nn.Module):
         feature_norm: str = "none",
     ) -> None:
         super().__init__()
-        if lstm_hidden < 1 or lstm_layers < 1:
-            raise ConfigError(
-                f"model.lstm_hidden={lstm_hidden} and model.lstm_layers={lstm_layers} must be >= 1"
-            )
+        for name, value in (("lstm_hidden", lstm_hidden), ("lstm_layers", lstm_layers)):
+            if value < 1:
+                raise ConfigError(f"{name}={value} must be >= 1", name)
         if not output_scale_deg > 0:
-            raise ConfigError(f"model.output_scale_deg={output_scale_deg} must be > 0")
+            raise ConfigError(
+                f"output_scale_deg={output_scale_deg} must be > 0", "output_scale_deg"
+            )
         self.encoder = PilotNetEncoder(
             fusion, input_height, input_width, batch_norm, activation, fc_dim, dropout, init
         )
-        check_choice("model.feature_norm", feature_norm, FEATURE_NORMS)
+        check_choice("feature_norm", feature_norm, FEATURE_NORMS)
         self.feature_norm = (
             nn.LayerNorm(self.encoder.feature_dim) if feature_norm == "layer" else nn.Identity()
         )
@@ -187,7 +188,7 @@ class SteeringNet(nn.Module):
         if context is None or n <= context:
             return self.temporal(feats.unsqueeze(0))[0][0]
         if context < 1:
-            raise ConfigError(f"eval context={context} must be >= 1 or None")
+            raise ConfigError(f"context={context} must be >= 1 or None", "context")
         # Frames 0..context-2 have less history than the window: one pass from a zero state.
         head = self.temporal(feats[: context - 1].unsqueeze(0))[0][0]
         windows = feats.unfold(0, context, 1).permute(0, 2, 1)  # (n-context+1, context, F)

@@ -9,20 +9,19 @@ they were stored fall back to the run folder's ``config.yaml``.
 
 from __future__ import annotations
 
+import pickle
 from pathlib import Path
 
-from steerlab.errors import ConfigError
+import torch
+import yaml
+
+from steerlab.errors import ConfigError, is_write_error, write_error
+from steerlab.models import SteeringNet
 from steerlab.sim.config import SimConfig
 
 
 def load_steering_checkpoint(path: str | Path, device: str = "cpu"):
     """``(SteeringNet in eval mode, preprocess dict)`` of a steerlab training checkpoint."""
-    import pickle
-
-    import torch
-
-    from steerlab.models import SteeringNet
-
     path = Path(path)
     if not path.is_file():
         raise ConfigError(f"ckpt={path}: no such checkpoint file")
@@ -64,8 +63,6 @@ def save_steering_checkpoint(net, net_kwargs: dict, preprocess: dict, path: str 
     ``load_steering_checkpoint`` reads (drive, export, predict): its weights under ``net.``, and
     ``net_kwargs`` and ``preprocess`` as the hyper-parameters a training checkpoint has. For
     networks trained outside steerlab's training job, and for tests and benchmarks."""
-    import torch
-
     path = Path(path)
     state = {f"net.{k}": v for k, v in net.state_dict().items()}
     hp = {"net": dict(net_kwargs), "preprocess": dict(preprocess)}
@@ -83,8 +80,7 @@ def preprocess_from_config(cfg: dict, raw_size: tuple[int, int] | None = None) -
     ds, data = cfg.get("dataset") or {}, cfg.get("data") or {}
     sim = ds.get("sim") if ds.get("name") == "sim" else None
     if raw_size is None and sim is not None:
-        defaults = SimConfig()
-        raw_size = (int(sim.get("width", defaults.width)), int(sim.get("height", defaults.height)))
+        raw_size = sim_raw_size(sim)
     return {
         "raw_size": None if raw_size is None else [int(raw_size[0]), int(raw_size[1])],
         "dataset": ds.get("name"),
@@ -97,9 +93,25 @@ def preprocess_from_config(cfg: dict, raw_size: tuple[int, int] | None = None) -
     }
 
 
-def _preprocess_from_run_folder(ckpt: Path, net) -> dict:
-    import yaml
+def sim_raw_size(sim: dict) -> tuple[int, int]:
+    """``(width, height)`` of the frames a simulator config (a ``dataset.sim`` node) renders."""
+    return (int(sim.get("width", SimConfig.width)), int(sim.get("height", SimConfig.height)))
 
+
+def raw_size_of(preprocess: dict) -> tuple[int, int] | None:
+    """``(width, height)`` of the raw frames a checkpoint's ``crop`` (raw pixels) was given for:
+    ``preprocess["raw_size"]``; for a checkpoint written before it was recorded, the simulator
+    config's size when it was trained on the simulator (``dataset: sim``, ``preprocess["sim"]``),
+    else None (unknown)."""
+    size = (preprocess or {}).get("raw_size")
+    if size:
+        return int(size[0]), int(size[1])
+    if (preprocess or {}).get("dataset") == "sim":
+        return sim_raw_size(preprocess.get("sim") or {})
+    return None
+
+
+def _preprocess_from_run_folder(ckpt: Path, net) -> dict:
     for folder in (ckpt.parent, ckpt.parent.parent):
         cfg_file = folder / "config.yaml"
         if cfg_file.is_file():
@@ -112,9 +124,9 @@ def checked_checkpoint_io():
     """Lightning's ``TorchCheckpointIO`` (which writes each checkpoint to a temporary file and
     renames it when complete) whose failed writes name the checkpoint and the reason
     (``OutputWriteError``: disk full, read-only folder, ...) instead of a bare ``OSError``."""
+    # Lightning only here: predict, export and drive load checkpoints without it (about 2.4 s
+    # of import time at their start)
     from lightning.pytorch.plugins.io import TorchCheckpointIO
-
-    from steerlab.errors import is_write_error, write_error
 
     class CheckedCheckpointIO(TorchCheckpointIO):
         def save_checkpoint(self, checkpoint, path, storage_options=None) -> None:

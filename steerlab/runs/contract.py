@@ -1,13 +1,168 @@
-"""How steerlab's metric names are stored in MLflow (a light module: no Lightning, no torch).
+"""The run contract: every name that one steerlab module writes and another reads (a light
+module: no Lightning, no torch; OmegaConf only).
 
-MLflow metric names may not contain '@', so ``val/acc@5`` is stored as ``val/acc_at_5``.
+* run names: ``<dataset>-<loss>-<fusion>-s<seed>`` (``run_name``), what MLflow shows for a
+  training run and what ``steerlab.report`` expects of a grid's runs;
+* tags: the grid tags that place a run in an experiment's grid (``GRID_TAGS``, ``run_tags``)
+  and the other tags shared between commands (``TAG_*``);
+* the run's config: resolved (``resolved_config``) and as MLflow params (``logged_params``);
+* metric names: how a steerlab metric is stored in MLflow (``mlflow_metric_name``: MLflow
+  metric names may not contain '@', so ``val/acc@5`` is stored as ``val/acc_at_5``), and the
+  closed-loop metric names (``drive_metric_name`` / ``parse_drive_metric_name``);
+* checkpoint files of a training run (``CHECKPOINT_DIR``, ``LAST_CHECKPOINT``,
+  ``BEST_CHECKPOINT``).
 """
 
 from __future__ import annotations
 
 import re
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any, NamedTuple
+
+from omegaconf import DictConfig, OmegaConf
 
 
 def mlflow_metric_name(name: str) -> str:
     """The name under which steerlab stores a metric in MLflow (``acc@5`` -> ``acc_at_5``)."""
     return re.sub(r"[^A-Za-z0-9_/. :-]", "_", name.replace("@", "_at_"))
+
+
+# --------------------------------------------------------------------------- run names
+def run_name(dataset: str, loss: str, fusion: str, seed: Any) -> str:
+    """The name of a training run: ``<dataset>-<loss>-<fusion>-s<seed>``
+    (``run_name("sim", "steeringloss2", "none", 0)`` -> ``sim-steeringloss2-none-s0``)."""
+    return f"{dataset}-{loss}-{fusion}-s{seed}"
+
+
+def config_run_name(cfg: DictConfig, dataset: str) -> str:
+    """A training config's run name: its ``run_name`` if set, else ``run_name(...)`` of its
+    ``loss.name``, ``fusion.at`` and ``seed``."""
+    return cfg.get("run_name") or run_name(dataset, cfg.loss.name, cfg.fusion.at, cfg.seed)
+
+
+def drive_run_name(train_folder: str | Path) -> str:
+    """``drive-<name of the training run folder>``: the MLflow run of ``steerlab.drive``."""
+    return f"drive-{Path(train_folder).name}"
+
+
+# --------------------------------------------------------------------------- tags
+#: the tags that place a training run in an experiment's grid (``steerlab.report``)
+GRID_TAGS = ("dataset", "loss", "fusion", "seed", "budget", "experiment")
+TAG_RUN_NAME = "run_name"  # a failed sweep job's run name (``steerlab.runs.sweeps``)
+TAG_DATASET_ROOT = "dataset_root"
+TAG_PRECISION = "precision"  # the numeric precision the run trained in (``trainer.precision``)
+TAG_OUTPUT_DIR = "output_dir"  # the run folder: how ``steerlab.drive`` finds a checkpoint's run
+TAG_BEST_CHECKPOINT = "best_checkpoint"  # path of the best checkpoint (``-`` if none)
+TAG_BEST_EPOCH = "best_epoch"  # its epoch index (0-based, as in the checkpoint)
+TAG_BEST_SCORE = "best_score"  # its value of the monitored metric
+TAG_BEST_MONITOR = "best_monitor"  # the monitored metric (``val/acc@5``)
+TAG_ERROR = "error"  # why a run failed (``steerlab.runs.sweeps``)
+TAG_COMMAND = "command"  # the command of a run logged outside Lightning (``drive``)
+TAG_CHECKPOINT = "checkpoint"  # the checkpoint a ``drive`` run drove
+TAG_TRAIN_RUN_ID = "train_run_id"  # the training run that wrote that checkpoint
+#: the tags a ``drive`` run copies from the training run of its checkpoint
+INHERITED_TAGS = ("loss", "fusion", "seed", "experiment", "budget")
+#: a value for a tag that has none (a run outside a Hydra group, no best checkpoint)
+NO_VALUE = "-"
+
+
+#: the Hydra config groups whose chosen option is a grid tag of the same name
+CHOICE_TAGS = ("budget", "experiment")
+
+
+def run_tags(
+    cfg: DictConfig, dataset: str, dataset_root: Any, choices: Mapping[str, str]
+) -> dict[str, object]:
+    """The MLflow tags of a training run of ``cfg``: the grid tags (``GRID_TAGS``; ``budget`` and
+    ``experiment`` from ``choices``, the options chosen in the Hydra run), where its data came
+    from, its precision and its run folder."""
+    return {
+        "dataset": dataset,
+        TAG_DATASET_ROOT: str(dataset_root),
+        "loss": cfg.loss.name,
+        "fusion": cfg.fusion.at,
+        "seed": cfg.seed,
+        **{group: choices.get(group, NO_VALUE) for group in CHOICE_TAGS},
+        TAG_PRECISION: cfg.trainer.precision,
+        TAG_OUTPUT_DIR: str(cfg.paths.output_dir),
+    }
+
+
+# --------------------------------------------------------------------------- params
+#: config keys a training run does not log as params (a resumed run logs the same params
+#: into the same run, and MLflow refuses a changed value)
+NOT_LOGGED = ("resume",)
+
+
+def resolved_config(cfg: DictConfig) -> dict[str, Any]:
+    """A run's configuration with every interpolation resolved, without Hydra's own node: what
+    ``config.yaml`` holds, and what the params and the resume fingerprint are made of."""
+    return {
+        k: OmegaConf.to_container(v, resolve=True) if OmegaConf.is_config(v) else v
+        for k, v in cfg.items_ex(resolve=False)
+        if k != "hydra"
+    }
+
+
+def logged_params(cfg: DictConfig) -> dict[str, Any]:
+    """The MLflow params of a training run: ``resolved_config`` less ``NOT_LOGGED``. A failed
+    sweep job logs the same (``steerlab.runs.sweeps``)."""
+    return {k: v for k, v in resolved_config(cfg).items() if k not in NOT_LOGGED}
+
+
+# --------------------------------------------------------------------------- checkpoints
+CHECKPOINT_DIR = "checkpoints"  # in the run folder
+#: the last finished epoch (what ``resume`` continues from), rewritten at every epoch's end
+LAST_CHECKPOINT = Path(CHECKPOINT_DIR) / "last.ckpt"
+#: the best epoch by the monitored metric (``val/acc@5``), replaced at each improvement; the
+#: weights the run is validated, tested and driven with
+BEST_CHECKPOINT = Path(CHECKPOINT_DIR) / "best.ckpt"
+
+
+# --------------------------------------------------------------------------- drive metrics
+DRIVE_PREFIX = "drive"
+#: the "scenario" of the metrics over all driven episodes
+DRIVE_OVERALL = "overall"
+#: the policy name of the model itself (its metrics carry no policy part)
+MODEL_POLICY = "model"
+#: the reference policies driven on the same roads (``steerlab.evaluation.closed_loop``)
+BASELINE_POLICIES = ("expert", "zero")
+
+
+class DriveMetric(NamedTuple):
+    """A closed-loop metric name taken apart: who drove, where, which metric."""
+
+    policy: str  # ``model`` or a baseline (``expert``, ``zero``)
+    scenario: str  # a scenario name or ``overall``
+    metric: str  # a key of ``closed_loop.METRIC_KEYS`` (``autonomy``, ``km``, ...)
+
+
+def drive_metric_name(
+    metric: str, scenario: str = DRIVE_OVERALL, policy: str = MODEL_POLICY
+) -> str:
+    """The name of a closed-loop metric (as logged, and as stored in MLflow):
+
+    * the model: ``drive/<scenario>/<metric>``, e.g. ``drive/highway/autonomy``, and over all
+      scenarios ``drive/overall/<metric>``;
+    * a baseline policy: ``drive/<policy>/<scenario>/<metric>``, e.g.
+      ``drive/expert/overall/autonomy``, ``drive/zero/rural/km``.
+    """
+    if policy == MODEL_POLICY:
+        return f"{DRIVE_PREFIX}/{scenario}/{metric}"
+    return f"{DRIVE_PREFIX}/{policy}/{scenario}/{metric}"
+
+
+def parse_drive_metric_name(name: str) -> DriveMetric | None:
+    """``drive_metric_name`` taken apart (``drive/expert/overall/km`` ->
+    ``DriveMetric("expert", "overall", "km")``, ``drive/highway/autonomy`` ->
+    ``DriveMetric("model", "highway", "autonomy")``); None for a name that is not a closed-loop
+    metric. The MLflow form of a drive metric is the same name."""
+    parts = str(name).split("/")
+    if parts[0] != DRIVE_PREFIX or not all(parts[1:]):
+        return None
+    if len(parts) == 3:
+        return DriveMetric(MODEL_POLICY, parts[1], parts[2])
+    if len(parts) == 4 and parts[1] != MODEL_POLICY:
+        return DriveMetric(parts[1], parts[2], parts[3])
+    return None

@@ -9,7 +9,8 @@ node stays ``running``.
 ``resume=true`` on the same command finds the newest run folder with the same fingerprint
 under ``paths.outputs_dir`` (single runs and sweep jobs); if it is unfinished, the run
 continues there: Lightning restores the model, the optimiser, the learning-rate schedule, the
-loops and the callbacks from ``checkpoints/last.ckpt`` (written at the end of every epoch),
+loops and the callbacks from ``checkpoints/last.ckpt`` (the last finished epoch, written at the
+end of every epoch; never the best one, ``checkpoints/best.ckpt``),
 the random number generators are restored from the same checkpoint (``RNGState``), and the
 metrics go on into the same MLflow run. ``resume=PATH`` names the run folder (or a checkpoint in it)
 instead; its configuration must still be this command's. A resumed run redoes the epoch
@@ -30,20 +31,32 @@ from typing import Any
 import lightning as L
 import numpy as np
 import torch
+from omegaconf import DictConfig
 
 from steerlab.errors import ConfigError
+from steerlab.runs.contract import LAST_CHECKPOINT, resolved_config
 
 RUN_STATE = "run_state.json"
-LAST_CHECKPOINT = Path("checkpoints") / "last.ckpt"
 #: config keys that may differ between a run and its resumption
 _NOT_FINGERPRINTED = ("resume",)
 _RUN_FOLDER = "<run folder>"
 
 
 def config_fingerprint(config: dict) -> dict:
-    """The part of a resolved config (``train.resolved_config`` with ``paths.output_dir`` set to
-    a placeholder) that a resumed run must share with the run it continues."""
+    """The part of a resolved config (``contract.resolved_config`` with ``paths.output_dir`` set
+    to a placeholder) that a resumed run must share with the run it continues."""
     return {k: v for k, v in config.items() if k not in _NOT_FINGERPRINTED}
+
+
+def run_fingerprint(cfg: DictConfig) -> dict:
+    """The fingerprint of a training config: its resolved config with the run folder replaced by
+    a placeholder (a resumed run has its own folder until it is pointed at the run's)."""
+    saved = cfg.paths.output_dir
+    cfg.paths.output_dir = _RUN_FOLDER
+    try:
+        return config_fingerprint(resolved_config(cfg))
+    finally:
+        cfg.paths.output_dir = saved
 
 
 def fingerprint_hash(fingerprint: dict) -> str:

@@ -23,8 +23,15 @@ import sys
 from pathlib import Path
 from typing import Any
 
+from hydra.core.hydra_config import HydraConfig
 from hydra.experimental.callback import Callback
+from hydra.types import RunMode
+from lightning.fabric.utilities.logger import _convert_params, _flatten_dict
 from omegaconf import DictConfig, OmegaConf
+
+from steerlab.runs.contract import TAG_ERROR, TAG_RUN_NAME, logged_params
+from steerlab.runs.resume import read_run_state
+from steerlab.runs.tracking import TrackedRun, mlflow_logger_configs, start_run
 
 log = logging.getLogger(__name__)
 
@@ -32,15 +39,17 @@ ERROR_FILE = "error.txt"
 
 
 def in_multirun() -> bool:
-    from hydra.core.hydra_config import HydraConfig
-    from hydra.types import RunMode
-
     return HydraConfig.initialized() and HydraConfig.get().mode == RunMode.MULTIRUN
 
 
-def _job_overrides() -> list[str]:
-    from hydra.core.hydra_config import HydraConfig
+def hydra_choice(group: str) -> str:
+    """The option chosen for a config group in this Hydra run ("-" outside Hydra or if none)."""
+    if not HydraConfig.initialized():
+        return "-"
+    return str(HydraConfig.get().runtime.choices.get(group) or "-")
 
+
+def _job_overrides() -> list[str]:
     if not HydraConfig.initialized():
         return []
     return [str(o) for o in HydraConfig.get().overrides.task]
@@ -65,45 +74,29 @@ def record_failed_job(cfg: DictConfig, exc: BaseException, tags: dict[str, Any])
 
 
 def _mark_failed_in_mlflow(cfg: DictConfig, out_dir: Path, message: str, tags: dict) -> None:
-    from mlflow import MlflowClient
-
-    from steerlab.runs.resume import read_run_state
-    from steerlab.runs.tracking import mlflow_logger_configs, prepare_store, resolve_tracking_uri
-
     configs = mlflow_logger_configs(cfg)
     if not configs:
         return
     lcfg = configs[0]
-    uri = resolve_tracking_uri(OmegaConf.select(lcfg, "tracking_uri"))
-    client = MlflowClient(uri)
+    uri = OmegaConf.select(lcfg, "tracking_uri")
     run_id = (read_run_state(out_dir) or {}).get("mlflow_run_id")
     error = message[:4900]
     if run_id:  # the run exists: Lightning marks it FAILED when the error came from fit/test
-        client.set_tag(run_id, "error", error)
-        if client.get_run(run_id).info.status == "RUNNING":
-            client.set_terminated(run_id, "FAILED")
+        run = TrackedRun.existing(uri, run_id)
+        run.set_tags({TAG_ERROR: error})
+        if run.status == "RUNNING":
+            run.end("FAILED")
         return
-    exp_id = prepare_store(
+    run = start_run(
         uri,
         OmegaConf.select(lcfg, "experiment_name") or "lightning_logs",
+        str(tags.get(TAG_RUN_NAME, "failed")),
+        {**tags, TAG_ERROR: error},
         OmegaConf.select(lcfg, "artifact_location"),
     )
-    all_tags = {**{k: str(v) for k, v in tags.items()}, "error": error}
-    run = client.create_run(exp_id, run_name=str(tags.get("run_name", "failed")), tags=all_tags)
-    _log_params(client, run.info.run_id, cfg)
-    client.set_terminated(run.info.run_id, "FAILED")
-
-
-def _log_params(client, run_id: str, cfg: DictConfig) -> None:
-    from lightning.fabric.utilities.logger import _convert_params, _flatten_dict
-    from mlflow.entities import Param
-
-    from steerlab.train import logged_params  # the params a training run logs
-
-    flat = _flatten_dict(_convert_params(logged_params(cfg)))
-    items = [Param(k, str(v)[:6000]) for k, v in flat.items()]
-    for i in range(0, len(items), 100):
-        client.log_batch(run_id, params=items[i : i + 100])
+    # the params a training run logs, flattened as Lightning's logger flattens them
+    run.log_params(_flatten_dict(_convert_params(logged_params(cfg))))
+    run.end("FAILED")
 
 
 class SweepSummary(Callback):

@@ -23,6 +23,7 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
+from filelock import FileLock
 from hydra.experimental.callback import Callback
 from lightning.pytorch.loggers import MLFlowLogger
 from omegaconf import DictConfig, OmegaConf
@@ -32,6 +33,12 @@ from steerlab.runs.contract import mlflow_metric_name
 log = logging.getLogger(__name__)
 
 DEFAULT_STORE = "outputs/mlflow.db"
+#: the longest param value MLflow stores (longer values are cut)
+MAX_PARAM_LENGTH = 6000
+
+# ``mlflow`` itself is imported inside the functions that talk to a store: it takes about a
+# second to import, and every command loads this module (its Hydra callbacks) with or without
+# an MLflow run.
 
 
 def resolve_tracking_uri(uri: str | None = None) -> str:
@@ -93,8 +100,6 @@ def prepare_store(
     its artifact location; a deleted one is left as it is (MLflow refuses to reuse its name). A new
     one gets ``artifact_location_for(uri, artifact_location)``.
     """
-    from filelock import FileLock
-
     uri = resolve_tracking_uri(tracking_uri)
     artifact_location = artifact_location_for(uri, artifact_location)
     db = sqlite_path(uri)
@@ -196,10 +201,24 @@ class SteerlabMLFlowLogger(MLFlowLogger):
 class TrackedRun:
     """An MLflow run that a command opens itself (drive, report's summary, a failed sweep job):
     the one way steerlab creates, fills and marks a run outside the Lightning logger. Metric
-    names get the MLflow form (``mlflow_metric_name``)."""
+    names get the MLflow form (``mlflow_metric_name``); param values are cut to
+    ``MAX_PARAM_LENGTH``."""
 
     def __init__(self, client: Any, run_id: str, tracking_uri: str) -> None:
         self.client, self.run_id, self.tracking_uri = client, run_id, tracking_uri
+
+    @classmethod
+    def existing(cls, tracking_uri: str | None, run_id: str) -> TrackedRun:
+        """A run that exists already (e.g. the Lightning run of a job that failed later)."""
+        from mlflow import MlflowClient  # see the module's note on importing mlflow
+
+        uri = resolve_tracking_uri(tracking_uri)
+        return cls(MlflowClient(uri), run_id, uri)
+
+    @property
+    def status(self) -> str:
+        """``RUNNING``, ``FINISHED``, ``FAILED`` or ``KILLED``."""
+        return self.client.get_run(self.run_id).info.status
 
     def log_metrics(self, metrics: dict[str, float], step: int = 0) -> None:
         from mlflow.entities import Metric
@@ -212,7 +231,7 @@ class TrackedRun:
     def log_params(self, params: dict[str, Any]) -> None:
         from mlflow.entities import Param
 
-        batch = [Param(k, str(v)) for k, v in params.items()]
+        batch = [Param(k, str(v)[:MAX_PARAM_LENGTH]) for k, v in params.items()]
         for i in range(0, len(batch), 100):  # MLflow's largest param batch
             self.client.log_batch(self.run_id, params=batch[i : i + 100])
 
@@ -261,3 +280,36 @@ def tracked_run(
         run.end("FAILED")
         raise
     run.end("FINISHED")
+
+
+def find_run(tracking_uri: str | None, tag: str, value: str) -> Any | None:
+    """The newest run (an ``mlflow.entities.Run``) of any experiment in the store whose tag
+    ``tag`` is ``value``, or None (also for a store that cannot be searched)."""
+    from mlflow import MlflowClient
+
+    client = MlflowClient(resolve_tracking_uri(tracking_uri))
+    try:
+        for exp in client.search_experiments():
+            runs = client.search_runs(
+                [exp.experiment_id],
+                f"tags.{tag} = '{value}'",
+                max_results=1,
+                order_by=["attributes.start_time DESC"],
+            )
+            if runs:
+                return runs[0]
+    except Exception:  # a store without such runs (or none at all): nothing to find
+        return None
+    return None
+
+
+def run_exists(tracking_uri: str | None, run_id: str) -> bool:
+    """Whether the store holds the run ``run_id``."""
+    from mlflow import MlflowClient
+    from mlflow.exceptions import MlflowException
+
+    try:
+        MlflowClient(resolve_tracking_uri(tracking_uri)).get_run(run_id)
+    except MlflowException:
+        return False
+    return True

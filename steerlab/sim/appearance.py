@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from functools import lru_cache
 
 import numpy as np
@@ -129,8 +129,6 @@ def sample_weather_appearance(
 ) -> Appearance:
     """A look for one sequence of a scenario: weather drawn from ``weights`` (clear, overcast,
     dusk, wet), then ``sample_appearance``'s colours adjusted to it."""
-    from dataclasses import replace
-
     names = ("clear", "overcast", "dusk", "wet")
     p = np.asarray(weights, dtype=float)
     weather = names[int(rng.choice(4, p=p / p.sum()))]

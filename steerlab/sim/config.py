@@ -15,7 +15,8 @@ from __future__ import annotations
 import math
 from dataclasses import asdict, dataclass, fields
 
-from steerlab.errors import ConfigError
+from steerlab.errors import ConfigError, check_choice
+from steerlab.sim.scenario import MIXED, SCENARIO_CHOICES, SCENARIOS
 
 #: Version of the generator; bumped whenever the same config would produce different data.
 SIM_VERSION = 3
@@ -135,9 +136,6 @@ class SimConfig:
 
     def __post_init__(self) -> None:
         set_ = object.__setattr__
-        from steerlab.errors import check_choice
-        from steerlab.sim.scenario import SCENARIO_CHOICES
-
         check_choice("SimConfig.scenario", self.scenario, SCENARIO_CHOICES)
         if self.test_hfov_deg_range is not None:
             set_(
@@ -271,8 +269,6 @@ class SimConfig:
         """The highest cruise speed any sequence may draw (m/s)."""
         if self.speed_mps_range is not None:
             return self.speed_mps_range[1]
-        from steerlab.sim.scenario import MIXED, SCENARIOS
-
         names = MIXED if self.scenario == "mixed" else (self.scenario,)
         return max(SCENARIOS[n].speed_mps_range[1] for n in names)
 

@@ -38,8 +38,10 @@ import shutil
 from collections.abc import Callable
 from pathlib import Path
 
+import cv2
 import numpy as np
 import yaml
+from tqdm import tqdm
 
 from steerlab.data.readers.folder import write_sequence
 from steerlab.errors import DataError
@@ -216,8 +218,6 @@ _PROGRESS_QUEUE = None
 def _init_worker(progress_queue) -> None:
     global _PROGRESS_QUEUE
     _PROGRESS_QUEUE = progress_queue
-    import cv2
-
     cv2.setNumThreads(1)
 
 
@@ -250,8 +250,6 @@ def generate_dataset(
     sequences in that many processes (forkserver or spawn: from a script, call this
     under ``if __name__ == "__main__":``).
     """
-    from tqdm import tqdm
-
     out_dir = Path(out_dir)
     if out_dir.exists() and not overwrite:
         raise DataError(f"{out_dir} already exists; delete it or pass overwrite=True")

@@ -24,6 +24,7 @@ import math
 from dataclasses import dataclass
 from functools import cached_property
 
+import cv2
 import numpy as np
 
 LANE_WIDTH_M = 3.5
@@ -155,6 +156,8 @@ class Road:
 
     @cached_property
     def _tree(self):
+        # scipy.spatial costs ~0.25 s to import, about as much as all of steerlab.sim; only
+        # the closest-point search needs it, so it is imported on the first projection.
         from scipy.spatial import cKDTree
 
         return cKDTree(np.column_stack([self.x, self.y]))
@@ -373,8 +376,6 @@ class RoadField:
 
     def lookup(self, xw: np.ndarray, yw: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Bilinear ``(d, s)`` at 2-D arrays of world points (``d = FAR_M`` away from the road)."""
-        import cv2
-
         ax, ay = self.atlas_coords(np.asarray(xw, np.float32), np.asarray(yw, np.float32))
         out = cv2.remap(
             self.atlas,

@@ -48,11 +48,12 @@ def resolve_precision(precision: str | int, accelerator: str) -> str:
     return "32-true"
 
 
-def set_threads(threads: int | None, option: str = "compute.threads") -> int:
+def set_threads(threads: int | None, option: str = "threads") -> int:
     """Set torch's intra-op threads (``None``: keep torch's default, one per core); returns
-    the number in use. ``option`` names the setting in the error for a bad value."""
+    the number in use. ``option`` names the setting in the error for a bad value (the
+    ``ConfigError``'s key: a command's ``config_scope`` places it, ``compute.threads``)."""
     if threads is not None:
         if int(threads) < 1:
-            raise ConfigError(f"{option}={threads} must be >= 1 or null (one per core)")
+            raise ConfigError(f"{option}={threads} must be >= 1 or null (one per core)", option)
         torch.set_num_threads(int(threads))
     return torch.get_num_threads()

@@ -22,7 +22,7 @@ from steerlab.training.units import UNITS, degrees_to
 class _SteeringLossBase(nn.Module):
     def __init__(self, unit: str = "rad") -> None:
         super().__init__()
-        check_choice("loss.unit", unit, UNITS)
+        check_choice("unit", unit, UNITS)
         self.unit = unit
         self.scale = degrees_to(unit)
 
@@ -54,7 +54,7 @@ class MSELoss(_SteeringLossBase):
 def _check_nonneg(name: str, value: float) -> float:
     value = float(value)
     if not value >= 0:
-        raise ConfigError(f"loss.{name}={value} must be >= 0")
+        raise ConfigError(f"{name}={value} must be >= 0", name)
     return value
 
 
@@ -93,7 +93,7 @@ class SteeringLoss2(_SteeringLossBase):
         self.gamma = _check_nonneg("gamma", gamma)
         self.beta = float(beta)
         if not self.beta > 0:
-            raise ConfigError(f"loss.beta={beta} must be > 0 (the smooth L1 quadratic zone)")
+            raise ConfigError(f"beta={beta} must be > 0 (the smooth L1 quadratic zone)", "beta")
 
     def forward(self, pred: Tensor, target: Tensor) -> Tensor:
         p, y = self._convert(pred, target)
@@ -117,13 +117,15 @@ LOSSES: dict[str, type[_SteeringLossBase]] = {
 
 
 def build_loss(name: str, **params) -> nn.Module:
-    """A loss by its config name (``mae``, ``mse``, ``steeringloss``, ``steeringloss2``)."""
-    check_choice("loss.name", name, LOSSES)
+    """A loss by its config name (``mae``, ``mse``, ``steeringloss``, ``steeringloss2``).
+    A ``ConfigError`` names the parameter (``name``, ``unit``, ``alpha``, ...)."""
+    check_choice("name", name, LOSSES)
     cls = LOSSES[name]
     valid = [p for p in inspect.signature(cls).parameters]
     unknown = sorted(set(params) - set(valid))
     if unknown:
         raise ConfigError(
-            f"loss={name} has no option {', '.join(unknown)}; its options: {', '.join(valid)}"
+            f"the {name} loss has no option {', '.join(unknown)}; its options: {', '.join(valid)}",
+            unknown,
         )
     return cls(**params)

@@ -12,8 +12,9 @@ from torch import Tensor
 from torchmetrics import MeanMetric
 
 from steerlab.data.datamodule import PADDING, interleave_shards
-from steerlab.errors import ConfigError, TrainingDivergedError
+from steerlab.errors import ConfigError, TrainingDivergedError, key_scope
 from steerlab.models import SteeringNet
+from steerlab.training.callbacks import last_checkpoint_path
 from steerlab.training.losses import build_loss
 from steerlab.training.metrics import steering_metrics
 
@@ -38,6 +39,31 @@ def lr_factor(
     return max(min_factor, decay) * warm
 
 
+def _positive_lr(lr) -> float:
+    """``optimizer.lr`` as a float; ``ConfigError`` unless it is a number > 0."""
+    try:
+        value = float(lr)
+    except (TypeError, ValueError):
+        value = float("nan")
+    if not value > 0:  # also NaN; lr=0 would train nothing (and divides min_lr by it)
+        raise ConfigError(
+            f"optimizer.lr={lr} must be a number > 0 (Adam's learning rate, e.g. 1e-3)",
+            "optimizer.lr",
+        )
+    return value
+
+
+def _checked_scheduler(cfg: dict) -> dict:
+    every, warmup = cfg["every_frames"], int(cfg["warmup_steps"] or 0)
+    if every is not None and every < 1:
+        raise ConfigError(
+            f"scheduler.every_frames={every} must be >= 1 or null", "scheduler.every_frames"
+        )
+    if warmup < 0:
+        raise ConfigError(f"scheduler.warmup_steps={warmup} must be >= 0", "scheduler.warmup_steps")
+    return cfg
+
+
 class SteeringModule(L.LightningModule):
     """``net`` are ``SteeringNet`` keyword arguments, ``loss`` is ``{"name": ..., **params}``.
 
@@ -53,6 +79,8 @@ class SteeringModule(L.LightningModule):
     ``channels_last``: run the convolutions in NHWC memory format (faster on CPU and GPU; the
     numbers change only by float rounding). Adam uses its fused kernel where the parameters'
     device has one (CPU, CUDA): one pass over the parameters instead of a dozen.
+    A ``ConfigError`` names the parameter by its path here (``net.lstm_hidden``,
+    ``loss.unit``, ``optimizer.lr``, ``scheduler.every_frames``).
     """
 
     def __init__(
@@ -67,19 +95,24 @@ class SteeringModule(L.LightningModule):
     ) -> None:
         super().__init__()
         self.save_hyperparameters(logger=False)
-        self.net = SteeringNet(**(net or {}))
+        with key_scope("net"):
+            self.net = SteeringNet(**(net or {}))
         if channels_last:
             self.net.to(memory_format=torch.channels_last)
         loss = dict(loss or {"name": "steeringloss2"})
-        self.loss_fn = build_loss(loss.pop("name"), **loss)
+        with key_scope("loss"):
+            self.loss_fn = build_loss(loss.pop("name"), **loss)
         self.optimizer_cfg = {"lr": 1e-3, "weight_decay": 0.0, **(optimizer or {})}
-        self.scheduler_cfg = {
-            "gamma": 0.5,
-            "every_frames": None,
-            "min_lr": 0.0,
-            "warmup_steps": 0,
-            **(scheduler or {}),
-        }
+        self.optimizer_cfg["lr"] = _positive_lr(self.optimizer_cfg["lr"])
+        self.scheduler_cfg = _checked_scheduler(
+            {
+                "gamma": 0.5,
+                "every_frames": None,
+                "min_lr": 0.0,
+                "warmup_steps": 0,
+                **(scheduler or {}),
+            }
+        )
         self.eval_context = eval_context
         # ModuleDict keys may not shadow nn.Module attributes such as ``train``
         self.metrics = torch.nn.ModuleDict({f"{s}_": steering_metrics() for s in STAGES})
@@ -136,8 +169,7 @@ class SteeringModule(L.LightningModule):
 
     def _diverged_message(self, loss: float) -> str:
         trainer = self._trainer
-        ckpt = getattr(trainer, "checkpoint_callback", None) if trainer else None
-        last = getattr(ckpt, "last_model_path", "") or getattr(ckpt, "best_model_path", "")
+        last = last_checkpoint_path(trainer) if trainer else ""
         epoch = trainer.current_epoch if trainer else 0
         kept = f"the last good checkpoint is kept: {last}" if last else "no checkpoint yet"
         return (
@@ -204,10 +236,6 @@ class SteeringModule(L.LightningModule):
         )
         every = self.scheduler_cfg["every_frames"]
         warmup = int(self.scheduler_cfg["warmup_steps"] or 0)
-        if every is not None and every < 1:
-            raise ConfigError(f"model.scheduler.every_frames={every} must be >= 1 or null")
-        if warmup < 0:
-            raise ConfigError(f"model.scheduler.warmup_steps={warmup} must be >= 0")
         if not every and not warmup:
             return opt
         gamma, min_lr = float(self.scheduler_cfg["gamma"]), float(self.scheduler_cfg["min_lr"])

@@ -19,7 +19,7 @@ import numpy as np
 from mlflow import MlflowClient
 from mlflow.entities import Metric, Param, RunTag
 
-from steerlab.runs.contract import mlflow_metric_name
+from steerlab.runs.contract import MODEL_POLICY, drive_metric_name, mlflow_metric_name, run_name
 
 #: the fixed group of each paper experiment (what its ``override /group:`` sets); a grid that
 #: sweeps both (closed_loop) fixes none
@@ -45,10 +45,6 @@ def new_store(path: Path) -> str:
     return f"sqlite:///{path}"
 
 
-def run_name(dataset: str, loss: str, fusion: str, seed: int) -> str:
-    return f"{dataset}-{loss}-{fusion}-s{seed}"
-
-
 def split_frames(dataset: str, lengths: Sequence[int] = (30, 30)) -> list[tuple[str, int, float]]:
     """``(sequence, frame, target_deg)`` of a data set's test split: one sine per sequence,
     amplitude 10 deg for ``sim`` and 30 deg otherwise, so the two distributions differ."""
@@ -66,14 +62,14 @@ def drive_metrics(
     expert: dict[str, dict[str, float]] | None = None,
     zero: dict[str, dict[str, float]] | None = None,
 ) -> dict[str, float]:
-    """Closed-loop metrics under the names ``steerlab.drive.drive_metrics`` gives them: each
+    """Closed-loop metrics under the run contract's names (``drive_metric_name``): each
     argument maps ``"overall"`` or a scenario to ``{metric: value}``; the model's become
     ``drive/<where>/<metric>``, the expert's ``drive/expert/<where>/<metric>``, zero steering's
     ``drive/zero/<where>/<metric>``."""
     out = {}
-    for prefix, by_where in (("drive", model), ("drive/expert", expert), ("drive/zero", zero)):
+    for policy, by_where in ((MODEL_POLICY, model), ("expert", expert), ("zero", zero)):
         for where, values in (by_where or {}).items():
-            out.update({f"{prefix}/{where}/{k}": float(v) for k, v in values.items()})
+            out.update({drive_metric_name(k, where, policy): float(v) for k, v in values.items()})
     return out
 
 

@@ -100,7 +100,7 @@ def hfov_intrinsics(hfov_deg: float, width: int, height: int) -> Intrinsics:
     """The released LiVi-Set code's assumption for an uncalibrated camera: square pixels, principal
     point at ``(width / 2, height / 2)``, ``fx = (width / 2) / tan(hfov / 2)``."""
     if not 0 < float(hfov_deg) < 180:
-        raise ConfigError(f"dataset.hfov_deg={hfov_deg} must be between 0 and 180 degrees")
+        raise ConfigError(f"hfov_deg={hfov_deg} must be between 0 and 180 degrees", "hfov_deg")
     fx = (width / 2.0) / math.tan(math.radians(float(hfov_deg)) / 2.0)
     return Intrinsics(fx, fx, width / 2.0, height / 2.0, width, height)
 
@@ -112,8 +112,9 @@ def check_split_ratios(ratios) -> tuple[float, float, float]:
         out = ()
     if len(out) != 3 or min(out) < 0 or sum(out) <= 0:
         raise ConfigError(
-            f"dataset.split_ratios={list(ratios) if ratios else ratios} must be 3 non-negative "
-            "numbers (train, val, test)"
+            f"split_ratios={list(ratios) if ratios else ratios} must be 3 non-negative "
+            "numbers (train, val, test)",
+            "split_ratios",
         )
     return out  # type: ignore[return-value]
 
@@ -180,18 +181,18 @@ def slice_sequence(seq: Sequence, start: int, stop: int, name: str) -> Sequence:
 def camera_from_options(
     calibration: str | Path | None, hfov_deg: float, width: int, height: int
 ) -> tuple[Intrinsics, np.ndarray | None]:
-    """``dataset.calibration`` (a calibration YAML) if given, else the field-of-view assumption."""
+    """``calibration`` (a calibration YAML) if given, else the field-of-view assumption."""
     if calibration in (None, ""):
         return hfov_intrinsics(hfov_deg, width, height), None
     return read_calibration_option(calibration)
 
 
 def read_calibration_option(calibration: str | Path) -> tuple[Intrinsics, np.ndarray | None]:
-    """The calibration YAML named by ``dataset.calibration`` (a bad one is a ``ConfigError``)."""
+    """The calibration YAML named by a reader's ``calibration`` (a bad one is a ``ConfigError``)."""
     try:
         return read_calibration(Path(calibration).expanduser())
     except DataError as exc:
-        raise ConfigError(f"dataset.calibration: {exc}") from None
+        raise ConfigError(f"calibration: {exc}", "calibration") from None
 
 
 def text_lines(path: Path) -> list[tuple[int, str]]:

@@ -50,7 +50,7 @@ def read_livi(
     frame_rate_hz: float = 10.0,
 ) -> DatasetScan:
     """Every sequence of a LiVi-Set prepared folder, by split, with the problems found."""
-    check_choice("dataset.images", images, IMAGE_SETS)
+    check_choice("images", images, IMAGE_SETS)
     root = Path(root)
     width, height = IMAGE_SETS[images]
     intrinsics, distortion = camera_from_options(calibration, hfov_deg, width, height)

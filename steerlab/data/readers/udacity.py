@@ -26,7 +26,7 @@ from pathlib import Path
 
 import numpy as np
 
-from steerlab.data.camera import Crop
+from steerlab.data.camera import Crop, Intrinsics
 from steerlab.data.problems import DatasetScan, Problem
 from steerlab.data.readers.common import (
     LabelParser,
@@ -50,18 +50,19 @@ DEFAULT_SIZE = (640, 480)
 
 
 def check_cameras(cameras, offsets: dict | None) -> tuple[tuple[str, ...], dict[str, float]]:
-    """Validate ``dataset.cameras`` / ``dataset.camera_offset_deg``."""
+    """Validate the ``cameras`` / ``camera_offset_deg`` options."""
     cams = (cameras,) if isinstance(cameras, str) else tuple(cameras or ())
     if not cams:
-        raise ConfigError(f"dataset.cameras is empty; choose from: {', '.join(CAMERAS)}")
+        raise ConfigError(f"cameras is empty; choose from: {', '.join(CAMERAS)}", "cameras")
     bad = [c for c in cams if c not in CAMERAS]
     if bad:
-        raise ConfigError(f"dataset.cameras has {bad}; valid cameras: {', '.join(CAMERAS)}")
+        raise ConfigError(f"cameras has {bad}; valid cameras: {', '.join(CAMERAS)}", "cameras")
     offsets = dict(offsets or {})
     unknown = sorted(set(offsets) - set(CAMERAS))
     if unknown:
         raise ConfigError(
-            f"dataset.camera_offset_deg has unknown keys {unknown}; valid: {', '.join(CAMERAS)}"
+            f"camera_offset_deg has unknown keys {unknown}; valid: {', '.join(CAMERAS)}",
+            "camera_offset_deg",
         )
     return cams, {c: float(offsets.get(c, 0.0)) for c in CAMERAS}
 
@@ -258,8 +259,6 @@ def _size(width: str, height: str) -> tuple[int, int]:
 
 
 def _sequence(name, paths, stamps, steering, extras, sources, width, height) -> Sequence:
-    from steerlab.data.camera import Intrinsics
-
     return Sequence(
         name=name,
         split="",

@@ -88,7 +88,7 @@ def read_udacity_sim(
     )
     ratios = check_split_ratios(split_ratios)
     if chunk_frames is not None and int(chunk_frames) < 1:
-        raise ConfigError(f"dataset.chunk_frames={chunk_frames} must be >= 1 or null")
+        raise ConfigError(f"chunk_frames={chunk_frames} must be >= 1 or null", "chunk_frames")
     intrinsics, distortion = camera_from_options(calibration, hfov_deg, *IMAGE_SIZE)
     root = Path(root)
     scan = new_scan(root, calibration)

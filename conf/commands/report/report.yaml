@@ -11,23 +11,28 @@
 # unfinished runs are listed and their cells say so; a bad option, an unknown experiment or an
 # experiment without training runs exits 2 with one `steerlab: error:` line.
 #
-# `experiment`, `budget` and `dataset` are also config groups of the training command, so on
-# the command line they are read by steerlab.report.main and stored under `report.` here.
+# The report composes from this folder of its own, not from conf/: there `experiment`, `budget`
+# and `dataset` are the training command's config groups, here they are plain options. The
+# experiments themselves are still read from conf/experiment/ (steerlab.reporting.grid).
 defaults:
-  - paths: default
   - override hydra/job_logging: none
   - override hydra/hydra_logging: none
   - _self_
 
-report:
-  experiment: ???    # table1 | table2 | table3 | closed_loop | camera_shift (conf/experiment/)
-  budget: null       # the runs' budget tag (smoke | standard | paper | - for none); null = the
+experiment: ???      # table1 | table2 | table3 | closed_loop | camera_shift | camera_shift_wide
+budget: null         # the runs' budget tag (smoke | standard | paper | - for none); null = the
                      # only budget present (several present: an error listing them)
-  dataset: null      # one data set name or a list, e.g. livi,pandora; null = all present
+dataset: null        # one data set name or several, e.g. livi,pandora; null = all present
 tracking_uri: ${paths.mlflow_uri}     # MLFLOW_TRACKING_URI, else outputs/mlflow.db
-out: ${paths.outputs_dir}/reports/${report.experiment}   # relative = to the current directory
+out: ${paths.outputs_dir}/reports/${experiment}   # relative = to the current directory
 partial: false       # true: incomplete cells show the mean over the finished seeds (flagged)
 summary_run: true    # log the outputs to the MLflow summary run `report`
+
+# where the outputs and the MLflow store are: the keys of conf/paths/default.yaml the report uses
+paths:
+  root_dir: ${steerlab_root:}   # $STEERLAB_ROOT, else the current directory
+  outputs_dir: ${steerlab_path:${paths.root_dir}}/outputs
+  mlflow_uri: ${oc.env:MLFLOW_TRACKING_URI,sqlite:///${paths.outputs_dir}/mlflow.db}
 
 hydra:
   run:

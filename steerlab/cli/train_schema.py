@@ -1,0 +1,274 @@
+"""The typed training config (``conf/train.yaml`` and its groups): ``TrainConfig``.
+
+Ranges are declared for values the library reads late or not at all (the optimiser and the
+schedule at the first training step, Lightning's trainer options after the data is prepared);
+where a library class checks a range when it is built, before any data is read (the network,
+the losses, the data module, the simulator config), the schema checks the type and leaves the
+range to the class (its message names the key through ``steerlab.cli.scope.config_scope``).
+"""
+
+from __future__ import annotations
+
+import re
+import typing
+from dataclasses import dataclass
+from typing import Annotated, Any, Literal
+
+from lightning.fabric.plugins.precision.precision import _PRECISION_INPUT
+from lightning.pytorch.accelerators import AcceleratorRegistry
+from lightning.pytorch.strategies import StrategyRegistry
+
+from steerlab.cli.groups import (
+    AtLeastOne,
+    ClosedLoop,
+    Count,
+    Dataset,
+    FilePath,
+    Interpolation,
+    NetworkInput,
+    NonNegative,
+    Positive,
+    Tags,
+)
+from steerlab.cli.typecheck import Check, Range
+from steerlab.data.camera import ORIENTATION_NORMS
+from steerlab.models.pilotnet import ACTIVATIONS, FUSIONS, INITS
+from steerlab.models.steering_net import FEATURE_NORMS
+from steerlab.training.units import UNITS
+
+#: Lightning's precisions (``32-true``, ``bf16-mixed``, ``16``, ...) and ``auto``
+#: (``steerlab.training.compute``), as text (``trainer.precision=16`` arrives as a number)
+PRECISIONS = tuple(
+    dict.fromkeys(
+        ("auto", *(str(a) for t in typing.get_args(_PRECISION_INPUT) for a in t.__args__))
+    )
+)
+Precision = Annotated[
+    int | str, Check(lambda v: str(v) in PRECISIONS, "one of: " + ", ".join(PRECISIONS))
+]
+Accelerator = Literal[("auto", "gpu", *sorted(AcceleratorRegistry.available_accelerators()))]
+Strategy = Literal[("auto", *StrategyRegistry.available_strategies())]
+
+
+def _devices(value: Any) -> bool:
+    """Lightning's ``devices``: a count (-1: all), ``auto``, or device indices (a list, or a
+    string like ``"0,1"``)."""
+    if isinstance(value, int):
+        return value >= -1 and value != 0
+    if isinstance(value, str):
+        return (
+            value == "auto" or re.fullmatch(r"-1|\d+|(\s*\d+\s*,)+\s*(\d+\s*)?", value) is not None
+        )
+    return isinstance(value, list) and all(isinstance(v, int) and v >= 0 for v in value)
+
+
+Devices = Annotated[
+    int | str | list[int],
+    Check(_devices, "a number of devices (-1: all), auto, or device indices like [0, 1]"),
+]
+Unit = Literal[UNITS]
+
+
+# --------------------------------------------------------------------------- data
+@dataclass
+class Augment:
+    flip_prob: float  # in [0, 1]: ClipAugment checks it
+    brightness: float  # in [0, 1): ClipAugment checks it
+
+
+@dataclass
+class Data(NetworkInput):
+    seq_len: int  # >= 1: SteeringDataModule checks it
+    clip_stride: AtLeastOne | None
+    clip_jitter: bool
+    batch_size: int  # >= 1: SteeringDataModule
+    num_workers: int  # >= 0: SteeringDataModule
+    interpolation: Interpolation
+    eval_context: AtLeastOne | None
+    eval_chunk: int  # >= 1: SteeringDataModule
+    augment: Augment
+
+
+@dataclass
+class Compute:
+    channels_last: bool
+    threads: int | None  # >= 1: training.compute.set_threads
+
+
+@dataclass
+class Fusion:
+    at: Literal[FUSIONS]
+    norm: Literal[ORIENTATION_NORMS]
+
+
+# --------------------------------------------------------------------------- model and loss
+@dataclass
+class Net:
+    """``model.net``: ``SteeringNet``'s options (it checks their ranges)."""
+
+    batch_norm: bool
+    activation: Literal[tuple(ACTIVATIONS)]
+    fc_dim: Count | None
+    dropout: float
+    init: Literal[INITS]
+    lstm_hidden: int
+    lstm_layers: int
+    output_scale_deg: float
+    feature_norm: Literal[FEATURE_NORMS]
+
+
+@dataclass
+class Optimizer:
+    lr: Positive
+    weight_decay: NonNegative
+
+
+@dataclass
+class Scheduler:
+    warmup_steps: Count
+    gamma: Positive
+    every_frames: AtLeastOne | None
+    min_lr: NonNegative
+
+
+@dataclass
+class Model:
+    net: Net
+    optimizer: Optimizer
+    scheduler: Scheduler
+
+
+@dataclass
+class MAELoss:
+    name: Literal["mae"]
+    unit: Unit
+
+
+@dataclass
+class MSELoss:
+    name: Literal["mse"]
+    unit: Unit
+
+
+@dataclass
+class SteeringLoss:
+    """Its weights' ranges are ``training.losses``' checks, as for ``SteeringLoss2``."""
+
+    name: Literal["steeringloss"]
+    alpha: float
+    gamma: float
+    delta: float
+    unit: Unit
+
+
+@dataclass
+class SteeringLoss2:
+    name: Literal["steeringloss2"]
+    alpha: float
+    gamma: float
+    beta: float
+    unit: Unit
+
+
+#: ``loss``, told apart by ``loss.name`` (in the order of ``training.losses.LOSSES``)
+Loss = MAELoss | MSELoss | SteeringLoss | SteeringLoss2
+
+
+# --------------------------------------------------------------------------- Lightning
+@dataclass
+class Trainer:
+    """``trainer``: the Lightning ``Trainer`` options of ``conf/trainer/``."""
+
+    default_root_dir: FilePath | None
+    min_epochs: Count | None
+    max_epochs: Annotated[int, Range(ge=-1)] | None  # -1: until stopped
+    accelerator: Accelerator
+    devices: Devices
+    num_nodes: AtLeastOne
+    strategy: Strategy
+    sync_batchnorm: bool
+    use_distributed_sampler: bool
+    precision: Precision
+    gradient_clip_val: NonNegative | None
+    check_val_every_n_epoch: AtLeastOne | None
+    log_every_n_steps: Count
+    deterministic: bool | Literal["warn"] | None
+    enable_model_summary: bool
+    profiler: Literal["simple", "advanced", "pytorch", "xla"] | None
+    num_sanity_val_steps: Annotated[int, Range(ge=-1)]
+
+
+@dataclass
+class MLflowLogger:
+    experiment_name: str
+    tracking_uri: str | None
+    artifact_location: FilePath | None
+    run_name: str | None
+    tags: Tags
+    log_model: bool | Literal["all"]
+
+
+@dataclass
+class CSVLogger:
+    save_dir: FilePath
+    name: str | None
+
+
+@dataclass
+class Loggers:
+    mlflow: MLflowLogger
+    csv: CSVLogger
+
+
+@dataclass
+class BestCheckpoint:
+    dirpath: FilePath
+    monitor: str
+    mode: Literal["min", "max"]
+
+
+@dataclass
+class LastCheckpoint:
+    dirpath: FilePath
+
+
+@dataclass
+class LearningRateMonitor:
+    logging_interval: Literal["step", "epoch"] | None
+
+
+@dataclass
+class ProgressBar:
+    refresh_rate: Count
+
+
+@dataclass
+class Callbacks:
+    """``callbacks`` (``conf/callbacks/default.yaml``: ``training.callbacks``, Lightning's)."""
+
+    model_checkpoint: BestCheckpoint
+    last_checkpoint: LastCheckpoint
+    lr_monitor: LearningRateMonitor
+    progress_bar: ProgressBar
+
+
+# --------------------------------------------------------------------------- the whole
+@dataclass
+class TrainConfig:
+    task_name: str
+    seed: Annotated[int, Range(ge=0, le=2**32 - 1)]  # Lightning's seed range
+    run_name: str | None
+    tags: Tags
+    dataset: Dataset
+    data: Data
+    compute: Compute
+    fusion: Fusion
+    loss: Loss
+    model: Model
+    trainer: Trainer
+    logger: Loggers
+    callbacks: Callbacks
+    closed_loop: ClosedLoop
+    resume: bool | FilePath
+    test: bool
+    optimized_metric: str

@@ -1,0 +1,286 @@
+"""Closed-loop evaluation of a trained network: drive it, and the expert and zero steering on
+the same held-out roads, write the artifacts, and report (``steerlab.drive``, and
+``steerlab.train`` with ``closed_loop.enabled=true``).
+
+``run_closed_loop`` drives ``closed_loop.episodes`` held-out roads of each scenario in
+``closed_loop.scenarios`` for ``closed_loop.distance_m`` each (``steerlab.evaluation
+.closed_loop``: streaming LSTM, interventions, metrics) and writes into its folder
+``report.json``, ``episodes.csv`` (one row per episode and policy), ``drive_<scenario>.mp4``
+(camera view with predicted vs expert steering and the interventions) and
+``trajectory_<scenario>.png`` (top-down). The report::
+
+    {"scenarios": {name: {"km", "interventions", "interventions_per_km", "autonomy",
+                          "mean_abs_lateral_m", "max_abs_lateral_m", "collisions", ...}},
+     "overall": {...}, "baselines": {"expert": {...}, "zero": {...}},
+     "baseline_scenarios": {"expert": {name: {...}}, "zero": {name: {...}}}}
+
+``drive_metrics`` flattens it into the metric names of ``steerlab.runs.contract
+.drive_metric_name`` (``drive/<scenario>/<metric>``, ``drive/overall/<metric>``,
+``drive/expert/...``, ``drive/zero/...``); ``log_drive_run`` logs them, with the artifacts, as
+the MLflow run of ``steerlab.drive``.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import logging
+import math
+import time
+from pathlib import Path
+from typing import Any
+
+from steerlab.errors import ConfigError, check_choice
+from steerlab.evaluation.closed_loop import (
+    METRIC_KEYS,
+    EpisodeResult,
+    ExpertPolicy,
+    InterventionRule,
+    ModelPolicy,
+    ZeroPolicy,
+    drive_episode,
+    drive_seed,
+    drive_world,
+    summarise,
+)
+from steerlab.evaluation.plots import plot_trajectory
+from steerlab.evaluation.text_table import text_table
+from steerlab.evaluation.video import DriveVideo
+from steerlab.runs.contract import (
+    DRIVE_OVERALL,
+    INHERITED_TAGS,
+    TAG_CHECKPOINT,
+    TAG_COMMAND,
+    TAG_OUTPUT_DIR,
+    TAG_TRAIN_RUN_ID,
+    drive_metric_name,
+    drive_run_name,
+)
+from steerlab.runs.tracking import find_run, tracked_run
+from steerlab.sim.config import SimConfig
+from steerlab.sim.generate import recommended_crop
+from steerlab.sim.scenario import SCENARIOS
+
+log = logging.getLogger("steerlab.drive")
+
+
+def drive_config(preprocess: dict, overrides: dict | None = None) -> SimConfig:
+    """The simulator config to drive in: the training data's (if it was the simulator), with
+    ``overrides`` (``closed_loop.sim``) on top."""
+    base = dict(preprocess.get("sim") or {})
+    base.update(overrides or {})
+    base["workers"] = 1
+    try:
+        return SimConfig.from_dict(base)
+    except ConfigError as e:
+        raise ConfigError(f"closed_loop.sim: {e}") from None
+
+
+def drive_crop(preprocess: dict, config: SimConfig) -> dict:
+    """The raw-image crop: the training crop for simulator-trained models, else the simulator's
+    recommended crop."""
+    if preprocess.get("dataset") == "sim" and preprocess.get("crop"):
+        return dict(preprocess["crop"])
+    return recommended_crop(config)
+
+
+def run_closed_loop(net, preprocess: dict, cl: dict, out_dir: Path, name: str = "model") -> dict:
+    """Drive ``net`` as configured by ``cl`` (the ``closed_loop`` config node); write the
+    artifacts into ``out_dir``; return the report (module docstring) with ``artifacts``."""
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    scenarios = list(cl.get("scenarios") or [])
+    if not scenarios:
+        raise ConfigError("closed_loop.scenarios is empty; valid: " + ", ".join(SCENARIOS))
+    for sc in scenarios:
+        check_choice("closed_loop.scenarios", sc, tuple(SCENARIOS))
+    episodes = int(cl.get("episodes", 1))
+    distance = float(cl.get("distance_m", 500.0))
+    if episodes < 1 or not distance > 0:
+        raise ConfigError(
+            f"closed_loop.episodes={episodes} must be >= 1 and closed_loop.distance_m={distance} "
+            "> 0 (metres)"
+        )
+    video_sc = cl.get("video")
+    if video_sc is not None:
+        check_choice("closed_loop.video", video_sc, tuple(scenarios))
+    rule = InterventionRule(
+        float(cl.get("max_path_error_m", 1.0)), float(cl.get("takeover_s", 3.0))
+    )
+    base = drive_config(preprocess, cl.get("sim"))
+    pre = {**preprocess, "crop": drive_crop(preprocess, base)}
+    model = ModelPolicy(
+        net, pre, name=name, device=str(cl.get("device", "cpu")), context=cl.get("context")
+    )
+    policies = [model]
+    if cl.get("baselines", True):
+        policies += [ExpertPolicy(), ZeroPolicy()]
+    results: dict[str, dict[str, list[EpisodeResult]]] = {p.name: {} for p in policies}
+    artifacts: list[Path] = []
+    t0 = time.perf_counter()
+    frames = 0
+    for sc in scenarios:
+        config = SimConfig.from_dict({**base.to_dict(), "scenario": sc})
+        for ep in range(episodes):
+            seed = drive_seed(int(cl.get("seed", 0)), sc, ep)
+            on_road: dict[str, EpisodeResult] = {}
+            for policy in policies:
+                world = drive_world(config, seed, distance)
+                video = None
+                if policy is model and sc == video_sc and ep == 0:
+                    video = _open_video(out_dir / f"drive_{sc}.mp4", world)
+                limit = int(cl.get("video_max_frames", 600))
+
+                def on_frame(i, image, info, video=video, limit=limit):
+                    if video is not None and i < limit:
+                        video.add(image, info)
+
+                res = drive_episode(
+                    world, policy, distance, rule, on_frame=on_frame if video else None
+                )
+                if video is not None:
+                    artifacts.append(video.close())
+                frames += res.time_s.size if policy is model else 0
+                results[policy.name].setdefault(sc, []).append(res)
+                on_road[policy.name] = res
+            if ep == 0:
+                path = plot_trajectory(
+                    world,
+                    on_road,
+                    out_dir / f"trajectory_{sc}.png",
+                    title=f"{sc}: episode 0 (x: lane departure, o: collision)",
+                )
+                artifacts.append(path)
+            log.info(
+                "%s episode %d: %s",
+                sc,
+                ep,
+                ", ".join(f"{p}: {len(r.events)} interventions" for p, r in on_road.items()),
+            )
+    elapsed = time.perf_counter() - t0
+    report = {
+        "scenarios": {sc: summarise(results[model.name][sc]) for sc in scenarios},
+        "overall": summarise([r for sc in scenarios for r in results[model.name][sc]]),
+        "baselines": {
+            p.name: summarise([r for sc in scenarios for r in results[p.name][sc]])
+            for p in policies[1:]
+        },
+        "baseline_scenarios": {
+            p.name: {sc: summarise(results[p.name][sc]) for sc in scenarios} for p in policies[1:]
+        },
+    }
+    report_path = out_dir / "report.json"
+    report_path.write_text(json.dumps(json_ready(report), indent=2, allow_nan=False) + "\n")
+    artifacts.append(report_path)
+    artifacts.append(_episodes_csv(results, out_dir / "episodes.csv"))
+    report["artifacts"] = [str(p) for p in artifacts]
+    report["model_frames_per_s"] = frames / elapsed if elapsed > 0 else float("nan")
+    return report
+
+
+def _open_video(path: Path, world) -> DriveVideo:
+    w, h = world.renderer.size
+    return DriveVideo(path, world.config.fps, w, h)
+
+
+def _episodes_csv(results: dict, path: Path) -> Path:
+    with path.open("w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(["policy", "scenario", "episode", "seed", *METRIC_KEYS])
+        for policy, by_sc in results.items():
+            for sc, eps in by_sc.items():
+                for i, r in enumerate(eps):
+                    m = r.metrics()
+                    w.writerow([policy, sc, i, r.seed, *(_fmt(m[k]) for k in METRIC_KEYS)])
+    return path
+
+
+def _fmt(v: float) -> str:
+    return "" if not math.isfinite(v) else f"{v:.6g}"
+
+
+def json_ready(obj: Any) -> Any:
+    """``obj`` with every non-finite float replaced by None (JSON has no NaN)."""
+    if isinstance(obj, dict):
+        return {k: json_ready(v) for k, v in obj.items()}
+    if isinstance(obj, float) and not math.isfinite(obj):
+        return None
+    return obj
+
+
+#: the parts of the report printed as JSON (``steerlab.drive output=json``)
+REPORT_KEYS = ("scenarios", "overall", "baselines", "baseline_scenarios")
+
+
+def drive_metrics(report: dict) -> dict[str, float]:
+    """The report as flat metric names (``steerlab.runs.contract.drive_metric_name``); the
+    non-finite values left out."""
+    out = {}
+    for sc, m in report["scenarios"].items():
+        out.update({drive_metric_name(k, sc): v for k, v in m.items()})
+    out.update({drive_metric_name(k): v for k, v in report["overall"].items()})
+    for p, m in report["baselines"].items():
+        out.update({drive_metric_name(k, DRIVE_OVERALL, p): v for k, v in m.items()})
+    for p, by_sc in report["baseline_scenarios"].items():
+        for sc, m in by_sc.items():
+            out.update({drive_metric_name(k, sc, p): v for k, v in m.items()})
+    return {k: float(v) for k, v in out.items() if math.isfinite(float(v))}
+
+
+#: the console table's columns: (report key, header, format)
+TEXT_COLUMNS = (
+    ("km", "km", "{:.2f}"),
+    ("interventions", "interv.", "{:.0f}"),
+    ("interventions_per_km", "/km", "{:.2f}"),
+    ("autonomy", "autonomy", "{:.1%}"),
+    ("mean_abs_lateral_m", "mean |lat| m", "{:.3f}"),
+    ("max_abs_lateral_m", "max |lat| m", "{:.2f}"),
+    ("collisions", "collisions", "{:.0f}"),
+    ("whiteness_deg_s", "whiteness deg/s", "{:.1f}"),
+)
+
+
+def format_text(report: dict) -> str:
+    """The report as a plain-text table (model, then the baselines)."""
+    rows = [(f"model: {sc}", m) for sc, m in report["scenarios"].items()]
+    rows.append(("model: overall", report["overall"]))
+    for p, m in report["baselines"].items():
+        rows.append((f"{p}: overall", m))
+    body = [
+        [name, *(("-" if not math.isfinite(m[k]) else f.format(m[k])) for k, _, f in TEXT_COLUMNS)]
+        for name, m in rows
+    ]
+    return text_table(["policy: scenario", *(c[1] for c in TEXT_COLUMNS)], body)
+
+
+def log_drive_run(
+    tracking_uri: str,
+    experiment: str,
+    artifact_location: str | None,
+    report: dict,
+    ckpt: Path,
+    preprocess: dict,
+    closed_loop: dict,
+    tags: dict | None = None,
+) -> str:
+    """Log a drive of checkpoint ``ckpt`` as a finished MLflow run of ``experiment``: its
+    metrics (``drive_metrics``), the ``closed_loop`` config as a param, the artifacts under
+    ``drive/``, and tags linking it to the training run that wrote ``ckpt`` (found by its run
+    folder) with that run's grid tags. Returns the run id."""
+    run_tags = {
+        TAG_COMMAND: "drive",
+        TAG_CHECKPOINT: str(ckpt),
+        "dataset": str(preprocess.get("dataset")),
+        **{k: str(v) for k, v in (tags or {}).items()},
+    }
+    train = find_run(tracking_uri, TAG_OUTPUT_DIR, str(ckpt.resolve().parent.parent))
+    if train is not None:
+        run_tags[TAG_TRAIN_RUN_ID] = train.info.run_id
+        run_tags.update({k: train.data.tags[k] for k in INHERITED_TAGS if k in train.data.tags})
+    name = drive_run_name(ckpt.parent.parent)
+    with tracked_run(tracking_uri, experiment, name, run_tags, artifact_location) as run:
+        run.log_metrics(drive_metrics(report))
+        run.log_params({"closed_loop": json.dumps(closed_loop)})
+        for path in report["artifacts"]:
+            run.log_artifact(path, "drive")
+    return run.run_id

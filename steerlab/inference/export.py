@@ -1,0 +1,266 @@
+"""A trained network as ONNX and TorchScript files (the core of ``python -m steerlab.export``).
+
+Two models per format, both taking the network input as the streaming step prepares it
+(``inference.streaming``: ``StreamingStep.network_input``, RGB, CHW, uint8, cropped and
+resized as the frame cache's training frames, and ``StreamingStep.maps`` for a fused model; the
+checkpoint's ``preprocess`` goes into ``export.json``) and giving the steering-wheel angle in
+degrees:
+
+* ``steering_step``: one frame per stream and call, the LSTM state an input and an output
+  (deployment): the streaming step's own module (``step_module``). Inputs ``frame``
+  (B, 3, H, W) uint8, ``maps`` (B, 2, H, W) float32 (only for a fused model: the camera's
+  normalised orientation maps), ``h`` and ``c`` (layers, B, hidden) float32 (zeros to start);
+  outputs ``steering_deg`` (B,), ``h_out``, ``c_out``.
+* ``steering_clip``: ``clips`` (B, T, 3, H, W) uint8 [, ``maps`` (B, 2, H, W)] ->
+  ``steering_deg`` (B, T), the LSTM from a zero state over each clip (as in training);
+  B and T are dynamic in the ONNX file.
+
+Every exported file is checked against PyTorch (``max_errors``) before ``export_checkpoint``
+reports success (ONNX with onnxruntime, TorchScript with ``torch.jit.load``): random clips, and
+50 frames with the state carried from call to call; the largest difference in degrees goes
+into ``export.json``.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import warnings
+from pathlib import Path
+
+import torch
+from torch import Tensor, nn
+
+from steerlab.errors import ConfigError
+from steerlab.inference.streaming import step_module
+from steerlab.models import SteeringNet
+from steerlab.runs.checkpoints import load_steering_checkpoint
+
+log = logging.getLogger("steerlab.export")
+FORMATS = ("onnx", "torchscript")
+CHECK_FRAMES = 50
+
+
+class ClipModel(nn.Module):
+    """``SteeringNet.forward``: (B, T) degrees for (B, T, 3, H, W) clips."""
+
+    def __init__(self, net: SteeringNet):
+        super().__init__()
+        self.net = net
+
+    def forward(self, clips: Tensor) -> Tensor:
+        return self.net(clips)
+
+
+class FusedClipModel(ClipModel):
+    def forward(self, clips: Tensor, maps: Tensor) -> Tensor:
+        return self.net(clips, maps)
+
+
+def _modules(net: SteeringNet) -> tuple[nn.Module, nn.Module]:
+    """The step (the streaming step's own module) and the clip model of ``net``."""
+    return step_module(net), FusedClipModel(net) if net.uses_orientations else ClipModel(net)
+
+
+def _step_args(net: SteeringNet, ex: dict) -> tuple:
+    if net.uses_orientations:
+        return ex["frame"], ex["maps"], ex["h"], ex["c"]
+    return ex["frame"], ex["h"], ex["c"]
+
+
+def _clip_args(net: SteeringNet, ex: dict) -> tuple:
+    return (ex["clips"], ex["maps"]) if net.uses_orientations else (ex["clips"],)
+
+
+def example_inputs(net: SteeringNet, batch: int = 1, time: int = 4, seed: int = 0) -> dict:
+    """Random network inputs of the right shapes and dtypes."""
+    g = torch.Generator().manual_seed(seed)
+    h, w = net.encoder.input_size
+    out = {
+        "frame": torch.randint(0, 256, (batch, 3, h, w), dtype=torch.uint8, generator=g),
+        "clips": torch.randint(0, 256, (batch, time, 3, h, w), dtype=torch.uint8, generator=g),
+        "maps": torch.rand(batch, 2, h, w, generator=g) * 2 - 1 if net.uses_orientations else None,
+    }
+    layers, hidden = net.lstm.num_layers, net.lstm.hidden_size
+    out["h"] = torch.zeros(layers, batch, hidden)
+    out["c"] = torch.zeros(layers, batch, hidden)
+    return out
+
+
+def _names(net: SteeringNet) -> tuple[list[str], list[str]]:
+    step = ["frame", "maps", "h", "c"] if net.uses_orientations else ["frame", "h", "c"]
+    clip = ["clips", "maps"] if net.uses_orientations else ["clips"]
+    return step, clip
+
+
+def export_onnx(net: SteeringNet, folder: Path) -> dict[str, Path]:
+    """Write ``steering_step.onnx`` and ``steering_clip.onnx``; returns their paths."""
+    net = net.eval().to(memory_format=torch.contiguous_format)
+    ex = example_inputs(net, batch=2, time=3)
+    step_names, clip_names = _names(net)
+    step_model, clip_model = _modules(net)
+    batch, time = torch.export.Dim("batch"), torch.export.Dim("time", min=2)
+    paths = {"step": folder / "steering_step.onnx", "clip": folder / "steering_clip.onnx"}
+    step_dyn = {"frame": {0: batch}, "maps": {0: batch}, "h": {1: batch}, "c": {1: batch}}
+    torch.onnx.export(
+        step_model,
+        _step_args(net, ex),
+        str(paths["step"]),
+        input_names=step_names,
+        output_names=["steering_deg", "h_out", "c_out"],
+        dynamic_shapes={k: step_dyn[k] for k in step_names},
+        dynamo=True,
+        verbose=False,
+    )
+    clip_dyn = {"clips": {0: batch, 1: time}, "maps": {0: batch}}
+    torch.onnx.export(
+        clip_model,
+        _clip_args(net, ex),
+        str(paths["clip"]),
+        input_names=clip_names,
+        output_names=["steering_deg"],
+        dynamic_shapes={k: clip_dyn[k] for k in clip_names},
+        dynamo=True,
+        verbose=False,
+    )
+    # the exporter can record the example's sizes in shapes; keep only the named dims
+    _name_output_dims(paths["step"], {"steering_deg": ["batch"]})
+    _name_output_dims(paths["clip"], {"steering_deg": ["batch", "time"]})
+    return paths
+
+
+def _name_output_dims(path: Path, dims: dict[str, list[str]]) -> None:
+    import onnx  # an optional extra (.[export]), and 0.7 s of import time: only when exporting
+
+    model = onnx.load(str(path))
+    del model.graph.value_info[:]  # intermediate shapes, some with the example's sizes
+    for out in model.graph.output:
+        for dim, name in zip(out.type.tensor_type.shape.dim, dims.get(out.name, []), strict=False):
+            dim.dim_param = name
+    onnx.save(model, str(path))
+
+
+def export_torchscript(net: SteeringNet, folder: Path) -> dict[str, Path]:
+    """Write ``steering_step.pt`` and ``steering_clip.pt`` (``torch.jit.trace``)."""
+    net = net.eval()
+    ex = example_inputs(net, batch=1, time=4)
+    step_model, clip_model = _modules(net)
+    paths = {"step": folder / "steering_step.pt", "clip": folder / "steering_clip.pt"}
+    # the encoder's shape checks and its batch-1 branch become constants in the trace; both
+    # branches compute the same result, so the warnings about them are expected
+    with torch.no_grad(), warnings.catch_warnings():
+        warnings.simplefilter("ignore", torch.jit.TracerWarning)
+        step = torch.jit.trace(step_model, _step_args(net, ex), check_trace=False)
+        clip = torch.jit.trace(clip_model, _clip_args(net, ex), check_trace=False)
+    step.save(str(paths["step"]))
+    clip.save(str(paths["clip"]))
+    return paths
+
+
+# ---------------------------------------------------------------------- checks
+def runners(fmt: str, paths: dict[str, Path], net: SteeringNet):
+    """``step(frame, maps, h, c) -> (pred, h, c)`` and ``clip(clips, maps) -> pred`` running the
+    exported files (``maps`` None for an RGB network)."""
+    step_names, clip_names = _names(net)
+    if fmt == "onnx":
+        import onnxruntime as ort  # an optional extra (.[export]): only to check ONNX files
+
+        opts = {"providers": ["CPUExecutionProvider"]}
+        step_s = ort.InferenceSession(str(paths["step"]), **opts)
+        clip_s = ort.InferenceSession(str(paths["clip"]), **opts)
+
+        def run_step(*args):
+            out = step_s.run(None, {n: a.numpy() for n, a in zip(step_names, args, strict=True)})
+            return tuple(torch.from_numpy(o) for o in out)
+
+        def run_clip(*args):
+            feed = {n: a.numpy() for n, a in zip(clip_names, args, strict=True)}
+            return torch.from_numpy(clip_s.run(None, feed)[0])
+
+    else:
+        run_step = torch.jit.load(str(paths["step"]))
+        run_clip = torch.jit.load(str(paths["clip"]))
+
+    def step(frame, maps, h, c):
+        return run_step(frame, maps, h, c) if maps is not None else run_step(frame, h, c)
+
+    def clip(clips, maps):
+        return run_clip(clips, maps) if maps is not None else run_clip(clips)
+
+    return step, clip
+
+
+def max_errors(
+    net: SteeringNet,
+    fmt: str,
+    paths: dict[str, Path],
+    frames: Tensor | None = None,
+    maps: Tensor | None = None,
+) -> dict[str, float]:
+    """Largest |exported - PyTorch| in degrees: a carried state over ``frames`` (T, 3, H, W)
+    uint8 (default: 50 random frames) and random clips (batch 2, 8 frames)."""
+    net = net.eval()
+    ex = example_inputs(net, batch=1, time=CHECK_FRAMES, seed=1)
+    frames = ex["clips"][0] if frames is None else frames
+    maps = ex["maps"] if maps is None and net.uses_orientations else maps
+    step, clip = runners(fmt, paths, net)
+    h, c = ex["h"], ex["c"]
+    ref_state = (h, c)
+    stream_err = 0.0
+    with torch.no_grad():
+        for f in frames:
+            ref, ref_state = net.step(f[None], maps, ref_state)
+            pred, h, c = step(f[None].contiguous(), maps, h, c)
+            stream_err = max(stream_err, float((pred.float() - ref).abs().max()))
+        clips = example_inputs(net, batch=2, time=8, seed=2)
+        ref = net(clips["clips"], clips["maps"])
+        clip_err = float((clip(clips["clips"], clips["maps"]).float() - ref).abs().max())
+        whole = net(frames[None], maps)
+        whole_err = float((clip(frames[None].contiguous(), maps).float() - whole).abs().max())
+    return {
+        f"stream_{len(frames)}_frames_deg": stream_err,
+        "clip_random_deg": clip_err,
+        f"clip_{len(frames)}_frames_deg": whole_err,
+    }
+
+
+def export_checkpoint(
+    ckpt: str | Path, out_dir: str | Path, formats=FORMATS, tolerance_deg: float = 1e-4
+) -> dict:
+    """Export a training checkpoint in ``formats`` into ``out_dir``, check every file, write
+    ``export.json``; returns its content. Raises ``ConfigError`` past ``tolerance_deg``."""
+    formats = list(formats)
+    for fmt in formats:
+        if fmt not in FORMATS:
+            raise ConfigError(f"formats: {fmt!r} is not valid; choose from: {', '.join(FORMATS)}")
+    net, preprocess = load_steering_checkpoint(ckpt)
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    writers = {"onnx": export_onnx, "torchscript": export_torchscript}
+    step_names, clip_names = _names(net)
+    report: dict = {
+        "checkpoint": str(Path(ckpt).resolve()),
+        "fusion": net.fusion,
+        "input": {"height": net.encoder.input_size[0], "width": net.encoder.input_size[1]},
+        "lstm": {"layers": net.lstm.num_layers, "hidden": net.lstm.hidden_size},
+        "step_inputs": step_names,
+        "clip_inputs": clip_names,
+        "preprocess": preprocess,
+        "files": {},
+    }
+    for fmt in formats:
+        paths = writers[fmt](net, out)
+        errors = max_errors(net, fmt, paths)
+        worst = max(errors.values())
+        report["files"][fmt] = {
+            "step": paths["step"].name,
+            "clip": paths["clip"].name,
+            "max_error_deg": errors,
+        }
+        log.info("%s: %s, %s; max |error| %.2e deg", fmt, *(p.name for p in paths.values()), worst)
+        if worst > tolerance_deg:
+            raise ConfigError(
+                f"{fmt} export differs from PyTorch by {worst:.3g} deg (> {tolerance_deg} deg)"
+            )
+    (out / "export.json").write_text(json.dumps(report, indent=2, default=str))
+    return report

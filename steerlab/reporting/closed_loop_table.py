@@ -1,0 +1,167 @@
+"""The closed-loop table: per grid row the open-loop accuracy and MAE beside how the model drove
+(autonomy, interventions/km, lateral error, collisions, whiteness, the autonomy of each driven
+scenario), with the expert driver, zero steering and the all-zeros baseline as reference rows.
+The closed-loop metric names are the run contract's (``drive_metric_name``)."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+import pandas as pd
+
+from steerlab.reporting.cells import Cell, grid_cell, stats_cell, values
+from steerlab.reporting.grid import row_header
+from steerlab.reporting.paper import dataset_label
+from steerlab.reporting.selection import Selection, select
+from steerlab.reporting.tables import Column, ReportTable, Row, slug
+from steerlab.runs.contract import (
+    BASELINE_POLICIES,
+    DRIVE_OVERALL,
+    MODEL_POLICY,
+    drive_metric_name,
+    mlflow_metric_name,
+    parse_drive_metric_name,
+)
+
+#: the metric whose presence makes a closed-loop table (``steerlab.train`` with
+#: ``closed_loop.enabled=true`` logs it)
+DRIVE_MARKER = drive_metric_name("autonomy")
+#: the simulator's driving scenarios in the order of ``conf/closed_loop/default.yaml``
+DRIVE_SCENARIOS = ("highway", "rural", "urban", "obstacles")
+#: the open-loop columns: (key, metric (steerlab name), header)
+CLOSED_LOOP_OPEN = (
+    ("val:acc@5", "val/acc@5", "val acc@5 (%)"),
+    ("test:acc@5", "test/acc@5", "test acc@5 (%)"),
+    ("test:mae", "test/mae", "test MAE (deg)"),
+)
+#: the closed-loop columns over all scenarios: (metric, header)
+CLOSED_LOOP_DRIVE = (
+    ("autonomy", "autonomy (%)"),
+    ("interventions_per_km", "interventions/km"),
+    ("mean_abs_lateral_m", "mean |lateral| (m)"),
+    ("max_abs_lateral_m", "max |lateral| (m)"),
+    ("collisions", "collisions"),
+    ("whiteness_deg_s", "whiteness (deg/s)"),
+)
+REFERENCES = (
+    ("expert", "expert driver"),
+    ("zero", "zero steering"),
+    ("baseline", "all-zeros baseline"),
+)
+CLOSED_LOOP_NOTE = (
+    "Cells: mean ± std over seeds (sample std, ddof=1; no std when n=1), n = values averaged; "
+    "'k/n seeds': only k of the n expected runs finished; 'missing': no run (see the list). "
+    "Open loop: val acc@5 on the validation split (its cameras), test acc@5 and MAE on the test "
+    "split (%: share of frames with |error| < 5 deg; deg). Closed loop, the tested weights "
+    "driving held-out roads (through the test camera): autonomy = 1 - interventions x 6 s / "
+    "elapsed time, in % (overall and per scenario); interventions (lane departures and "
+    "collisions) per km driven; mean and max |distance from the planned path|, m; collisions "
+    "per run (the count summed over its episodes), mean over seeds; whiteness: RMS rate of "
+    "change of the steering, deg/s. "
+    "Reference rows: the expert driver and zero steering on the same roads "
+    "(drive/expert, drive/zero), the all-zeros baseline on the test split (baseline_zero); "
+    "each averaged over all finished runs."
+)
+
+
+def _drove(runs: pd.DataFrame) -> pd.Series:
+    """Which of ``runs`` have the closed-loop marker metric."""
+    col = mlflow_metric_name(DRIVE_MARKER)
+    if col not in runs:
+        return pd.Series(False, index=runs.index)
+    return pd.to_numeric(runs[col], errors="coerce").notna()
+
+
+def has_drive_metrics(runs: pd.DataFrame) -> bool:
+    """Whether any of ``runs`` has a closed-loop metric (``drive/overall/autonomy``)."""
+    return bool(_drove(runs).any())
+
+
+def driven_scenarios(runs: pd.DataFrame) -> list[str]:
+    """The scenarios the runs' models drove (``drive/<scenario>/autonomy``), the simulator's
+    order first, others after in alphabetical order."""
+    found = set()
+    for col in runs.columns:
+        name = parse_drive_metric_name(str(col))
+        if (
+            name is not None
+            and (name.policy, name.metric) == (MODEL_POLICY, "autonomy")
+            and name.scenario not in (DRIVE_OVERALL, *BASELINE_POLICIES)
+            and runs[col].notna().any()
+        ):
+            found.add(name.scenario)
+    return [s for s in DRIVE_SCENARIOS if s in found] + sorted(found - set(DRIVE_SCENARIOS))
+
+
+def closed_loop_table(
+    experiment: str | dict[str, Any],
+    runs: pd.DataFrame,
+    *,
+    budget: str | None = None,
+    datasets: Sequence[str] | None = None,
+    partial: bool = False,
+) -> ReportTable | None:
+    """The closed-loop table (name ``closed_loop``), or None when none of the selected runs
+    drove (no ``drive/overall/autonomy``, e.g. table1..3).
+
+    Per data set whose runs drove: one row per grid row with the open-loop ``val acc@5 (%)``,
+    ``test acc@5 (%)``, ``test MAE (deg)`` and the closed-loop ``autonomy (%)``,
+    ``interventions/km``, ``mean |lateral| (m)``, ``max |lateral| (m)``, ``collisions`` (per
+    run), ``whiteness (deg/s)`` and ``autonomy <scenario> (%)`` of each driven scenario (mean ±
+    std over seeds, the paper table's cell rules); then the reference rows ``expert driver``
+    (``drive/expert/...``), ``zero steering`` (``drive/zero/...``) and the open-loop
+    ``all-zeros baseline`` (``baseline_zero/...``), each over all finished runs.
+    """
+    return build_closed_loop_table(select(experiment, runs, budget, datasets), partial)
+
+
+def _columns(scenarios: list[str]) -> list[tuple[Column, dict[str, str]]]:
+    """Each column, with its metric in each reference row (``{row key: steerlab name}``); a
+    grid row's cell is the column's own metric."""
+    specs = [
+        (Column(key, metric, header), {"baseline": f"baseline_zero/{metric}"})
+        for key, metric, header in CLOSED_LOOP_OPEN
+    ]
+    drive = [(m, h, DRIVE_OVERALL) for m, h in CLOSED_LOOP_DRIVE]
+    drive += [("autonomy", f"autonomy {sc} (%)", sc) for sc in scenarios]
+    for m, header, where in drive:
+        refs = {p: drive_metric_name(m, where, p) for p in BASELINE_POLICIES}
+        specs.append((Column(f"{where}:{m}", drive_metric_name(m, where), header), refs))
+    return specs
+
+
+def build_closed_loop_table(sel: Selection, partial: bool) -> ReportTable | None:
+    """``closed_loop_table`` of a selection made already."""
+    if not has_drive_metrics(sel.runs):
+        return None
+    grid = sel.grid
+    specs = _columns(driven_scenarios(sel.runs))
+    cols = [c for c, _ in specs]
+    drove = sel.runs[_drove(sel.runs)]
+    rows = []
+    for d in [d for d in sel.datasets if (drove["dataset"] == d).any()]:
+        for r in grid["rows"]:
+            cells = {c.key: grid_cell(sel, d, r, c.metric, partial, prefix="") for c in cols}
+            labels = [dataset_label(d), grid["labels"][r]]
+            rows.append(Row(f"closed_loop-{slug(d)}-{slug(r)}", r, labels, "run", cells, d))
+        done = sel.chosen(d)
+        for ref, label in REFERENCES:
+            cells = {
+                c.key: stats_cell(c.metric, values(done, "", refs[ref]), "ref", 0)
+                if ref in refs
+                else Cell("-", "ref")
+                for c, refs in specs
+            }
+            row_id = f"closed_loop-{slug(d)}-{ref}"
+            rows.append(Row(row_id, ref, [dataset_label(d), label], "baseline", cells, d))
+    return ReportTable(
+        "closed_loop",
+        grid["experiment"],
+        grid["title"],
+        ["data set", row_header(grid)],
+        cols,
+        rows,
+        [CLOSED_LOOP_NOTE],
+        sel.problems,
+    )

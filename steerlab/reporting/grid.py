@@ -1,0 +1,210 @@
+"""An experiment's expected runs: what ``python -m steerlab.train -m experiment=<name>`` launches.
+
+Hydra's own machinery reads it: the training config is composed with the experiment
+(``conf/train.yaml`` + ``conf/experiment/<name>.yaml``), its sweep ``hydra.sweeper.params`` is
+parsed by Hydra's override parser exactly as the basic sweeper parses it (``a,b,c``,
+``choice(a,b)``, ``range(0,3)``), and the tag a run of each grid row carries (``loss.name``,
+``fusion.at``) is read from that row's composed job config.
+"""
+
+from __future__ import annotations
+
+import itertools
+from collections.abc import Iterator
+from contextlib import contextmanager
+from pathlib import Path
+from typing import Any
+
+from hydra import compose, initialize_config_dir
+from hydra.core.global_hydra import GlobalHydra
+from hydra.core.override_parser.overrides_parser import OverridesParser
+from hydra.errors import HydraException
+from omegaconf import DictConfig, OmegaConf
+
+from steerlab.cli.conf_dir import CONF_DIR
+from steerlab.errors import ConfigError, check_choice
+from steerlab.runs.contract import run_name
+
+#: the groups a grid row can vary, and the config key that becomes the run's tag
+ROW_GROUPS = {"loss": "name", "fusion": "at"}
+ROW_LABELS = {
+    "loss": {
+        "mae": "MAE",
+        "mse": "MSE",
+        "steeringloss": "SteeringLoss",
+        "steeringloss2": "SteeringLoss2",
+    },
+    "fusion": {"none": "none (RGB)"},
+}
+#: the parts of a row label where a grid sweeps both loss and fusion ("RGB · SteeringLoss2")
+COMBINED_LABELS = {
+    "loss": ROW_LABELS["loss"],
+    "fusion": {
+        "none": "RGB",
+        "input": "orientations at input",
+        **{f"conv{k}": f"orientations after conv{k}" for k in range(1, 6)},
+    },
+}
+EXPERIMENT_ROW_LABELS = {
+    "table2": {"none": "RGB", "input": "RGB + orientations"},
+    "camera_shift": COMBINED_LABELS["fusion"],
+    "camera_shift_wide": COMBINED_LABELS["fusion"],
+}
+#: joins the parts of a two-key row: its label ("RGB · MAE") and its tag values ("none+mae")
+LABEL_JOIN = " · "
+ROW_JOIN = "+"
+
+
+def list_experiments(conf_dir: Path = CONF_DIR) -> list[str]:
+    """The experiments a report can be made for (``conf/experiment/*.yaml``)."""
+    return sorted(p.stem for p in (Path(conf_dir) / "experiment").glob("*.yaml"))
+
+
+@contextmanager
+def _compose_api(conf_dir: Path) -> Iterator[None]:
+    """Hydra's compose API on ``conf_dir``, also inside a running Hydra app (the report
+    command): Hydra keeps one global instance, so the app's is set aside for the block."""
+    global_hydra = GlobalHydra.instance()
+    outer = global_hydra.hydra if global_hydra.is_initialized() else None
+    global_hydra.clear()
+    try:
+        with initialize_config_dir(
+            version_base="1.3", config_dir=str(conf_dir), job_name="steerlab_report"
+        ):
+            yield
+    finally:
+        if outer is not None:
+            GlobalHydra.instance().clear()
+            GlobalHydra.instance().initialize(outer)
+
+
+def _compose(where: str, overrides: list[str]) -> DictConfig:
+    """The training config with ``overrides``; a composition error names the experiment file."""
+    try:
+        return compose("train", overrides=overrides, return_hydra_config=True)
+    except HydraException as exc:
+        first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+        raise ConfigError(f"{where}: {' '.join(overrides)}: {first}") from None
+
+
+def sweep_values(where: str, params: dict[str, Any]) -> dict[str, list[str]]:
+    """Each swept key's values, as Hydra's basic sweeper expands ``key=value``: ``a,b,c``,
+    ``choice(a,b)``, ``range(0,3)``; a single value sweeps one."""
+    parser = OverridesParser.create()
+    values = {}
+    for key, value in params.items():
+        try:
+            override = parser.parse_override(f"{key}={value}")
+        except HydraException as exc:
+            raise ConfigError(f"{where}.{key}={value!r}: cannot read the values ({exc})") from None
+        if override.is_sweep_override() and not override.is_discrete_sweep():
+            raise ConfigError(f"{where}.{key}={value!r}: give a,b,c, choice(a,b) or range(a,b)")
+        if override.is_sweep_override():
+            values[str(key)] = list(override.sweep_string_iterator())
+        else:
+            values[str(key)] = [override.get_value_element_as_str()]
+    return values
+
+
+def expected_grid(experiment: str, conf_dir: Path = CONF_DIR) -> dict[str, Any]:
+    """What ``python -m steerlab.train -m experiment=<experiment>`` runs.
+
+    Returns ``{"experiment", "mlflow_experiment" (its task_name), "title" (the file's first
+    comment), "row_keys" (the swept groups, as written: ["loss"], ["fusion"] or, for
+    closed_loop, ["fusion", "loss"]), "row_key" (them joined by ``+``: "loss", "fusion",
+    "fusion+loss"), "rows" (row names, in sweep order: the tag value, or the tag values joined
+    by ``+`` for two keys, e.g. "none+steeringloss2"; the first key is the outer loop, as in
+    Hydra's basic sweeper), "row_tags" (row -> {group: tag value}), "labels" (row -> display
+    name, "RGB · SteeringLoss2" for two keys), "seeds" (ints), "fixed" (the tag value of a
+    group that is not swept, e.g. {"fusion": "none"}), "datasets" (tag values if the sweep
+    names data sets, else None)}``. A run is in row ``r`` when all of ``row_tags[r]`` match.
+    """
+    conf_dir = Path(conf_dir)
+    check_choice("experiment", experiment, list_experiments(conf_dir))
+    path = conf_dir / "experiment" / f"{experiment}.yaml"
+    base_overrides = [f"experiment={experiment}"]
+    with _compose_api(conf_dir):
+        base = _compose(path.name, base_overrides)
+        params = base.hydra.sweeper.get("params")
+        params = {} if params is None else OmegaConf.to_container(params, resolve=False)
+        values = sweep_values(f"{path.name}: hydra.sweeper.params", params)
+        try:
+            seeds = [int(s) for s in values.pop("seed", [str(base.seed)])]
+        except ValueError:
+            raise ConfigError(f"{path.name}: hydra.sweeper.params.seed must be integers") from None
+        datasets = values.pop("dataset", None)
+        if not values or any(k not in ROW_GROUPS for k in values):
+            raise ConfigError(
+                f"{path.name}: a report needs {' and/or '.join(ROW_GROUPS)} swept (besides seed "
+                f"and dataset) and nothing else; hydra.sweeper.params sweeps "
+                f"{sorted(values) or 'none'}"
+            )
+        row_keys = list(values)
+        # one composed job config per row (as the sweep composes it): the tags its runs carry
+        row_tags = {}
+        for combo in itertools.product(*(values[k] for k in row_keys)):
+            choices = [f"{k}={v}" for k, v in zip(row_keys, combo, strict=True)]
+            job = _compose(path.name, [*base_overrides, *choices])
+            tags = {k: str(job[k][ROW_GROUPS[k]]) for k in row_keys}
+            row_tags[ROW_JOIN.join(tags.values())] = tags
+        if datasets is not None:
+            datasets = [
+                str(_compose(path.name, [*base_overrides, f"dataset={d}"]).dataset.name)
+                for d in datasets
+            ]
+    rows = list(row_tags)
+    fixed = {g: str(base[g][key]) for g, key in ROW_GROUPS.items() if g not in values}
+    return {
+        "experiment": experiment,
+        "mlflow_experiment": str(base.task_name),
+        "title": _title(path) or experiment,
+        "row_keys": row_keys,
+        "row_key": ROW_JOIN.join(row_keys),
+        "rows": rows,
+        "row_tags": row_tags,
+        "labels": {r: _label(experiment, row_tags[r]) for r in rows},
+        "seeds": seeds,
+        "fixed": fixed,
+        "datasets": datasets,
+    }
+
+
+def _title(path: Path) -> str:
+    """The first comment line of an experiment file (not Hydra's ``# @package`` line)."""
+    for line in path.read_text().splitlines():
+        if line.startswith("#") and "@package" not in line:
+            return line.lstrip("#").strip()
+    return ""
+
+
+def _label(experiment: str, tags: dict[str, str]) -> str:
+    if len(tags) == 1:
+        ((key, value),) = tags.items()
+        return EXPERIMENT_ROW_LABELS.get(experiment, {}).get(value) or (
+            ROW_LABELS[key].get(value) or value
+        )
+    return LABEL_JOIN.join(COMBINED_LABELS[k].get(v) or v for k, v in tags.items())
+
+
+def as_grid(experiment: str | dict[str, Any]) -> dict[str, Any]:
+    """``experiment``'s grid (``expected_grid``), or ``experiment`` if it is one already."""
+    return expected_grid(experiment) if isinstance(experiment, str) else experiment
+
+
+def row_tags(grid: dict[str, Any], row: str) -> dict[str, str]:
+    """The tags a run of grid row ``row`` carries for the swept groups (``{"loss": "mae"}``,
+    ``{"fusion": "none", "loss": "mae"}``)."""
+    if "row_tags" in grid:
+        return dict(grid["row_tags"][row])
+    return {grid["row_key"]: row}
+
+
+def row_header(grid: dict[str, Any]) -> str:
+    """The header of a table's row-label column: ``loss``, ``fusion``, ``fusion · loss``."""
+    return LABEL_JOIN.join(grid.get("row_keys") or [grid["row_key"]])
+
+
+def run_label(grid: dict[str, Any], dataset: str, row: str, seed: int) -> str:
+    """The run name ``steerlab.train`` gives that run: ``<dataset>-<loss>-<fusion>-s<seed>``."""
+    key = {**grid["fixed"], **row_tags(grid, row)}
+    return run_name(dataset, key.get("loss", "?"), key.get("fusion", "?"), seed)

@@ -1,0 +1,175 @@
+"""A whole report: read the experiment's runs, make the tables, write the files, figures and HTML
+page into one folder, log them to the summary run (``make_report``), and the text the command
+prints (``summary_text``)."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+from datetime import UTC, datetime
+from pathlib import Path
+
+from steerlab.errors import DataError
+from steerlab.reporting.closed_loop_table import build_closed_loop_table
+from steerlab.reporting.figures import distribution_figure, trace_figure
+from steerlab.reporting.formats import to_csv, to_latex, to_markdown
+from steerlab.reporting.grid import expected_grid
+from steerlab.reporting.html import html_dom_ids, html_report
+from steerlab.reporting.runs import load_runs, store_uri
+from steerlab.reporting.selection import Problem, Selection, select
+from steerlab.reporting.summary import SUMMARY_RUN_NAME, log_summary_run
+from steerlab.reporting.tables import ReportTable, build_extended_table, build_paper_table
+
+
+@dataclass
+class Report:
+    """Everything ``make_report`` produced."""
+
+    selection: Selection
+    paper: ReportTable
+    extended: ReportTable
+    figures: dict[str, Path]
+    files: list[Path]
+    tracking_uri: str
+    out: Path
+    summary_run_id: str | None = None
+    #: the closed-loop table; None when no run drove (``closed_loop_table``)
+    closed_loop: ReportTable | None = None
+
+    @property
+    def complete(self) -> bool:
+        return self.selection.complete
+
+    @property
+    def problems(self) -> list[Problem]:
+        return self.paper.problems
+
+    def dom_ids(self) -> dict:
+        """The element ids of ``report.html`` (see ``html_dom_ids``)."""
+        return html_dom_ids(self.paper, self.extended, self.figures, self.closed_loop)
+
+
+def _write_tables(tables: list[ReportTable], sel: Selection, out: Path) -> list[Path]:
+    """``<name>_table.{md,tex,csv}`` of each table and ``runs.csv`` (the status of every
+    expected run)."""
+    files: list[Path] = []
+    for table in tables:
+        for ext, text in (("md", to_markdown(table)), ("tex", to_latex(table))):
+            path = out / f"{table.name}_table.{ext}"
+            path.write_text(text)
+            files.append(path)
+        files.append(out / f"{table.name}_table.csv")
+        to_csv(table, files[-1])
+    sel.status.to_csv(out / "runs.csv", index=False)
+    files.append(out / "runs.csv")
+    return files
+
+
+def _draw_figures(uri: str, sel: Selection, out: Path) -> dict[str, Path]:
+    """``trace_<dataset>.png`` per data set and ``steering_distribution.png``, where drawable."""
+    figures: dict[str, Path] = {}
+    for d in sel.datasets:
+        path = trace_figure(uri, sel, d, out / f"trace_{d}.png", sel.problems)
+        if path is not None:
+            figures[path.name] = path
+    path = distribution_figure(uri, sel, out / "steering_distribution.png")
+    if path is not None:
+        figures[path.name] = path
+    return figures
+
+
+def make_report(
+    experiment: str,
+    tracking_uri: str | None,
+    out: str | Path,
+    *,
+    budget: str | None = None,
+    datasets: Sequence[str] | None = None,
+    partial: bool = False,
+    summary_run: bool = True,
+) -> Report:
+    """Read the experiment's runs, write the tables, figures and HTML page into ``out``, and
+    (``summary_run``) log them to the MLflow summary run. Raises ``DataError`` when the store
+    holds no training run of the experiment (after the ``budget``/``datasets`` selection)."""
+    grid = expected_grid(experiment)
+    uri = store_uri(tracking_uri)
+    runs = load_runs(uri, grid["mlflow_experiment"])
+    if runs.empty:
+        raise DataError(
+            f"MLflow experiment {grid['mlflow_experiment']!r} in {uri} has no training runs; "
+            f"run python -m steerlab.train -m experiment={experiment} first"
+        )
+    sel = select(grid, runs, budget, datasets)
+    if sel.runs.empty:
+        what = f"budget={sel.budget}" + (f", dataset={','.join(datasets)}" if datasets else "")
+        outside = sum(p.kind == "outside-grid" for p in sel.problems)
+        raise DataError(
+            f"no runs of {experiment} ({what}) in {uri} fit its grid"
+            + (f" ({outside} runs outside it, e.g. {sel.problems[-1]})" if outside else "")
+        )
+    paper, extended = build_paper_table(sel, partial), build_extended_table(sel, partial)
+    closed_loop = build_closed_loop_table(sel, partial)
+    tables = [paper, extended] if closed_loop is None else [paper, extended, closed_loop]
+
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    files = _write_tables(tables, sel, out)
+    figures = _draw_figures(uri, sel, out)
+    files += list(figures.values())
+    meta = {
+        "MLflow store": uri,
+        "MLflow experiment": grid["mlflow_experiment"],
+        "budget": sel.budget or "-",
+        "data sets": ", ".join(sel.datasets),
+        "expected runs": f"{len(sel.status)} ({len(sel.grid['rows'])} rows x "
+        f"{len(sel.grid['seeds'])} seeds x {len(sel.datasets)} data sets)",
+        "finished": str(int((sel.status["status"] == "finished").sum())),
+        "generated": datetime.now(UTC).strftime("%Y-%m-%d %H:%M UTC"),
+    }
+    page = out / "report.html"
+    page.write_text(html_report(paper, extended, figures, meta, closed_loop), encoding="utf-8")
+    files.append(page)
+    report = Report(sel, paper, extended, figures, files, uri, out, closed_loop=closed_loop)
+    if summary_run:
+        selection = f"budget={sel.budget};datasets={','.join(datasets) if datasets else 'all'}"
+        report.summary_run_id = log_summary_run(
+            uri,
+            grid["mlflow_experiment"],
+            files,
+            paper,
+            selection,
+            tags={"experiment": experiment, "budget": sel.budget or "-"},
+            tables=[] if closed_loop is None else [closed_loop],
+        )
+    return report
+
+
+def summary_text(report: Report) -> str:
+    """What the command prints: the paper table (and the closed-loop table, when there is
+    one), what is incomplete, where the files went."""
+    sel = report.selection
+    n_done = int((sel.status["status"] == "finished").sum())
+    lines = [
+        f"{sel.grid['experiment']}: {sel.grid['title']}",
+        f"budget {sel.budget or '-'}; {n_done} of {len(sel.status)} expected runs finished "
+        f"({report.tracking_uri})",
+        "",
+        to_markdown(report.paper, problems=False).rstrip(),
+    ]
+    if report.closed_loop is not None:
+        closed = to_markdown(report.closed_loop, problems=False).rstrip()
+        lines += ["", "Closed-loop table:", "", closed]
+    bad = [p for p in report.problems if p.kind in Problem.INCOMPLETE]
+    notes = [p for p in report.problems if p.kind not in Problem.INCOMPLETE]
+    if bad:
+        lines += ["", f"INCOMPLETE: {len(bad)} expected runs did not finish:"]
+        lines += [f"  {p}" for p in bad]
+    if notes:
+        lines += ["", "notes:"] + [f"  {p}" for p in notes]
+    lines += ["", f"wrote {report.out}: " + ", ".join(p.name for p in report.files)]
+    if report.summary_run_id:
+        lines.append(
+            f"MLflow: summary run {report.summary_run_id} ({SUMMARY_RUN_NAME}) in experiment "
+            f"{sel.grid['mlflow_experiment']}"
+        )
+    return "\n".join(lines)

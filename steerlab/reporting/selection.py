@@ -1,0 +1,198 @@
+"""Which runs a report uses: the runs of one budget (and the data sets asked for) matched to the
+experiment's grid, one per expected (data set, row, seed): the latest FINISHED one, else the
+latest of any status. What is missing, failed, unfinished, outside the grid or a superseded
+duplicate becomes a ``Problem``; nothing is averaged over silently."""
+
+from __future__ import annotations
+
+import itertools
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import pandas as pd
+
+from steerlab.errors import ConfigError, DataError
+from steerlab.reporting.grid import as_grid, row_tags, run_label
+from steerlab.reporting.paper import order_datasets
+from steerlab.runs.contract import NO_VALUE
+
+#: the columns of ``run_status`` (and ``runs.csv``): one line per expected run
+STATUS_COLUMNS = (
+    "dataset",
+    "row",
+    "seed",
+    "run_name",
+    "status",
+    "mlflow_status",
+    "run_id",
+    "runs",
+    "detail",
+)
+
+
+@dataclass(frozen=True)
+class Problem:
+    """Something the report left out or could not find.
+
+    ``kind``: ``missing`` | ``failed`` | ``unfinished`` (these make a report incomplete) |
+    ``outside-grid`` | ``duplicate`` | ``no-predictions`` (notes).
+    """
+
+    kind: str
+    what: str
+    detail: str = ""
+    run_id: str | None = None
+
+    INCOMPLETE = ("missing", "failed", "unfinished")
+
+    def __str__(self) -> str:
+        return f"{self.kind}: {self.what}" + (f" ({self.detail})" if self.detail else "")
+
+
+@dataclass
+class Selection:
+    """The runs of one report: ``runs`` fit the grid (all statuses); ``status`` has one line per
+    expected run (``dataset, row, seed, run_name, status, mlflow_status, run_id, runs``)."""
+
+    grid: dict[str, Any]
+    runs: pd.DataFrame
+    status: pd.DataFrame
+    datasets: list[str]
+    budget: str | None
+    problems: list[Problem]
+
+    @property
+    def complete(self) -> bool:
+        return bool((self.status["status"] == "finished").all())
+
+    def chosen(self, dataset: str, row: str | None = None) -> pd.DataFrame:
+        """The finished runs used for ``dataset`` (and ``row``), oldest first."""
+        st = self.status
+        keep = (st["dataset"] == dataset) & (st["status"] == "finished")
+        if row is not None:
+            keep &= st["row"] == row
+        ids = list(st.loc[keep, "run_id"])
+        return self.runs[self.runs["run_id"].isin(ids)]
+
+
+def _budget_counts(runs: pd.DataFrame) -> str:
+    counts = runs["budget"].fillna(NO_VALUE).value_counts().sort_index()
+    return ", ".join(f"{b} ({n} runs)" for b, n in counts.items())
+
+
+def select(
+    experiment: str | dict[str, Any],
+    runs: pd.DataFrame,
+    budget: str | None = None,
+    datasets: Sequence[str] | None = None,
+) -> Selection:
+    """Match ``runs`` (from ``load_runs``) to the experiment's grid.
+
+    ``budget=None`` requires the runs to be of one budget (``ConfigError`` listing them
+    otherwise); ``datasets`` restricts the columns (default: the data sets in the runs; the
+    paper's first). Runs outside the grid and superseded duplicates become notes in ``problems``.
+    """
+    grid = as_grid(experiment)
+    name = grid["experiment"]
+    runs = runs.copy()
+    runs["budget"] = runs["budget"].fillna(NO_VALUE)
+    if budget is None:
+        budgets = sorted(runs["budget"].unique())
+        if len(budgets) > 1:
+            raise ConfigError(
+                f"the runs of {name} have several budgets: {_budget_counts(runs)}; "
+                "choose one with budget=NAME"
+            )
+        budget = budgets[0] if budgets else None
+    else:
+        budget = str(budget)
+        if len(runs) and not (runs["budget"] == budget).any():
+            raise DataError(
+                f"budget={budget!r}: no runs of {name} with that budget; "
+                f"found {_budget_counts(runs)}"
+            )
+        runs = runs[runs["budget"] == budget]
+    wanted = list(datasets) if datasets else (grid["datasets"] or [])
+    if datasets:
+        runs = runs[runs["dataset"].isin(wanted)]
+    problems: list[Problem] = []
+    fits = []
+    keys = ["run_id", "run_name", "experiment", "dataset", "loss", "fusion", "seed"]
+    for run in runs[keys].itertuples(index=False):
+        why = _outside_grid(grid, run)
+        if why:
+            problems.append(Problem("outside-grid", str(run.run_name), why, run.run_id))
+        fits.append(not why)
+    runs = runs[fits] if len(runs) else runs
+    present = order_datasets(wanted or runs["dataset"].dropna())
+    status, notes = _status(grid, runs, present)
+    problems = (
+        [
+            Problem(r.status, r.run_name, r.detail, r.run_id)
+            for r in status.itertuples(index=False)
+            if r.status != "finished"
+        ]
+        + notes
+        + problems
+    )
+    return Selection(grid, runs.reset_index(drop=True), status, present, budget, problems)
+
+
+def _outside_grid(grid: dict[str, Any], run: Any) -> str:
+    """Why ``run`` is not one of the grid's runs ("" when it is)."""
+    if run.experiment != grid["experiment"]:
+        return f"tag experiment={run.experiment or '(none)'}, not {grid['experiment']}"
+    for key, value in grid["fixed"].items():
+        if getattr(run, key) != value:
+            return f"{key}={getattr(run, key)}, the experiment fixes {key}={value}"
+    keys = list(row_tags(grid, grid["rows"][0])) if grid["rows"] else []
+    found = {k: getattr(run, k) for k in keys}
+    if not any(row_tags(grid, r) == found for r in grid["rows"]):
+        return ", ".join(f"{k}={v}" for k, v in found.items()) + " is not in the grid"
+    if pd.isna(run.seed) or int(run.seed) not in grid["seeds"]:
+        return f"seed={run.seed} is not in the grid"
+    if grid["datasets"] and run.dataset not in grid["datasets"]:
+        return f"dataset={run.dataset} is not in the grid"
+    return ""
+
+
+def _status(grid: dict, runs: pd.DataFrame, datasets: list[str]) -> tuple[pd.DataFrame, list]:
+    """One status line per expected run, and a ``duplicate`` note per run chosen among several."""
+    lines, notes = [], []
+    for dataset, row, seed in itertools.product(datasets, grid["rows"], grid["seeds"]):
+        label = run_label(grid, dataset, row, seed)
+        keep = (runs["dataset"] == dataset) & (runs["seed"] == seed)
+        for key, value in row_tags(grid, row).items():
+            keep &= runs[key] == value
+        mine = runs[keep]
+        line = {"dataset": dataset, "row": row, "seed": seed, "run_name": label}
+        if mine.empty:
+            lines.append({**line, "status": "missing", "mlflow_status": "", "run_id": None})
+            lines[-1].update(runs=0, detail="no run")
+            continue
+        finished = mine[mine["status"] == "FINISHED"]
+        run = (finished if len(finished) else mine).iloc[-1]  # the latest (runs: oldest first)
+        state = str(run["status"])
+        kind = {"FINISHED": "finished", "FAILED": "failed"}.get(state, "unfinished")
+        detail = "" if kind == "finished" else f"run {run['run_id']}, {state}"
+        if kind != "finished" and isinstance(run.get("error"), str) and run["error"]:
+            detail += f": {run['error'].splitlines()[0][:200]}"
+        lines.append({**line, "status": kind, "mlflow_status": state, "run_id": run["run_id"]})
+        lines[-1].update(runs=len(mine), detail=detail)
+        if len(mine) > 1:
+            others = ", ".join(r for r in mine["run_id"] if r != run["run_id"])
+            detail = f"{len(mine)} runs; using {run['run_id']} ({state}), not {others}"
+            notes.append(Problem("duplicate", label, detail, run["run_id"]))
+    return pd.DataFrame(lines, columns=STATUS_COLUMNS), notes
+
+
+def run_status(
+    experiment: str | dict[str, Any],
+    runs: pd.DataFrame,
+    budget: str | None = None,
+    datasets: Sequence[str] | None = None,
+) -> pd.DataFrame:
+    """One line per expected run: ``dataset, row, seed, run_name, status`` (``finished`` |
+    ``failed`` | ``unfinished`` | ``missing``), ``mlflow_status, run_id, runs, detail``."""
+    return select(experiment, runs, budget, datasets).status

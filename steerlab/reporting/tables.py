@@ -1,0 +1,226 @@
+"""The report's tables (``ReportTable``): the paper's table (test accuracy at 5 deg and SD per data
+set, the published value beside each) and the extended table (accuracy at 1..5 deg, MAE, RMSE,
+the |label|-bucket accuracies); the closed-loop table is in ``closed_loop_table``."""
+
+from __future__ import annotations
+
+import re
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import pandas as pd
+
+from steerlab.reporting.cells import Cell, baseline_cell, grid_cell, paper_text, unit
+from steerlab.reporting.grid import row_header
+from steerlab.reporting.paper import PAPER_METRICS, PAPER_NOTE, dataset_label, published
+from steerlab.reporting.selection import Problem, Selection, select
+
+EXTENDED_METRICS = (
+    "acc@1",
+    "acc@2",
+    "acc@3",
+    "acc@4",
+    "acc@5",
+    "mae",
+    "rmse",
+    "acc@5_y0-5",
+    "acc@5_y5-20",
+    "acc@5_y20-inf",
+)
+METRIC_HEADERS = {
+    **{f"acc@{t}": f"acc@{t} (%)" for t in range(1, 6)},
+    "sd": "SD (deg)",
+    "mae": "MAE (deg)",
+    "rmse": "RMSE (deg)",
+    "acc@5_y0-5": "acc@5 |y| 0-5 (%)",
+    "acc@5_y5-20": "acc@5 |y| 5-20 (%)",
+    "acc@5_y20-inf": "acc@5 |y| >=20 (%)",
+}
+CELL_NOTE = (
+    "Cells: mean ± std over seeds (sample std, ddof=1; no std when n=1), n = values averaged. "
+    "acc@t: % of test frames with |error| < t deg (acc@5 |y| A-B: among frames with "
+    "A <= |label| < B deg); SD: population SD of the predictions, deg; MAE, RMSE: deg. "
+    "'k/n seeds': only k of the n expected runs finished; 'missing': no run (see the list)."
+)
+
+
+@dataclass
+class Column:
+    key: str
+    metric: str
+    header: str
+    dataset: str | None = None  # None: the row's data set (extended table)
+    paper: bool = False  # a "paper" column follows
+
+
+@dataclass
+class Row:
+    id: str  # unique in the HTML page: paper-<row>, paper-baseline, extended-<dataset>-<row>
+    key: str  # the row's tag value, or "baseline"
+    labels: list[str]
+    kind: str  # "run" | "baseline"
+    cells: dict[str, Cell]
+    dataset: str | None = None
+
+    @property
+    def complete(self) -> bool:
+        return all(c.status in ("ok", "empty", "ref") for c in self.cells.values())
+
+
+@dataclass
+class ReportTable:
+    """A report table; ``frame()`` gives it as displayed, ``tidy()`` one line per cell."""
+
+    name: str  # "paper" | "extended" | "closed_loop"
+    experiment: str
+    title: str
+    index: list[str]  # the headers of the label columns
+    columns: list[Column]
+    rows: list[Row]
+    notes: list[str] = field(default_factory=list)
+    problems: list[Problem] = field(default_factory=list)
+
+    @property
+    def complete(self) -> bool:
+        return all(r.complete for r in self.rows)
+
+    def header(self) -> list[str]:
+        out = list(self.index)
+        for col in self.columns:
+            out.append(col.header)
+            if col.paper:
+                out.append(f"{col.header.split(' (')[0]} paper")
+        return out
+
+    def body(self) -> list[list[str]]:
+        out = []
+        for row in self.rows:
+            line = list(row.labels)
+            for col in self.columns:
+                cell = row.cells[col.key]
+                line.append(cell.text)
+                if col.paper:
+                    line.append(paper_text(col.metric, cell.paper))
+            out.append(line)
+        return out
+
+    def frame(self) -> pd.DataFrame:
+        return pd.DataFrame(self.body(), columns=self.header())
+
+    def tidy(self) -> pd.DataFrame:
+        lines = []
+        for row in self.rows:
+            for col in self.columns:
+                c = row.cells[col.key]
+                lines.append(
+                    {
+                        "table": self.name,
+                        "row_id": row.id,
+                        "row": row.key,
+                        "label": row.labels[-1],
+                        "dataset": col.dataset or row.dataset,
+                        "metric": col.metric,
+                        "unit": unit(col.metric),
+                        "mean": c.mean,
+                        "std": c.std,
+                        "n": c.n,
+                        "expected": c.expected,
+                        "status": c.status,
+                        "text": c.text,
+                        "paper": c.paper,
+                    }
+                )
+        return pd.DataFrame(lines)
+
+    def row(self, key: str, dataset: str | None = None) -> Row:
+        for r in self.rows:
+            if r.key == key and (dataset is None or r.dataset == dataset):
+                return r
+        raise KeyError(key)
+
+
+def slug(text: str) -> str:
+    """``text`` as a piece of an HTML id."""
+    return re.sub(r"[^A-Za-z0-9_-]+", "-", str(text))
+
+
+def paper_table(
+    experiment: str | dict[str, Any],
+    runs: pd.DataFrame,
+    *,
+    budget: str | None = None,
+    datasets: Sequence[str] | None = None,
+    partial: bool = False,
+) -> ReportTable:
+    """The paper's table: one row per grid row (+ the all-zeros baseline), per data set the test
+    accuracy at 5 deg (%) and the SD (deg) with the published value beside each."""
+    return build_paper_table(select(experiment, runs, budget, datasets), partial)
+
+
+def build_paper_table(sel: Selection, partial: bool) -> ReportTable:
+    """``paper_table`` of a selection made already."""
+    grid = sel.grid
+    cols = [
+        Column(f"{d}:{m}", m, f"{dataset_label(d)} {METRIC_HEADERS[m]}", dataset=d, paper=True)
+        for d in sel.datasets
+        for m in PAPER_METRICS
+    ]
+    rows = []
+    for r in grid["rows"]:
+        cells = {}
+        for col in cols:
+            cell = grid_cell(sel, col.dataset, r, col.metric, partial)
+            cell.paper = published(grid["experiment"], r, col.dataset, col.metric)
+            cells[col.key] = cell
+        rows.append(Row(f"paper-{slug(r)}", r, [grid["labels"][r]], "run", cells))
+    base = {c.key: baseline_cell(sel, c.dataset, c.metric) for c in cols}
+    rows.append(Row("paper-baseline", "baseline", ["all-zeros baseline"], "baseline", base))
+    return ReportTable(
+        "paper",
+        grid["experiment"],
+        grid["title"],
+        [row_header(grid)],
+        cols,
+        rows,
+        [CELL_NOTE, PAPER_NOTE],
+        sel.problems,
+    )
+
+
+def extended_table(
+    experiment: str | dict[str, Any],
+    runs: pd.DataFrame,
+    *,
+    budget: str | None = None,
+    datasets: Sequence[str] | None = None,
+    partial: bool = False,
+) -> ReportTable:
+    """Accuracy at 1..5 deg, MAE, RMSE and the |label|-bucket accuracies: one row per data set
+    and grid row (+ the all-zeros baseline of each data set)."""
+    return build_extended_table(select(experiment, runs, budget, datasets), partial)
+
+
+def build_extended_table(sel: Selection, partial: bool) -> ReportTable:
+    """``extended_table`` of a selection made already."""
+    grid = sel.grid
+    cols = [Column(m, m, METRIC_HEADERS[m]) for m in EXTENDED_METRICS]
+    rows = []
+    for d in sel.datasets:
+        for r in grid["rows"]:
+            cells = {c.key: grid_cell(sel, d, r, c.metric, partial) for c in cols}
+            labels = [dataset_label(d), grid["labels"][r]]
+            rows.append(Row(f"extended-{slug(d)}-{slug(r)}", r, labels, "run", cells, d))
+        cells = {c.key: baseline_cell(sel, d, c.metric) for c in cols}
+        labels = [dataset_label(d), "all-zeros baseline"]
+        rows.append(Row(f"extended-{slug(d)}-baseline", "baseline", labels, "baseline", cells, d))
+    return ReportTable(
+        "extended",
+        grid["experiment"],
+        grid["title"],
+        ["data set", row_header(grid)],
+        cols,
+        rows,
+        [CELL_NOTE],
+        sel.problems,
+    )

@@ -1,0 +1,114 @@
+"""One training run from its composed config: fit, then validate and test the best checkpoint,
+write the artifacts, and (``closed_loop.enabled``) drive it in the simulator.
+
+The order of everything that draws random numbers is fixed (seed, module, data), so a
+deterministic run (``trainer.precision=32-true trainer.deterministic=true``) reproduces its
+metrics. ``run_state.json`` follows the run (``steerlab.runs.resume``)."""
+
+from __future__ import annotations
+
+import logging
+import time
+import warnings
+from pathlib import Path
+
+import lightning as L
+from omegaconf import DictConfig
+
+from steerlab.runs.contract import config_run_name, logged_params
+from steerlab.runs.resume import run_fingerprint, start_run_state, write_run_state
+from steerlab.runs.tracking import SteerlabMLFlowLogger
+from steerlab.training.artifacts import drive_after_training, write_artifacts
+from steerlab.training.callbacks import best_checkpoint
+from steerlab.training.setup import (
+    apply_compute,
+    build_datamodule,
+    build_loggers,
+    build_module,
+    build_source,
+    build_trainer,
+    data_scope,
+    find_resume,
+    preprocess_raw_size,
+    training_run_tags,
+    validate_config,
+)
+
+log = logging.getLogger("steerlab.train")
+# Lightning's own use of a deprecated torch API; nothing a steerlab user can act on.
+warnings.filterwarnings("ignore", message=r".*isinstance\(treespec, LeafSpec\).*")
+
+
+def train(cfg: DictConfig) -> dict[str, float]:
+    """Train, validate and test one configuration; returns its metrics (``val/...``, ``test/``)."""
+    t0 = time.perf_counter()
+    validate_config(cfg)
+    apply_compute(cfg)
+    fingerprint = run_fingerprint(cfg)
+    point = find_resume(cfg, fingerprint)
+    L.seed_everything(cfg.seed, workers=True)
+    out_dir = Path(cfg.paths.output_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+
+    source = build_source(cfg)
+    dm = build_datamodule(cfg, source)
+    module = build_module(cfg)
+    name = config_run_name(cfg, source.name)
+    # the data first: a data set with problems stops the run before any MLflow run exists
+    with data_scope():
+        dm.prepare_data()
+        dm.setup("fit")
+    # the raw frame size the crop was given for, known once the data is read
+    module.hparams.preprocess["raw_size"] = preprocess_raw_size(dm, module)
+    t_data = time.perf_counter() - t0
+
+    loggers = build_loggers(cfg, name, point)
+    trainer = build_trainer(cfg, loggers)
+    for lg in loggers:
+        lg.log_hyperparams(logged_params(cfg))
+    mlflow = next((lg for lg in loggers if isinstance(lg, SteerlabMLFlowLogger)), None)
+    if trainer.is_global_zero:
+        start_run_state(
+            out_dir,
+            fingerprint,
+            mlflow_run_id=mlflow.run_id if mlflow is not None else None,
+            tracking_uri=mlflow._tracking_uri if mlflow is not None else None,
+            resumed=point is not None,
+        )
+    if mlflow is not None:
+        mlflow.set_tags(training_run_tags(cfg, source.name, source.root))
+        mlflow.log_metrics({"data/dropped_frames": float(dm.cache.dropped_frames)})
+    try:
+        trainer.fit(
+            module,
+            datamodule=dm,
+            ckpt_path=point.checkpoint if point is not None else None,
+            weights_only=True,  # a checkpoint cannot run code when it is resumed from
+        )
+        t_fit = time.perf_counter() - t0 - t_data
+        metrics = {k: float(v) for k, v in trainer.callback_metrics.items()}
+        best = best_checkpoint(trainer)
+        if cfg.get("test", True):
+            metrics.update(evaluate_best(trainer, module, dm, best.path if best else None))
+        if trainer.is_global_zero:
+            write_artifacts(cfg, module, dm, metrics, out_dir, name, mlflow, best)
+            if cfg.closed_loop.enabled:
+                metrics.update(drive_after_training(cfg, module, out_dir, name, mlflow))
+    except BaseException:
+        if trainer.is_global_zero:
+            write_run_state(out_dir, status="failed")
+        raise
+    if trainer.is_global_zero:
+        write_run_state(out_dir, status="finished")
+    log.info("data %.1fs, fit %.1fs, total %.1fs", t_data, t_fit, time.perf_counter() - t0)
+    return metrics
+
+
+def evaluate_best(trainer: L.Trainer, module, dm, ckpt: str | None) -> dict[str, float]:
+    """Validate and test the weights of ``ckpt`` (the best checkpoint; None: the module's
+    own), so the val and test predictions come from the same weights; their metrics."""
+    metrics: dict[str, float] = {}
+    for run_eval in (trainer.validate, trainer.test):
+        run_eval(module, datamodule=dm, ckpt_path=ckpt, verbose=False, weights_only=True)
+        metrics.update({k: float(v) for k, v in trainer.callback_metrics.items()})
+    return metrics

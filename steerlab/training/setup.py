@@ -1,0 +1,192 @@
+"""The pieces of a training run, built from its composed config (``conf/train.yaml``): the data
+source and datamodule, the ``SteeringModule``, the loggers, callbacks and trainer, and what
+the run is named and tagged. ``steerlab.training.run`` puts them together.
+
+A library class names its own parameters in a ``ConfigError``; each builder here places them
+in the config (``config_scope``): ``SteeringModule``'s ``net.lstm_hidden`` is
+``model.net.lstm_hidden``, the datamodule's ``seq_len`` is ``data.seq_len``."""
+
+from __future__ import annotations
+
+import logging
+from contextlib import AbstractContextManager
+from pathlib import Path
+
+import lightning as L
+from hydra.utils import instantiate
+from lightning.pytorch.callbacks import LearningRateMonitor
+from lightning.pytorch.loggers import Logger
+from omegaconf import DictConfig, OmegaConf
+
+from steerlab.cli.scope import config_scope
+from steerlab.data.datamodule import SteeringDataModule
+from steerlab.data.sources import DatasetSource, source_from_config
+from steerlab.errors import ConfigError, check_choice
+from steerlab.models import FUSIONS
+from steerlab.runs.checkpoints import checked_checkpoint_io, preprocess_from_config
+from steerlab.runs.contract import CHOICE_TAGS, TAG_RUN_NAME, config_run_name, run_tags
+from steerlab.runs.resume import ResumePoint, find_resume_point
+from steerlab.runs.sweeps import hydra_choice, in_multirun
+from steerlab.runs.tracking import resolve_tracking_uri, run_exists
+from steerlab.training.compute import resolve_precision, set_threads
+from steerlab.training.module import SteeringModule
+
+log = logging.getLogger("steerlab.train")
+
+
+def validate_config(cfg: DictConfig) -> None:
+    """Checks of composed values that no library class reports under their config name
+    (``fusion.norm`` and ``loss.*`` are checked, under those names, where they are used)."""
+    check_choice("fusion.at", cfg.fusion.at, FUSIONS)
+    ctx = cfg.data.eval_context
+    if ctx is not None and ctx < 1:
+        raise ConfigError(f"data.eval_context={ctx} must be >= 1 or null (stateful)")
+
+
+def apply_compute(cfg: DictConfig) -> None:
+    """Resolve ``trainer.precision: auto`` in the config (so the run logs what it used) and set
+    torch's threads (``compute.threads``)."""
+    cfg.trainer.precision = resolve_precision(
+        cfg.trainer.get("precision", "32-true"), cfg.trainer.get("accelerator", "auto")
+    )
+    with config_scope("compute"):
+        set_threads(cfg.get("compute", {}).get("threads"))
+
+
+def find_resume(cfg: DictConfig, fingerprint: dict) -> ResumePoint | None:
+    """The ``ResumePoint`` of ``resume=...`` (None for a fresh run); points ``paths.output_dir``
+    at the resumed run's folder."""
+    point = find_resume_point(
+        cfg.get("resume"), Path(cfg.paths.outputs_dir), fingerprint, sweep=in_multirun()
+    )
+    if point is not None:
+        cfg.paths.output_dir = str(point.output_dir)
+        log.info("resuming %s from %s", point.output_dir, point.checkpoint)
+    return point
+
+
+# --------------------------------------------------------------------------- data and model
+def build_source(cfg: DictConfig) -> DatasetSource:
+    """The ``DatasetSource`` of ``cfg.dataset`` (its ``name`` picks the reader)."""
+    return source_from_config(OmegaConf.to_container(cfg.dataset, resolve=True))
+
+
+def data_scope() -> AbstractContextManager[None]:
+    """Where the datamodule's parameters are in the config, for its errors: when it is made,
+    and when it prepares the data (``prepare_data``, ``setup``)."""
+    return config_scope(
+        "data",
+        orientation_norm="fusion.norm",
+        cache_dir="paths.cache_dir",
+        progress="dataset.progress",
+        source="dataset",
+    )
+
+
+def build_datamodule(cfg: DictConfig, source: DatasetSource) -> SteeringDataModule:
+    with data_scope():
+        return SteeringDataModule(
+            source,
+            cache_dir=cfg.paths.cache_dir,
+            orientation_norm=cfg.fusion.norm,
+            progress=source.progress,
+            **OmegaConf.to_container(cfg.data, resolve=True),
+        )
+
+
+def preprocess_info(cfg: DictConfig) -> dict:
+    """What the checkpoint must remember of the data: see ``SteeringModule``'s ``preprocess``."""
+    nodes = ("dataset", "data", "fusion")
+    return preprocess_from_config({k: OmegaConf.to_container(cfg[k], resolve=True) for k in nodes})
+
+
+#: where ``SteeringModule``'s parameters (its error keys) are in the config
+MODULE_KEYS = {
+    "net": "model.net",
+    "net.fusion": "fusion.at",
+    "net.input_height": "data.height",
+    "net.input_width": "data.width",
+    "loss": "loss",
+    "optimizer": "model.optimizer",
+    "scheduler": "model.scheduler",
+    "eval_context": "data.eval_context",
+    "channels_last": "compute.channels_last",
+}
+
+
+def build_module(cfg: DictConfig) -> SteeringModule:
+    model = OmegaConf.to_container(cfg.model, resolve=True)
+    net = {
+        **model["net"],
+        "fusion": cfg.fusion.at,
+        "input_height": cfg.data.height,
+        "input_width": cfg.data.width,
+    }
+    with config_scope(parts=MODULE_KEYS):
+        return SteeringModule(
+            net=net,
+            loss=OmegaConf.to_container(cfg.loss, resolve=True),
+            optimizer=model.get("optimizer"),
+            scheduler=model.get("scheduler"),
+            eval_context=cfg.data.eval_context,
+            preprocess=preprocess_info(cfg),
+            channels_last=bool(cfg.get("compute", {}).get("channels_last", False)),
+        )
+
+
+def preprocess_raw_size(dm: SteeringDataModule, module: SteeringModule) -> list[int] | None:
+    """``[width, height]`` of the training data's raw frames (the simulator's from its config)."""
+    size = dm.cache.raw_frame_size()
+    if size is None:
+        return module.hparams.preprocess.get("raw_size")
+    return [int(size[0]), int(size[1])]
+
+
+# --------------------------------------------------------------------------- Lightning
+def build_loggers(cfg: DictConfig, name: str, point: ResumePoint | None) -> list[Logger]:
+    """The loggers of ``cfg.logger``; an MLflow logger gets the run name, and on resume the
+    MLflow run the resumed run logged to (it must still be in the store)."""
+    loggers = []
+    for lcfg in (cfg.get("logger") or {}).values():
+        extra = {}
+        if "MLFlowLogger" in lcfg.get("_target_", ""):
+            extra = {"run_name": name}
+            if point is not None and point.mlflow_run_id:
+                extra["run_id"] = _existing_mlflow_run(lcfg, point)
+        loggers.append(instantiate(lcfg, **extra))
+    return loggers
+
+
+def _existing_mlflow_run(lcfg: DictConfig, point: ResumePoint) -> str:
+    uri = resolve_tracking_uri(lcfg.get("tracking_uri"))
+    if not run_exists(uri, point.mlflow_run_id):
+        raise ConfigError(
+            f"resume: the run in {point.output_dir} logged to MLflow run {point.mlflow_run_id}, "
+            f"which is not in the store {uri} (deleted, or MLFLOW_TRACKING_URI changed)"
+        )
+    return point.mlflow_run_id
+
+
+def build_trainer(cfg: DictConfig, loggers: list[Logger]) -> L.Trainer:
+    """The trainer of ``cfg.trainer`` with the callbacks of ``cfg.callbacks`` and checkpoints
+    whose failed writes name the file and the reason."""
+    callbacks = [instantiate(c) for c in (cfg.get("callbacks") or {}).values()]
+    if not loggers:  # nothing to monitor the learning rate into
+        callbacks = [c for c in callbacks if not isinstance(c, LearningRateMonitor)]
+    return instantiate(
+        cfg.trainer, logger=loggers or False, callbacks=callbacks, plugins=[checked_checkpoint_io()]
+    )
+
+
+# --------------------------------------------------------------------------- names and tags
+def training_run_tags(cfg: DictConfig, dataset: str, dataset_root) -> dict[str, object]:
+    """The MLflow tags that place a run in an experiment's grid (``steerlab.report``)."""
+    return run_tags(cfg, dataset, dataset_root, {g: hydra_choice(g) for g in CHOICE_TAGS})
+
+
+def failed_job_tags(cfg: DictConfig) -> dict[str, object]:
+    """The tags of a sweep job that failed, perhaps before its data source was made."""
+    name = str(cfg.dataset.get("name", "-"))
+    tags = training_run_tags(cfg, name, cfg.dataset.get("root", "-"))
+    tags[TAG_RUN_NAME] = config_run_name(cfg, name)
+    return tags
