@@ -26,7 +26,7 @@ class ConfigError(SteerlabError, ValueError):
     ``key``: the parameter (or parameters) the message names, written in the message as the
     library knows it (``lstm_hidden=-1 must be >= 1``). Library code names its own parameters;
     the code that built the object from a config node renames them to config keys with
-    ``key_scope`` (``steerlab.cli.scope.config_scope`` in the commands): the message then reads
+    ``key_scope`` / ``config_scope``: the message then reads
     ``model.net.lstm_hidden=-1 must be >= 1``.
     """
 
@@ -73,6 +73,24 @@ def key_scope(rename: str | Mapping[str, str]) -> Iterator[None]:
         if not exc.keys:
             raise
         raise exc.renamed(mapping).with_traceback(exc.__traceback__) from exc.__cause__
+
+
+@contextmanager
+def config_scope(
+    node: str = "", parts: Mapping[str, str] | None = None, **params: str
+) -> Iterator[None]:
+    """Where the parameters of objects built inside come from in the config, for their
+    ``ConfigError``s: a parameter named in ``params`` (``fusion="fusion.at"``) or ``parts``
+    (dotted: ``{"net.fusion": "fusion.at"}``) by its entry (the longest matching one), every
+    other one put under ``node``::
+
+        with config_scope("model.net", fusion="fusion.at", input_height="data.height"):
+            net = SteeringNet(**cfg.model.net, fusion=cfg.fusion.at, input_height=cfg.data.height)
+        # steerlab: error: model.net.lstm_hidden=-1 must be >= 1
+
+    Used where objects are built from config nodes (the commands, ``training.setup``)."""
+    with key_scope({"": node, **(parts or {}), **params}):
+        yield
 
 
 class DataError(SteerlabError, ValueError):

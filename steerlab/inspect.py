@@ -27,7 +27,6 @@ from omegaconf import DictConfig, OmegaConf
 
 from steerlab.cli.conf_dir import group_options
 from steerlab.cli.scaffold import command
-from steerlab.cli.scope import config_scope
 from steerlab.data.inspection import (
     format_json,
     format_text,
@@ -36,7 +35,7 @@ from steerlab.data.inspection import (
     write_histogram,
 )
 from steerlab.data.sources import source_from_config
-from steerlab.errors import check_choice
+from steerlab.errors import check_choice, config_scope
 
 
 def check_group_overrides(argv: Sequence[str], groups: tuple[str, ...] = ("dataset",)) -> list[str]:

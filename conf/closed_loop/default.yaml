@@ -1,5 +1,5 @@
 # Closed-loop driving in the simulator: python -m steerlab.drive ckpt=PATH, or after training
-# with closed_loop.enabled=true (experiment=closed_loop). README "Closed-loop driving".
+# with closed_loop.enabled=true (experiment=closed_loop). docs/closed-loop.md.
 enabled: false          # steerlab.train: drive the best checkpoint (best.ckpt) after testing it
 scenarios: [highway, rural, urban, obstacles]   # steerlab.sim.scenario presets
 episodes: 2             # per scenario, each on its own held-out road (never a training sequence)

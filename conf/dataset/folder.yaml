@@ -1,4 +1,4 @@
-# steerlab's folder format (README "Your own recordings"): dataset=folder dataset.root=PATH
+# steerlab's folder format (docs/datasets.md, the folder format): dataset=folder dataset.root=PATH
 name: folder
 root: ???
 # raw-image rows/cols kept before the resize to data.height x data.width (Python slices)

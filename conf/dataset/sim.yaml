@@ -1,5 +1,5 @@
 # The built-in driving simulator, generated once into ${paths.data_dir}/sim/<config hash>/.
-name: sim    # reader: sim | folder | livi | pandora | udacity | udacity_sim (README "Data sets")
+name: sim    # reader: sim | folder | livi | pandora | udacity | udacity_sim (docs/datasets.md)
 root: ${paths.data_dir}/sim
 progress: true
 on_bad_frame: error     # error: stop and list every problem | skip: drop bad frames

@@ -11,7 +11,7 @@ choice is a ``Literal``: its message is ``check_choice``'s). A range is declared
 library class checks it before the work starts (the learning rate, the schedule, Lightning's
 options, the closed loop after training); the ranges the classes check when they are built
 (the network's, the losses', the data module's, the simulator's) stay theirs, named by key
-through ``steerlab.cli.scope.config_scope``. ``paths`` (any folder or URI) is not checked.
+through ``steerlab.errors.config_scope``. ``paths`` (any folder or URI) is not checked.
 """
 
 from __future__ import annotations

@@ -4,7 +4,7 @@ Ranges are declared for values the library reads late or not at all (the optimis
 schedule at the first training step, Lightning's trainer options after the data is prepared);
 where a library class checks a range when it is built, before any data is read (the network,
 the losses, the data module, the simulator config), the schema checks the type and leaves the
-range to the class (its message names the key through ``steerlab.cli.scope.config_scope``).
+range to the class (its message names the key through ``steerlab.errors.config_scope``).
 """
 
 from __future__ import annotations

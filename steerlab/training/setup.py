@@ -18,10 +18,9 @@ from lightning.pytorch.callbacks import LearningRateMonitor
 from lightning.pytorch.loggers import Logger
 from omegaconf import DictConfig, OmegaConf
 
-from steerlab.cli.scope import config_scope
 from steerlab.data.datamodule import SteeringDataModule
 from steerlab.data.sources import DatasetSource, source_from_config
-from steerlab.errors import ConfigError, check_choice
+from steerlab.errors import ConfigError, check_choice, config_scope
 from steerlab.models import FUSIONS
 from steerlab.runs.checkpoints import checked_checkpoint_io, preprocess_from_config
 from steerlab.runs.contract import CHOICE_TAGS, TAG_RUN_NAME, config_run_name, run_tags
