@@ -1,50 +1,103 @@
-"""Shared fixtures: tiny recordings in steerlab's folder format, composed Hydra configs."""
+"""Shared fixtures. As in lightning-hydra-template's conftest, a config is composed once per
+session and each test gets a copy placed in its own ``tmp_path``; data that several tests read
+(a simulator data set, tiny checkpoints) is made once per session. The helpers behind them are
+the ``helpers`` package; every test starts with no Hydra initialized and leaves logging as it
+found it (``fresh_hydra``).
+"""
 
 from __future__ import annotations
 
+import copy
+import subprocess
+from collections.abc import Callable, Iterator
 from pathlib import Path
 
-import numpy as np
+import lightning  # noqa: F401  (first, see below)
 import pytest
+from helpers.commands import run_main
+from helpers.configs import as_run, compose_config
+from helpers.folder_data import LENGTHS, make_folder_dataset
+from helpers.process_state import clear_hydra, logging_state
+from helpers.report_store import new_store
+from helpers.tiny_nets import TinyCheckpoints
+from omegaconf import DictConfig, open_dict
 
-from steerlab.data.camera import Intrinsics
-from steerlab.data.readers.folder import write_sequence
+# Lightning is imported here, while the root logger has no handlers (pytest adds its capture
+# handlers for each test): then, as in a command's own process, it gives its loggers console
+# handlers of their own and stops them propagating, so an in-process command run (``cli``)
+# prints Lightning's messages where the command line prints them.
 
 
-def make_folder_dataset(
-    root: Path, lengths: dict[str, list[int]], width: int = 80, height: int = 40, seed: int = 0
-) -> Path:
-    """Write random-image sequences: ``lengths = {"train": [n, ...], ...}``.
+@pytest.fixture(autouse=True)
+def fresh_hydra() -> Iterator[None]:
+    """No Hydra initialized and no current run config at the start and end of every test, and
+    every logger as it was (a command's Hydra job logging adds handlers)."""
+    with logging_state():
+        clear_hydra()
+        yield
+        clear_hydra()
 
-    Each frame's image encodes its index (mean brightness) and its label is a ramp in degrees.
-    """
-    rng = np.random.default_rng(seed)
-    for split, ns in lengths.items():
-        for j, n in enumerate(ns):
-            intr = Intrinsics(
-                60.0 + 5 * j, 60.0, width / 2 - 0.5 + j, height / 2 - 0.5, width, height
-            )
-            images = [
-                np.clip(rng.integers(0, 40, (height, width, 3)) + (i * 7) % 200, 0, 255).astype(
-                    np.uint8
-                )
-                for i in range(n)
-            ]
-            frames = {
-                "timestamp_s": np.arange(n) * 0.1,
-                "steering_deg": np.linspace(-30, 30, n) * (1 if j % 2 else -1),
-                "speed_mps": np.full(n, 10.0),
-            }
-            write_sequence(root / split / f"seq_{j:02d}", images, frames, intr)
-    return root
+
+# --------------------------------------------------------------------------- commands
+@pytest.fixture
+def cli(tmp_path, monkeypatch, capfd) -> Callable[..., subprocess.CompletedProcess]:
+    """``cli(module, *args, root=None, env=None)``: ``steerlab.<module>.main()`` run in this
+    process as the command line runs it (``helpers.commands.run_main``: from ``tmp_path/cwd``,
+    ``STEERLAB_ROOT`` = ``root`` or ``tmp_path``); a ``CompletedProcess``."""
+
+    def run(module: str, *args: str, root: Path | None = None, env: dict | None = None):
+        return run_main(
+            module, tmp_path, *args, monkeypatch=monkeypatch, capfd=capfd, root=root, env=env
+        )
+
+    return run
+
+
+# --------------------------------------------------------------------------- configs
+@pytest.fixture(scope="session")
+def train_cfg_global() -> DictConfig:
+    """``conf/train.yaml`` as ``python -m steerlab.train debug=smoke`` composes it (with its
+    ``hydra`` node), once per session; tests use ``train_cfg``, a copy."""
+    clear_hydra()
+    try:
+        return compose_config("train", ["debug=smoke"])
+    finally:
+        clear_hydra()
 
 
 @pytest.fixture
+def train_cfg(train_cfg_global, tmp_path, monkeypatch) -> DictConfig:
+    """A copy of the session's smoke training config, as the current run's config: everything
+    under ``tmp_path`` (``paths.root_dir``; the run folder ``tmp_path/run``; the MLflow store
+    ``tmp_path/outputs/mlflow.db``, ``MLFLOW_TRACKING_URI`` unset)."""
+    monkeypatch.delenv("MLFLOW_TRACKING_URI", raising=False)
+    cfg = copy.deepcopy(train_cfg_global)
+    with open_dict(cfg):
+        cfg.paths.root_dir = str(tmp_path)
+    return as_run(cfg, tmp_path / "run")
+
+
+# --------------------------------------------------------------------------- data
+@pytest.fixture
 def folder_dataset(tmp_path: Path) -> Path:
-    return make_folder_dataset(tmp_path / "rec", {"train": [30, 25], "val": [20], "test": [18]})
+    """A folder-format recording of ``helpers.folder_data.LENGTHS`` frames (the test's own)."""
+    return make_folder_dataset(tmp_path / "rec", LENGTHS)
 
 
 @pytest.fixture(scope="session")
 def sim_root(tmp_path_factory) -> Path:
     """A simulator data folder shared by the whole session (generated by the first run using it)."""
     return tmp_path_factory.mktemp("sim")
+
+
+@pytest.fixture
+def mlflow_store(tmp_path: Path) -> str:
+    """The URI of a new, empty SQLite MLflow store in ``tmp_path`` (its tables made)."""
+    return new_store(tmp_path / "mlflow.db")
+
+
+@pytest.fixture(scope="session")
+def tiny_checkpoints(tmp_path_factory) -> TinyCheckpoints:
+    """Tiny checkpoints saved once per session: ``tiny_checkpoints.get(fusion, preprocess)``
+    gives ``(path, net)`` (``helpers.tiny_nets``; a test must not write beside the file)."""
+    return TinyCheckpoints(tmp_path_factory.mktemp("tiny_checkpoints"))

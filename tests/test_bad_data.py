@@ -8,7 +8,7 @@ import shutil
 
 import numpy as np
 import pytest
-from conftest import make_folder_dataset
+from helpers.folder_data import make_folder_dataset
 from helpers.layouts import write_livi, write_pandora, write_udacity_recording
 
 from steerlab.data.datamodule import SteeringDataModule

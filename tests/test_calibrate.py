@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import json
 import shutil
-import subprocess
 from pathlib import Path
 
 import cv2
@@ -12,7 +11,7 @@ import numpy as np
 import pytest
 import yaml
 from helpers.chessboard import known_camera, standard_views, write_views
-from helpers.commands import run_command
+from helpers.commands import one_error_line, run_command
 
 from steerlab.data.calibration import read_calibration
 from steerlab.errors import ConfigError, DataError
@@ -65,7 +64,7 @@ def test_detected_corners_match_the_renderers_projection(boards, poses):
         errors.append(corners.reshape(-1, 2) - CAM.project(CAM.object_points(), pose))
     err = np.concatenate(errors)
     assert np.sqrt((err**2).sum(axis=1).mean()) < 0.2  # measured 0.10 px
-    assert np.abs(err).max() < 0.6  # measured 0.32 px (a 23x23 window gives several px)
+    assert np.abs(err).max() < 0.6  # measured 0.34 px (a 23x23 window gives several px)
 
 
 # --------------------------------------------------------------------------- the library
@@ -177,14 +176,12 @@ def test_missing_folder_and_folder_without_photos(tmp_path):
 
 
 # --------------------------------------------------------------------------- the command line
-def run_cli(tmp_path: Path, *args: str) -> subprocess.CompletedProcess:
-    return run_command("calibrate", tmp_path, *args, root=tmp_path / "root")
-
-
 def test_cli_json_prints_one_object_and_writes_the_file(tmp_path, boards):
+    """The real command line, in a subprocess."""
     folder = copy_folder(boards, tmp_path / "photos")
     blank_photo(folder / "blank.png")
-    proc = run_cli(tmp_path, f"images={folder}", "pattern=[9,6]", "out=cal.yaml", "output=json")
+    args = (f"images={folder}", "pattern=[9,6]", "out=cal.yaml", "output=json")
+    proc = run_command("calibrate", tmp_path, *args, root=tmp_path / "root")
     assert proc.returncode == 0, proc.stderr[-3000:]
     lines = proc.stdout.strip().splitlines()
     assert len(lines) == 1, proc.stdout
@@ -207,11 +204,12 @@ def test_cli_json_prints_one_object_and_writes_the_file(tmp_path, boards):
     assert (tmp_path / "root" / "outputs" / "calibrate").is_dir()
 
 
-def test_cli_text_names_skipped_photos_and_the_result(tmp_path, boards):
+# the command's main() in this process (``cli``) from here on
+def test_cli_text_names_skipped_photos_and_the_result(tmp_path, boards, cli):
     folder = copy_folder(boards, tmp_path / "photos")
     (folder / "broken.jpg").write_bytes(b"nope")
     out = tmp_path / "cal.yaml"
-    proc = run_cli(tmp_path, f"images={folder}", f"out={out}")
+    proc = cli("calibrate", f"images={folder}", f"out={out}", root=tmp_path / "root")
     assert proc.returncode == 0, proc.stderr[-3000:]
     text = proc.stdout
     assert f"skipped {folder / 'broken.jpg'}: cannot be decoded" in text
@@ -220,25 +218,20 @@ def test_cli_text_names_skipped_photos_and_the_result(tmp_path, boards):
     assert out.is_file()
 
 
-def test_cli_folder_without_boards_exits_2_with_one_line(tmp_path):
+def test_cli_folder_without_boards_exits_2_with_one_line(tmp_path, cli):
     folder = tmp_path / "blank"
     folder.mkdir()
     for k in range(3):
         blank_photo(folder / f"b{k}.jpg")
-    proc = run_cli(tmp_path, f"images={folder}", "pattern=[9,6]", "out=cal.yaml")
-    assert proc.returncode == 2
-    err = proc.stderr.strip().splitlines()
-    assert len(err) == 1 and err[0].startswith("steerlab: error: "), proc.stderr
-    assert "0 of 3 photos" in err[0] and "Traceback" not in proc.stderr
+    proc = cli("calibrate", f"images={folder}", "pattern=[9,6]", "out=cal.yaml")
+    one_error_line(proc, str(folder), "0 of 3 photos")
     assert not (tmp_path / "cwd" / "cal.yaml").exists()
 
 
-def test_cli_bad_pattern_and_missing_option_exit_2(tmp_path, boards):
-    proc = run_cli(tmp_path, f"images={boards}", "pattern=[1,6]", "out=cal.yaml")
-    assert proc.returncode == 2 and proc.stderr.startswith("steerlab: error: pattern=[1, 6]")
-    proc = run_cli(tmp_path, "out=cal.yaml")
-    assert proc.returncode == 2 and "images is required" in proc.stderr
-    assert "Traceback" not in proc.stderr
+def test_cli_bad_pattern_and_missing_option_exit_2(boards, cli):
+    proc = cli("calibrate", f"images={boards}", "pattern=[1,6]", "out=cal.yaml")
+    assert one_error_line(proc).startswith("steerlab: error: pattern=[1, 6]")
+    one_error_line(cli("calibrate", "out=cal.yaml"), "images is required")
 
 
 @pytest.mark.parametrize("kind", ["binary", "folder"])

@@ -1,4 +1,5 @@
-"""The real command line (``python -m steerlab.train``) in subprocesses, on tiny data."""
+"""The training command line on tiny data: real runs (``python -m steerlab.train`` in
+subprocesses) and its refusals (``main()`` in process, ``cli``)."""
 
 from __future__ import annotations
 
@@ -9,6 +10,8 @@ from pathlib import Path
 
 import mlflow
 import pytest
+from helpers.commands import one_error_line
+from helpers.layouts import write_livi
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -65,45 +68,39 @@ def test_multirun_sweeps_losses_and_fusions(tmp_path, sim_root):
     assert len(list((tmp_path / "outputs" / "multiruns").glob("*/*/config.yaml"))) == 4
 
 
-def _one_clear_error(proc: subprocess.CompletedProcess) -> str:
-    assert proc.returncode != 0
-    assert "Traceback" not in proc.stderr
-    return proc.stderr
-
-
-def test_unknown_group_option_lists_the_valid_ones(tmp_path):
-    err = _one_clear_error(run_cli(tmp_path, "loss=huber"))
-    assert "loss/huber" in err
+# --------------------------------------------------------------------------- refusals, in process
+def test_unknown_group_option_lists_the_valid_ones(cli):
+    proc = cli("train", "loss=huber")  # Hydra's own refusal: exit code 1
+    assert proc.returncode == 1 and "Traceback" not in proc.stderr
+    assert "loss/huber" in proc.stderr
     for option in ("mae", "mse", "steeringloss", "steeringloss2"):
-        assert option in err
+        assert option in proc.stderr
 
 
-def test_bad_value_is_one_line_naming_the_option(tmp_path):
-    proc = run_cli(tmp_path, "debug=smoke", "fusion.at=conv9")
-    err = _one_clear_error(proc)
-    assert proc.returncode == 2
-    lines = [ln for ln in err.splitlines() if ln.startswith("steerlab: error:")]
-    assert lines == [
+def test_bad_value_is_one_line_naming_the_option(cli):
+    line = one_error_line(cli("train", "debug=smoke", "fusion.at=conv9"), "fusion.at")
+    assert line == (
         "steerlab: error: fusion.at='conv9' is not valid; choose one of: "
         "none, input, conv1, conv2, conv3, conv4, conv5"
-    ]
+    )
 
 
-def test_misspelt_key_is_refused(tmp_path):
-    err = _one_clear_error(run_cli(tmp_path, "loss.alpah=2"))
-    assert "alpah" in err
+def test_misspelt_key_is_refused(cli):
+    proc = cli("train", "loss.alpah=2")
+    assert proc.returncode != 0 and "Traceback" not in proc.stderr
+    assert "alpah" in proc.stderr
 
 
-def test_bad_simulator_value_is_named(tmp_path):
-    proc = run_cli(tmp_path, "debug=smoke", "+dataset.sim.n_trian=3")
-    err = _one_clear_error(proc)
-    assert "steerlab: error: dataset.sim: unknown SimConfig option(s) n_trian; valid:" in err
-    assert "n_train" in err
+def test_bad_simulator_value_is_named(cli):
+    proc = cli("train", "debug=smoke", "+dataset.sim.n_trian=3")
+    assert proc.returncode == 2 and "Traceback" not in proc.stderr
+    # the run is seeded before the simulator's options are read: Lightning says so first
+    (line,) = [x for x in proc.stderr.splitlines() if x.startswith("steerlab: error:")]
+    assert line.startswith("steerlab: error: dataset.sim: unknown SimConfig option(s) n_trian;")
+    assert "; valid: " in line and "n_train" in line
 
 
 def _bad_livi(root: Path) -> Path:
-    from helpers.layouts import write_livi
-
     write_livi(root, {"train": {"1": 12, "2": 12}, "val": {"3": 10}, "test": {"4": 8}})
     csv = root / "train" / "1" / "behavior.csv"
     lines = csv.read_text().splitlines()
@@ -113,9 +110,9 @@ def _bad_livi(root: Path) -> Path:
     return csv
 
 
-def test_bad_data_stops_with_every_problem_and_no_traceback(tmp_path):
+def test_bad_data_stops_with_every_problem_and_no_traceback(tmp_path, cli):
     csv = _bad_livi(tmp_path / "dbnet")
-    proc = run_cli(tmp_path, "debug=smoke", "dataset=livi", f"dataset.root={tmp_path / 'dbnet'}")
+    proc = cli("train", "debug=smoke", "dataset=livi", f"dataset.root={tmp_path / 'dbnet'}")
     assert proc.returncode == 2
     assert "Traceback" not in proc.stderr
     err = proc.stderr

@@ -5,26 +5,22 @@ option of every config group passes; library errors name config keys (``config_s
 from __future__ import annotations
 
 import dataclasses
-import logging
 import sys
 import typing
 from pathlib import Path
 
 import mlflow
 import pytest
-from helpers.commands import run_command
-from hydra import compose, initialize_config_dir
-from hydra.core.global_hydra import GlobalHydra
-from hydra.core.hydra_config import HydraConfig
-from omegaconf import OmegaConf, open_dict
+from helpers.commands import one_error_line, run_command
+from helpers.configs import as_run, composed_config
+from omegaconf import OmegaConf
 
 from steerlab import calibrate, drive, export, inspect, predict, report, train
 from steerlab.cli import schema
 from steerlab.cli.conf_dir import group_options
 from steerlab.cli.scaffold import command
-from steerlab.cli.scope import config_scope
 from steerlab.data.sources import source_from_config
-from steerlab.errors import ConfigError, key_scope
+from steerlab.errors import ConfigError, config_scope, key_scope
 from steerlab.models import PilotNetEncoder, SteeringNet
 
 COMMANDS = {m.main.config_name: m.main for m in (train, inspect, drive, predict, export, calibrate)}
@@ -44,33 +40,10 @@ TRAIN_GROUPS = ("dataset", "fusion", "loss", "model", "trainer", "logger", "call
 TRAIN_GROUPS += ("budget", "experiment", "closed_loop")
 
 
-@pytest.fixture(autouse=True)
-def fresh_hydra():
-    """Each test composes (or runs a command) with Hydra of its own; the root logger's
-    handlers are restored after a command configured them."""
-    root = logging.getLogger()
-    handlers, level = list(root.handlers), root.level
-    GlobalHydra.instance().clear()
-    yield
-    GlobalHydra.instance().clear()
-    HydraConfig.instance().cfg = None
-    for handler in set(root.handlers) - set(handlers):
-        root.removeHandler(handler)
-        handler.close()
-    root.handlers[:] = handlers
-    root.setLevel(level)
-
-
 def composed(config_name: str, overrides: list[str], tmp_path: Path | None = None):
     """``config_name``'s config as its command composes it, the run folder set as in a run."""
-    main = COMMANDS[config_name]
-    with initialize_config_dir(str(main.config_dir), version_base="1.3"):
-        cfg = compose(config_name, overrides=overrides, return_hydra_config=True)
-    HydraConfig.instance().set_config(cfg)
-    if "paths" in cfg and "output_dir" in cfg.paths:
-        with open_dict(cfg):
-            cfg.paths.output_dir = str(tmp_path or "/tmp/run")
-    return cfg
+    cfg = composed_config(config_name, overrides, COMMANDS[config_name].config_dir)
+    return as_run(cfg, tmp_path or Path("/tmp/run"))
 
 
 def refused(config_name: str, overrides: list[str]) -> ConfigError:
@@ -91,23 +64,16 @@ def assert_nothing_made(root: Path) -> None:
 
 
 @pytest.mark.parametrize("override", BAD_VALUES)
-def test_a_badly_typed_value_is_one_line_and_exit_2(override, tmp_path, monkeypatch, capsys):
+def test_a_badly_typed_value_is_one_line_and_exit_2(override, tmp_path, cli):
     key, value = override.split("=")
-    monkeypatch.setenv("STEERLAB_ROOT", str(tmp_path))
-    monkeypatch.delenv("MLFLOW_TRACKING_URI", raising=False)
-    monkeypatch.setattr(sys, "argv", ["steerlab-train", "debug=smoke", override])
-    with pytest.raises(SystemExit) as done:
-        train.main()
-    assert done.value.code == 2
-    err = capsys.readouterr().err
-    assert "Traceback" not in err
-    (line,) = error_lines(err)
+    line = one_error_line(cli("train", "debug=smoke", override), key)
     shown = value if value[0].isdigit() else repr(value)
     assert line.startswith(f"steerlab: error: {key}={shown} is not valid: expected ")
     assert_nothing_made(tmp_path)
 
 
 def test_the_real_command_line_refuses_before_any_data(tmp_path):
+    """In a subprocess: ``python -m steerlab.train``."""
     proc = run_command("train", tmp_path, "trainer.max_epochs=abc")
     assert proc.returncode == 2 and "Traceback" not in proc.stderr
     assert error_lines(proc.stderr) == [
@@ -116,15 +82,16 @@ def test_the_real_command_line_refuses_before_any_data(tmp_path):
     assert_nothing_made(tmp_path)
 
 
-def test_every_job_of_a_sweep_is_checked_and_recorded(tmp_path):
-    proc = run_command("train", tmp_path, "-m", "debug=smoke", "model.optimizer.lr=0,abc")
+def test_every_job_of_a_sweep_is_checked_and_recorded(tmp_path, cli, mlflow_store):
+    env = {"MLFLOW_TRACKING_URI": mlflow_store}  # a store with its tables made (seconds saved)
+    proc = cli("train", "-m", "debug=smoke", "model.optimizer.lr=0,abc", env=env)
     assert proc.returncode == 2 and "Traceback" not in proc.stderr
     err = proc.stderr
     assert "steerlab: error: 2 of 2 sweep jobs failed" in err
     assert "model.optimizer.lr=0 is not valid: expected a number > 0" in err
     assert "model.optimizer.lr='abc' is not valid: expected a number > 0" in err
     assert not (tmp_path / "outputs" / "data").exists()
-    client = mlflow.MlflowClient(f"sqlite:///{tmp_path}/outputs/mlflow.db")
+    client = mlflow.MlflowClient(mlflow_store)
     (exp,) = [e for e in client.search_experiments() if e.name == "train"]
     runs = client.search_runs([exp.experiment_id])
     assert sorted(r.info.status for r in runs) == ["FAILED", "FAILED"]  # none trained

@@ -1,4 +1,5 @@
-"""``python -m steerlab.drive`` and training with ``closed_loop.enabled``, as a user runs them."""
+"""``python -m steerlab.drive`` and training with ``closed_loop.enabled``, as a user runs them
+(slow: a smoke training first); the drive command's refusals (in process, a tiny checkpoint)."""
 
 from __future__ import annotations
 
@@ -6,11 +7,9 @@ import json
 from pathlib import Path
 
 import pytest
-from helpers.commands import run_command
+from helpers.commands import one_error_line, run_command
 
 from steerlab.evaluation.video import mp4_frame_count
-
-pytestmark = pytest.mark.slow
 
 SCHEMA_KEYS = {
     "km",
@@ -49,6 +48,7 @@ def _store(root: Path):
     return MlflowClient(f"sqlite:///{root}/outputs/mlflow.db")
 
 
+@pytest.mark.slow
 def test_training_with_closed_loop_logs_drive_metrics(trained):
     root, ckpt = trained
     client = _store(root)
@@ -66,6 +66,7 @@ def test_training_with_closed_loop_logs_drive_metrics(trained):
     assert {"drive/report.json", "drive/drive_obstacles.mp4", "drive/episodes.csv"} <= arts
 
 
+@pytest.mark.slow
 def test_drive_json_report_video_and_mlflow_run(trained, tmp_path):
     root, ckpt = trained
     proc = run_command(
@@ -111,16 +112,12 @@ def test_drive_json_report_video_and_mlflow_run(trained, tmp_path):
         (["closed_loop.distance_m=0"], "closed_loop.distance_m"),
     ],
 )
-def test_bad_drive_options_get_one_clear_message(trained, tmp_path, args, expected):
-    root, ckpt = trained
-    proc = run_command(
-        "drive", tmp_path, f"ckpt={ckpt}", "debug=smoke", "mlflow=false", *args, root=root
-    )
-    assert proc.returncode == 2, proc.stderr[-2000:]
-    assert expected in proc.stderr and "Traceback" not in proc.stderr
+def test_bad_drive_options_get_one_clear_message(tiny_checkpoints, cli, args, expected):
+    ckpt, _ = tiny_checkpoints.get("none")
+    proc = cli("drive", f"ckpt={ckpt}", "debug=smoke", "mlflow=false", *args)
+    one_error_line(proc, expected)
 
 
-def test_missing_checkpoint(tmp_path):
-    proc = run_command("drive", tmp_path, f"ckpt={tmp_path}/none.ckpt", "mlflow=false")
-    assert proc.returncode == 2
-    assert "ckpt=" in proc.stderr and "Traceback" not in proc.stderr
+def test_missing_checkpoint(tmp_path, cli):
+    proc = cli("drive", f"ckpt={tmp_path}/none.ckpt", "mlflow=false")
+    one_error_line(proc, f"ckpt={tmp_path}/none.ckpt")

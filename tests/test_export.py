@@ -8,7 +8,6 @@ import numpy as np
 import pytest
 import torch
 from helpers.commands import run_command
-from helpers.tiny_nets import save_tiny_checkpoint
 
 from steerlab.errors import ConfigError
 from steerlab.evaluation.closed_loop import drive_seed, drive_world
@@ -21,16 +20,11 @@ PRE = {"crop": {"top": 56, "bottom": 128}, "height": 66, "width": 200, "jpeg_qua
 TOL_DEG = 1e-4
 
 
-def save_checkpoint(path, fusion):
-    return save_tiny_checkpoint(path, fusion, PRE)
-
-
 @pytest.fixture(scope="module", params=["none", "conv3"])
-def exported(request, tmp_path_factory):
-    folder = tmp_path_factory.mktemp(f"export_{request.param}")
-    net = save_checkpoint(folder / "model.ckpt", request.param)
-    report = export_checkpoint(folder / "model.ckpt", folder / "out")
-    return net, folder / "out", report
+def exported(request, tmp_path_factory, tiny_checkpoints):
+    ckpt, net = tiny_checkpoints.get(request.param, PRE)
+    out = tmp_path_factory.mktemp(f"export_{request.param}") / "out"
+    return net, out, export_checkpoint(ckpt, out)
 
 
 def simulator_frames(net, n=50):
@@ -93,20 +87,18 @@ def test_onnx_batch_and_clip_length_are_dynamic(exported):
     assert tuple(pred.shape) == (3,) and tuple(h2.shape) == (1, 3, 16)
 
 
-def test_bad_format_and_missing_checkpoint_are_named(tmp_path):
-    save_checkpoint(tmp_path / "m.ckpt", "none")
+def test_bad_format_and_missing_checkpoint_are_named(tmp_path, tiny_checkpoints):
+    ckpt, _ = tiny_checkpoints.get("none", PRE)
     with pytest.raises(ConfigError, match="formats: 'tflite' is not valid; choose from: onnx"):
-        export_checkpoint(tmp_path / "m.ckpt", tmp_path / "o", formats=["tflite"])
+        export_checkpoint(ckpt, tmp_path / "o", formats=["tflite"])
     with pytest.raises(ConfigError, match="no such checkpoint"):
         export_checkpoint(tmp_path / "nope.ckpt", tmp_path / "o")
 
 
 @pytest.mark.slow
-def test_export_command_line(tmp_path):
-    save_checkpoint(tmp_path / "m.ckpt", "input")
-    run = run_command(
-        "export", tmp_path, f"ckpt={tmp_path / 'm.ckpt'}", "formats=[onnx]", timeout=300
-    )
+def test_export_command_line(tmp_path, tiny_checkpoints):
+    ckpt, _ = tiny_checkpoints.get("input", PRE)
+    run = run_command("export", tmp_path, f"ckpt={ckpt}", "formats=[onnx]", timeout=300)
     assert run.returncode == 0, run.stderr[-2000:]
     assert "max |error|" in run.stdout
     (report,) = (tmp_path / "outputs" / "export").glob("*/export.json")

@@ -10,10 +10,10 @@ from pathlib import Path
 import mlflow
 import numpy as np
 import pytest
-from conftest import make_folder_dataset
-from helpers.commands import run_command
+from helpers.commands import one_error_line, run_command
+from helpers.configs import compose_config
+from helpers.folder_data import make_folder_dataset
 
-from steerlab.cli.conf_dir import CONF_DIR
 from steerlab.errors import OutputWriteError, exit_on_user_error, write_error
 
 MB = 1 << 20
@@ -115,17 +115,15 @@ def test_cache_that_does_not_fit_is_not_kept_and_the_next_run_builds_it_whole(tm
 
 
 @pytest.mark.parametrize("multirun", [False, True])
-def test_unwritable_output_folder_is_one_message(tmp_path, multirun):
+def test_unwritable_output_folder_is_one_message(tmp_path, cli, multirun):
     blocker = tmp_path / "not_a_folder"
     blocker.write_text("")
     extra = ["-m"] if multirun else []
-    run = run_command("train", tmp_path, *extra, "debug=smoke", f"paths.root_dir={blocker}")
-    assert run.returncode == 2
-    line = _one_error_line(run.stderr)
+    run = cli("train", *extra, "debug=smoke", f"paths.root_dir={blocker}")
     key = "hydra.sweep.dir" if multirun else "hydra.run.dir"
+    line = one_error_line(run, key, "paths.root_dir")
     assert line.startswith(f"steerlab: error: {key}={blocker}/outputs/")
     assert "a part of the path is a file, not a folder" in line
-    assert "paths.root_dir" in line
 
 
 def _tree(root: Path) -> dict[str, tuple[int, int]]:
@@ -157,27 +155,18 @@ def test_training_never_writes_into_the_dataset_root(tmp_path):
 
 
 @pytest.mark.parametrize("command", ["export", "drive"])
-def test_a_required_option_left_out_is_named(tmp_path, command):
-    run = run_command(command, tmp_path)
-    assert run.returncode == 2
-    assert _one_error_line(run.stderr) == "steerlab: error: ckpt is required: pass ckpt=VALUE"
+def test_a_required_option_left_out_is_named(cli, command):
+    line = one_error_line(cli(command), "ckpt")
+    assert line == "steerlab: error: ckpt is required: pass ckpt=VALUE"
 
 
 def test_two_runs_started_in_the_same_second_get_their_own_folders(tmp_path):
-    from hydra import compose, initialize_config_dir
-    from hydra.core.global_hydra import GlobalHydra
-
     from steerlab.runs.folders import CheckRunFolder
 
     folders = []
     for _ in range(3):  # the same ${now:...} second: the same configured folder each time
-        GlobalHydra.instance().clear()
-        with initialize_config_dir(str(CONF_DIR), version_base="1.3"):
-            cfg = compose(
-                "train",
-                overrides=[f"paths.root_dir={tmp_path}", "hydra.run.dir=${paths.outputs_dir}/r"],
-                return_hydra_config=True,
-            )
+        overrides = [f"paths.root_dir={tmp_path}", "hydra.run.dir=${paths.outputs_dir}/r"]
+        cfg = compose_config("train", overrides)
         cfg.hydra.overrides.hydra = []  # as if the folder came from the default pattern
         CheckRunFolder()._claim(cfg, "hydra.run.dir")
         folders.append(Path(cfg.hydra.run.dir).name)

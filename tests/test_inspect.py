@@ -5,13 +5,12 @@ from __future__ import annotations
 import csv
 import json
 import math
-import subprocess
 from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import make_folder_dataset
-from helpers.commands import run_command
+from helpers.commands import one_error_line, run_command
+from helpers.folder_data import LENGTHS
 
 from steerlab.data.camera import Crop
 from steerlab.data.inspection import (
@@ -26,7 +25,6 @@ from steerlab.data.sources import FolderSource
 from steerlab.data.validate import check_images
 from steerlab.errors import ConfigError
 
-LENGTHS = {"train": [30, 25], "val": [20], "test": [18]}
 ROOT = Path(__file__).resolve().parents[1]
 
 
@@ -53,8 +51,9 @@ def set_value(frames_csv: Path, line: int, column: str, text: str) -> None:
 
 
 @pytest.fixture
-def rec(tmp_path: Path) -> Path:
-    return make_folder_dataset(tmp_path / "rec", LENGTHS)
+def rec(folder_dataset: Path) -> Path:
+    """A recording of ``LENGTHS`` frames (the shared ``folder_dataset``)."""
+    return folder_dataset
 
 
 @pytest.fixture
@@ -70,10 +69,6 @@ def broken(rec: Path) -> tuple[Path, str, str]:
         f"{frames}:5: steering_deg 'abc' is not a number",
         f"{jpeg}: cannot decode image (listed at {val_frames}:6)",
     )
-
-
-def run_cli(tmp_path: Path, *args: str) -> subprocess.CompletedProcess:
-    return run_command("inspect", tmp_path, *args)
 
 
 # --------------------------------------------------------------------------- the library
@@ -190,8 +185,9 @@ def test_histogram_is_skipped_without_labels(rec, tmp_path):
 
 # --------------------------------------------------------------------------- command line
 def test_cli_json_is_one_object_and_the_histogram_is_written(tmp_path, broken):
+    """The real command line, in a subprocess."""
     rec, bad_value, bad_jpeg = broken
-    proc = run_cli(tmp_path, "dataset=folder", f"dataset.root={rec}", "output=json")
+    proc = run_command("inspect", tmp_path, "dataset=folder", f"dataset.root={rec}", "output=json")
     assert proc.returncode == 0, proc.stderr[-3000:]
     out = json.loads(proc.stdout)  # the whole of stdout is one JSON object
     assert set(out) == {"dataset", "splits", "intrinsics", "problems"}
@@ -213,11 +209,12 @@ def test_cli_json_is_one_object_and_the_histogram_is_written(tmp_path, broken):
     assert not any((tmp_path / "cwd").iterdir())  # nothing in the user's folder
 
 
-def test_cli_text_lists_splits_and_problems(tmp_path, broken):
+# the command's main() in this process (``cli``) from here on
+def test_cli_text_lists_splits_and_problems(tmp_path, broken, cli):
     rec, bad_value, bad_jpeg = broken
     hist = tmp_path / "figs" / "dist.png"
-    proc = run_cli(
-        tmp_path,
+    proc = cli(
+        "inspect",
         "dataset=folder",
         f"dataset.root={rec}",
         f"histogram={hist}",
@@ -242,20 +239,17 @@ def test_cli_text_lists_splits_and_problems(tmp_path, broken):
     assert hist.is_file()
 
 
-def one_error_line(proc: subprocess.CompletedProcess) -> str:
-    """The single stderr line of a refused command (exit code 2, nothing on stdout)."""
-    assert proc.returncode == 2, proc.stderr
-    assert proc.stdout == "" and "Traceback" not in proc.stderr
-    (line,) = proc.stderr.strip().splitlines()
-    return line
-
-
-def test_cli_unknown_dataset_and_bad_option_are_one_line_errors(tmp_path):
-    line = one_error_line(run_cli(tmp_path, "dataset=nosuch"))
+def test_cli_unknown_dataset_and_bad_option_are_one_line_errors(cli):
+    proc = cli("inspect", "dataset=nosuch")
+    line = one_error_line(proc, "dataset='nosuch'")
+    assert proc.stdout == ""
     assert line.startswith("steerlab: error: dataset='nosuch' is not valid; choose one of: ")
     assert {"folder", "sim"} <= set(line.split("choose one of: ")[1].split(", "))
-    line = one_error_line(run_cli(tmp_path, "dataset=folder", "dataset.root=x", "output=xml"))
-    assert line == "steerlab: error: output='xml' is not valid; choose one of: text, json"
+    proc = cli("inspect", "dataset=folder", "dataset.root=x", "output=xml")
+    assert one_error_line(proc, "output") == (
+        "steerlab: error: output='xml' is not valid; choose one of: text, json"
+    )
+    assert proc.stdout == ""
 
 
 def test_known_dataset_names_come_from_the_config_folder():

@@ -214,6 +214,6 @@ def test_docs_and_scripts_bind_mlflow_to_localhost():
                 assert "--host 127.0.0.1" in cmd, f"{path}:{n}: {cmd}"
             for host in re.findall(r"--host\s+([^\s`]+)", line):  # any other bind address
                 assert host in ("127.0.0.1", '"${HOST:-127.0.0.1}"'), f"{path}:{n}: {line}"
-    assert found >= 2  # the README's mlflow ui commands
+    assert found >= 2  # the mlflow ui commands of the README and docs/
     script = (root / "scripts" / "mlflow_server.sh").read_text()
     assert '--host "${HOST:-127.0.0.1}"' in script

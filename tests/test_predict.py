@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 import torch
 from helpers.commands import run_command
-from helpers.tiny_nets import save_tiny_checkpoint, sim_trained_preprocess
+from helpers.tiny_nets import sim_trained_preprocess, tiny_net
 
 from steerlab.data.cache import crop_resize_bgr
 from steerlab.data.calibration import read_calibration, write_calibration
@@ -40,16 +40,15 @@ OLD_PRE = {key: value for key, value in PRE.items() if key != "raw_size"}
 #: the main job's checkpoint: simulator frames of 320x160, crop rows 56:128, cols 0:320
 SIM320 = sim_trained_preprocess(320, 160)
 TOL_DEG = 1e-4
-
-
-def save_checkpoint(path, fusion):
-    return save_tiny_checkpoint(path, fusion, PRE)
+PNG_FAST = [cv2.IMWRITE_PNG_COMPRESSION, 1]
 
 
 @pytest.fixture(scope="module")
-def recording(tmp_path_factory):
+def recording(tmp_path_factory, tiny_checkpoints):
     """A 1280x720 simulator drive as an MP4, the same frames as PNGs (unpadded numbers), the
-    camera's calibration file, and checkpoints of an RGB and a fused network."""
+    camera's calibration file; checkpoints (the session's ``tiny_checkpoints``) of an RGB and a
+    fused network for this camera (``none``, ``conv3``), for 320x160 simulator frames
+    (``sim320_*``) and of an older one without ``raw_size`` (``old_none``)."""
     root = tmp_path_factory.mktemp("predict")
     world = drive_world(SimConfig(width=W, height=H), drive_seed(0, "rural", 3), 200.0)
     frames = []
@@ -60,16 +59,22 @@ def recording(tmp_path_factory):
     (root / "frames").mkdir()
     for i, rgb in enumerate(frames):
         writer.write(rgb[..., ::-1].copy())
-        cv2.imwrite(str(root / "frames" / f"frame_{i}.png"), rgb[..., ::-1])
+        # lossless at any level: the fastest compression keeps the fixture quick
+        cv2.imwrite(str(root / "frames" / f"frame_{i}.png"), rgb[..., ::-1], PNG_FAST)
     writer.release()
     write_calibration(root / "cal.yaml", world.rig.intrinsics)
-    nets = {f: save_checkpoint(root / f"{f}.ckpt", f) for f in ("none", "conv3")}
-    # more checkpoints in a sub-folder: the command-line test lists the files beside the source
-    (root / "more").mkdir()
+    ckpt, nets = {}, {}
     for f in ("none", "conv3"):
-        save_tiny_checkpoint(root / "more" / f"sim320_{f}.ckpt", f, SIM320)
-    save_tiny_checkpoint(root / "more" / "old_none.ckpt", "none", OLD_PRE)
-    return {"root": root, "frames": frames, "nets": nets, "intrinsics": world.rig.intrinsics}
+        ckpt[f], nets[f] = tiny_checkpoints.get(f, PRE)
+        ckpt[f"sim320_{f}"], _ = tiny_checkpoints.get(f, SIM320)
+    ckpt["old_none"], _ = tiny_checkpoints.get("none", OLD_PRE)
+    return {
+        "root": root,
+        "frames": frames,
+        "ckpt": ckpt,
+        "nets": nets,
+        "intrinsics": world.rig.intrinsics,
+    }
 
 
 def decoded_video(path):
@@ -110,7 +115,7 @@ def read_csv(path):
 @pytest.mark.parametrize("fusion", ["none", "conv3"])
 def test_video_predictions_equal_manual_steps_with_state_carried(recording, fusion, tmp_path):
     root, net = recording["root"], recording["nets"][fusion]
-    predictor = Predictor.from_checkpoint(root / f"{fusion}.ckpt", root / "cal.yaml")
+    predictor = Predictor.from_checkpoint(recording["ckpt"][fusion], root / "cal.yaml")
     result = predict_to_folder(predictor, open_source(root / "drive.mp4"), tmp_path / "out")
     header, rows = read_csv(result.files["csv"])
     assert tuple(header) == CSV_HEADER
@@ -141,7 +146,7 @@ def test_image_folder_in_numeric_order_equals_manual_steps_on_the_pngs(recording
     assert [p.name for p in files] == [f"frame_{i}.png" for i in range(N_FRAMES)]
     source = open_source(root / "frames", fps=5)
     assert source.kind == "images" and source.fps == 5
-    predictor = Predictor.from_checkpoint(root / "conv3.ckpt", root / "cal.yaml")
+    predictor = Predictor.from_checkpoint(recording["ckpt"]["conv3"], root / "cal.yaml")
     result = predict_to_folder(predictor, source, tmp_path / "out", overlay=False)
     _, rows = read_csv(result.files["csv"])
     np.testing.assert_allclose(rows[:, 1], np.arange(N_FRAMES) / 5, atol=1e-9)
@@ -163,18 +168,18 @@ def test_max_frames_and_video_timestamps(recording):
 
 
 def test_other_resolution_is_refused_or_rescaled_with_the_same_aspect(recording, tmp_path):
-    root, net = recording["root"], recording["nets"]["conv3"]
+    root, net, conv3 = recording["root"], recording["nets"]["conv3"], recording["ckpt"]["conv3"]
     small = [
         cv2.resize(f, (960, 540), interpolation=cv2.INTER_AREA) for f in recording["frames"][:6]
     ]
     frames = [(i, i / 10, f) for i, f in enumerate(small)]
-    refused = Predictor.from_checkpoint(root / "conv3.ckpt", root / "cal.yaml")
+    refused = Predictor.from_checkpoint(conv3, root / "cal.yaml")
     with pytest.raises(ConfigError) as err:
         list(refused.run(frames, source="small.mp4"))
     msg = str(err.value)
     assert msg.startswith(f"source=small.mp4 is 960x540 but calibration={root / 'cal.yaml'}")
     assert "is for 1280x720; pass rescale=true to resize frames to 1280x720" in msg
-    rescaled = Predictor.from_checkpoint(root / "conv3.ckpt", root / "cal.yaml", rescale=True)
+    rescaled = Predictor.from_checkpoint(conv3, root / "cal.yaml", rescale=True)
     got = np.array([p.steering_deg for p in rescaled.run(frames)])
     big = [cv2.resize(f, (W, H), interpolation=cv2.INTER_AREA)[..., ::-1] for f in small]
     ref = manual_steps(net, big, recording["intrinsics"])
@@ -185,10 +190,10 @@ def test_other_resolution_is_refused_or_rescaled_with_the_same_aspect(recording,
 
 
 def test_distortion_gives_the_undistorted_rays_of_the_network_pixels(recording, tmp_path):
-    root, intr = recording["root"], recording["intrinsics"]
+    intr = recording["intrinsics"]
     dist = np.array([-0.3, 0.1, 0.001, -0.002, 0.0])
     write_calibration(tmp_path / "dist.yaml", intr, dist)
-    predictor = Predictor.from_checkpoint(root / "conv3.ckpt", tmp_path / "dist.yaml")
+    predictor = Predictor.from_checkpoint(recording["ckpt"]["conv3"], tmp_path / "dist.yaml")
     intr_read, dist_read = read_calibration(tmp_path / "dist.yaml")
     assert np.allclose(dist_read, dist)
     want = network_orientation_maps(intr_read, Crop(**CROP), 66, 200, dist)
@@ -196,7 +201,7 @@ def test_distortion_gives_the_undistorted_rays_of_the_network_pixels(recording, 
     pinhole = network_orientation_maps(intr, Crop(**CROP), 66, 200)
     assert np.abs(predictor.maps_rad - pinhole).max() > 1e-3
     np.testing.assert_allclose(predictor.maps[0].numpy(), normalise_orientation_maps(want))
-    plain = Predictor.from_checkpoint(root / "none.ckpt", tmp_path / "dist.yaml")
+    plain = Predictor.from_checkpoint(recording["ckpt"]["none"], tmp_path / "dist.yaml")
     assert plain.maps is None  # an RGB network gets no maps
 
 
@@ -205,12 +210,12 @@ def test_user_errors_are_named(recording, tmp_path):
     with pytest.raises(ConfigError, match="ckpt=.*nope.ckpt: no such checkpoint"):
         Predictor.from_checkpoint(tmp_path / "nope.ckpt", root / "cal.yaml")
     with pytest.raises(ConfigError, match="calibration=.*nope.yaml: no such calibration file"):
-        Predictor.from_checkpoint(root / "conv3.ckpt", tmp_path / "nope.yaml")
+        Predictor.from_checkpoint(recording["ckpt"]["conv3"], tmp_path / "nope.yaml")
     with pytest.raises(ConfigError, match="calibration is required: this checkpoint"):
-        Predictor.from_checkpoint(root / "conv3.ckpt", None)
+        Predictor.from_checkpoint(recording["ckpt"]["conv3"], None)
     with pytest.raises(ConfigError, match="rescale=true needs calibration"):
-        Predictor.from_checkpoint(root / "more" / "old_none.ckpt", None, rescale=True)
-    assert Predictor.from_checkpoint(root / "none.ckpt", None).maps is None  # RGB: allowed
+        Predictor.from_checkpoint(recording["ckpt"]["old_none"], None, rescale=True)
+    assert Predictor.from_checkpoint(recording["ckpt"]["none"], None).maps is None  # RGB: allowed
     with pytest.raises(ConfigError, match="source=.*missing.mp4: no such file or folder"):
         open_source(tmp_path / "missing.mp4")
     (tmp_path / "notes.txt").write_text("not a video\n")
@@ -233,7 +238,7 @@ def test_user_errors_are_named(recording, tmp_path):
     with pytest.raises(DataError, match="image 2.png is 1280x360 but 1.png is 1280x720"):
         list(open_source(sizes))
     with pytest.raises(ConfigError, match="output folder is the source folder"):
-        predictor = Predictor.from_checkpoint(root / "none.ckpt", root / "cal.yaml")
+        predictor = Predictor.from_checkpoint(recording["ckpt"]["none"], root / "cal.yaml")
         predict_to_folder(predictor, open_source(sizes), sizes)
 
 
@@ -243,7 +248,7 @@ def test_predict_command_line(recording, tmp_path):
     run = run_command(
         "predict",
         tmp_path,
-        f"ckpt={root / 'conv3.ckpt'}",
+        f"ckpt={recording['ckpt']['conv3']}",
         f"source={root / 'drive.mp4'}",
         f"calibration={root / 'cal.yaml'}",
         "max_frames=10",
@@ -258,12 +263,8 @@ def test_predict_command_line(recording, tmp_path):
     assert tuple(header) == CSV_HEADER and len(rows) == 10
     assert mp4_frame_count(folder / "overlay.mp4") == 10
     assert (folder / "steering.png").is_file()
-    assert sorted(p.name for p in root.iterdir() if p.is_file()) == [
-        "cal.yaml",
-        "conv3.ckpt",
-        "drive.mp4",
-        "none.ckpt",
-    ]  # nothing written beside the source
+    files = sorted(p.name for p in root.iterdir() if p.is_file())
+    assert files == ["cal.yaml", "drive.mp4"]  # nothing written beside the source
 
 
 @pytest.mark.slow
@@ -271,7 +272,7 @@ def test_predict_command_line_user_errors(recording, tmp_path):
     root = recording["root"]
     for args, message in (
         (
-            [f"ckpt={root / 'conv3.ckpt'}", f"source={tmp_path / 'none.mp4'}"],
+            [f"ckpt={recording['ckpt']['conv3']}", f"source={tmp_path / 'none.mp4'}"],
             "none.mp4: no such file or folder",
         ),
         ([f"source={root / 'drive.mp4'}"], "ckpt is required"),
@@ -302,9 +303,11 @@ def hand_cropped_steps(net, bgr_frames, intrinsics, top, bottom, left, right):
     return np.array(out)
 
 
-def test_a_320x160_checkpoint_refuses_a_1280x720_source_naming_both_sizes(recording):
-    root, more = recording["root"], recording["root"] / "more"
-    plain = Predictor.from_checkpoint(more / "sim320_none.ckpt", None)
+def test_a_320x160_checkpoint_refuses_a_1280x720_source_naming_both_sizes(
+    recording, tiny_checkpoints
+):
+    root, ckpt = recording["root"], recording["ckpt"]
+    plain = Predictor.from_checkpoint(ckpt["sim320_none"], None)
     with pytest.raises(ConfigError) as err:
         list(plain.run(open_source(root / "drive.mp4"), source="drive.mp4"))
     msg = str(err.value)
@@ -313,27 +316,26 @@ def test_a_320x160_checkpoint_refuses_a_1280x720_source_naming_both_sizes(record
     assert "\n" not in msg
     # a fused network: the calibration (the source's camera) already says 1280x720
     with pytest.raises(ConfigError, match=r"cal.yaml is for 1280x720 frames but .* 320x160 frames"):
-        Predictor.from_checkpoint(more / "sim320_conv3.ckpt", root / "cal.yaml")
+        Predictor.from_checkpoint(ckpt["sim320_conv3"], root / "cal.yaml")
     # an older simulator checkpoint without raw_size: the size of its simulator config
     old_sim = {key: value for key, value in SIM320.items() if key != "raw_size"}
-    save_tiny_checkpoint(more / "old_sim.ckpt", "none", old_sim)
-    refused = Predictor.from_checkpoint(more / "old_sim.ckpt", None)
+    refused = Predictor.from_checkpoint(tiny_checkpoints.get("none", old_sim)[0], None)
     with pytest.raises(ConfigError, match="is 1280x720 but .* is for 320x160 frames"):
         refused(recording["frames"][0])
 
 
 def test_unknown_raw_size_of_an_older_checkpoint_is_unchecked_with_a_warning(recording, caplog):
     with caplog.at_level(logging.WARNING, logger="steerlab.predict"):
-        predictor = Predictor.from_checkpoint(recording["root"] / "more" / "old_none.ckpt")
+        predictor = Predictor.from_checkpoint(recording["ckpt"]["old_none"])
     assert "does not record the raw frame size" in caplog.text and "unchecked" in caplog.text
     assert np.isfinite(predictor(recording["frames"][0]))  # the crop applied as it is
 
 
 @pytest.mark.parametrize("crop", [CROP, {"top": 300, "bottom": 620, "left": 160, "right": 1120}])
-def test_crop_option_gives_the_new_cameras_crop_and_its_maps(recording, crop, tmp_path):
-    root = recording["root"]
-    net = save_tiny_checkpoint(tmp_path / "c.ckpt", "conv3", SIM320)
-    predictor = Predictor.from_checkpoint(tmp_path / "c.ckpt", root / "cal.yaml", crop=Crop(**crop))
+def test_crop_option_gives_the_new_cameras_crop_and_its_maps(recording, crop):
+    root, ckpt = recording["root"], recording["ckpt"]["sim320_conv3"]
+    net = tiny_net("conv3")
+    predictor = Predictor.from_checkpoint(ckpt, root / "cal.yaml", crop=Crop(**crop))
     got = np.array([p.steering_deg for p in predictor.run(open_source(root / "drive.mp4"))])
     box = (crop["top"], crop["bottom"], crop["left"], crop["right"])
     assert predictor.crop_box == box  # what the overlay outlines
@@ -349,7 +351,7 @@ def test_crop_option_gives_the_new_cameras_crop_and_its_maps(recording, crop, tm
 
 
 def test_rescale_to_the_training_size_of_the_same_aspect_ratio(recording, tmp_path):
-    net = save_tiny_checkpoint(tmp_path / "c.ckpt", "conv3", SIM320)
+    ckpt, net = recording["ckpt"]["sim320_conv3"], tiny_net("conv3")
     world = drive_world(SimConfig(width=640, height=320), drive_seed(0, "rural", 4), 100.0)
     frames = []
     for _ in range(8):
@@ -357,9 +359,7 @@ def test_rescale_to_the_training_size_of_the_same_aspect_ratio(recording, tmp_pa
         world.step(world.expert_steering())
     cam = world.rig.intrinsics
     write_calibration(tmp_path / "cam640.yaml", cam)
-    predictor = Predictor.from_checkpoint(
-        tmp_path / "c.ckpt", tmp_path / "cam640.yaml", rescale=True
-    )
+    predictor = Predictor.from_checkpoint(ckpt, tmp_path / "cam640.yaml", rescale=True)
     got = [p for p in predictor.run([(i, i / 10, f) for i, f in enumerate(frames)])]
     assert got[0].image.shape == (160, 320, 3) and predictor.crop_box == (56, 128, 0, 320)
     small = [cv2.resize(f, (320, 160), interpolation=cv2.INTER_AREA)[..., ::-1] for f in frames]
@@ -367,14 +367,12 @@ def test_rescale_to_the_training_size_of_the_same_aspect_ratio(recording, tmp_pa
     assert np.abs(np.array([p.steering_deg for p in got]) - ref).max() < TOL_DEG
     # 16:9 is not 2:1: refused, for the calibration and for the frames of an RGB network
     with pytest.raises(ConfigError, match=r"1280x720 \(aspect 1.778\) but .* 320x160 \(aspect"):
-        Predictor.from_checkpoint(tmp_path / "c.ckpt", recording["root"] / "cal.yaml", rescale=True)
-    plain = Predictor.from_checkpoint(recording["root"] / "more" / "sim320_none.ckpt", rescale=True)
+        Predictor.from_checkpoint(ckpt, recording["root"] / "cal.yaml", rescale=True)
+    plain = Predictor.from_checkpoint(recording["ckpt"]["sim320_none"], rescale=True)
     with pytest.raises(ConfigError, match=r"source=hd is 1280x720 \(aspect 1.778\) but the chec"):
         list(plain.run([(0, 0.0, recording["frames"][0])], source="hd"))
     with pytest.raises(ConfigError, match="crop= and rescale=true exclude each other"):
-        Predictor.from_checkpoint(
-            tmp_path / "c.ckpt", tmp_path / "cam640.yaml", rescale=True, crop=Crop(**CROP)
-        )
+        Predictor.from_checkpoint(ckpt, tmp_path / "cam640.yaml", rescale=True, crop=Crop(**CROP))
 
 
 def test_crop_option_values_are_checked(recording):
@@ -388,7 +386,7 @@ def test_crop_option_values_are_checked(recording):
         parse_crop(56)
     with pytest.raises(ConfigError, match="crop: the crop does not fit calibration="):
         Predictor.from_checkpoint(
-            recording["root"] / "conv3.ckpt",
+            recording["ckpt"]["conv3"],
             recording["root"] / "cal.yaml",
             crop=Crop(top=800),
         )
@@ -396,9 +394,9 @@ def test_crop_option_values_are_checked(recording):
 
 @pytest.mark.slow
 def test_command_line_refuses_another_size_and_runs_with_crop(recording, tmp_path):
-    root, more = recording["root"], recording["root"] / "more"
+    root, ckpt = recording["root"], recording["ckpt"]
     refused = run_command(
-        "predict", tmp_path, f"ckpt={more / 'sim320_none.ckpt'}", f"source={root / 'drive.mp4'}"
+        "predict", tmp_path, f"ckpt={ckpt['sim320_none']}", f"source={root / 'drive.mp4'}"
     )
     assert refused.returncode == 2, refused.stderr[-2000:]
     lines = [x for x in refused.stderr.splitlines() if x.strip()]
@@ -408,7 +406,7 @@ def test_command_line_refuses_another_size_and_runs_with_crop(recording, tmp_pat
     run = run_command(
         "predict",
         tmp_path,
-        f"ckpt={more / 'sim320_conv3.ckpt'}",
+        f"ckpt={ckpt['sim320_conv3']}",
         f"source={root / 'drive.mp4'}",
         f"calibration={root / 'cal.yaml'}",
         f"crop={{top:{top},bottom:{bottom},left:{left},right:{right}}}",
@@ -420,6 +418,6 @@ def test_command_line_refuses_another_size_and_runs_with_crop(recording, tmp_pat
     (csv_file,) = (tmp_path / "outputs" / "predict").glob("*/predictions.csv")
     _, rows = read_csv(csv_file)
     bgr = decoded_video(root / "drive.mp4")[:5]
-    net = save_tiny_checkpoint(tmp_path / "same.ckpt", "conv3", SIM320)  # the same seeded net
+    net = tiny_net("conv3")  # the checkpoint's seeded network
     ref = hand_cropped_steps(net, bgr, recording["intrinsics"], top, bottom, left, right)
     assert np.abs(rows[:, 2] - ref).max() < 1e-5  # the CSV keeps 6 decimals

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import mlflow
 import pytest
-from conftest import make_folder_dataset
+from helpers.folder_data import make_folder_dataset
 from helpers.layouts import (
     write_livi,
     write_pandora,

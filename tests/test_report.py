@@ -17,8 +17,8 @@ from pathlib import Path
 import pandas as pd
 import pytest
 import yaml
-from helpers.commands import run_command
-from helpers.report_store import fill_store, new_store
+from helpers.commands import one_error_line, run_command
+from helpers.report_store import fill_store, grid_of, new_store
 from hydra import compose, initialize_config_dir
 from mlflow import MlflowClient
 from PIL import Image
@@ -119,14 +119,15 @@ def made(store, tmp_path_factory) -> Report:
 
 # --------------------------------------------------------------------------- grid
 def test_expected_grid_comes_from_the_experiment_configs():
-    g = expected_grid("table1")
+    # grid_of: expected_grid's own result, composed once for the session's tests
+    g = grid_of("table1")
     assert (g["row_key"], g["rows"], g["seeds"]) == ("loss", LOSSES, [0, 1, 2])
     assert g["fixed"] == {"fusion": "none"} and g["mlflow_experiment"] == "table1"
     assert [g["labels"][r] for r in LOSSES] == ["MAE", "MSE", "SteeringLoss", "SteeringLoss2"]
     g2 = expected_grid("table2")
     assert g2["rows"] == ["none", "input"] and g2["fixed"] == {"loss": "steeringloss2"}
     assert [g2["labels"][r] for r in g2["rows"]] == ["RGB", "RGB + orientations"]
-    g3 = expected_grid("table3")
+    g3 = grid_of("table3")
     assert g3["rows"] == ["input", "conv1", "conv2", "conv3", "conv4", "conv5"]
     with pytest.raises(ConfigError, match="table9.*table1, table2, table3"):
         expected_grid("table9")
@@ -175,7 +176,7 @@ def test_paper_table_rows_cells_and_published_values(store):
 
 
 def test_extended_table_all_accuracies_errors_and_buckets(store):
-    t = extended_table("table1", load_runs(store, "table1"), datasets=["sim"])
+    t = extended_table(grid_of("table1"), load_runs(store, "table1"), datasets=["sim"])
     assert [r.id for r in t.rows] == [f"extended-sim-{x}" for x in LOSSES] + [
         "extended-sim-baseline"
     ]
@@ -189,7 +190,7 @@ def test_extended_table_all_accuracies_errors_and_buckets(store):
 
 def test_incomplete_cells_are_flagged_not_averaged(incomplete_store):
     runs = load_runs(incomplete_store, "table1")
-    t = paper_table("table1", runs)
+    t = paper_table(grid_of("table1"), runs)
     assert [c.dataset for c in t.columns] == ["sim", "sim"]
     cells = {r.key: r.cells["sim:acc@5"] for r in t.rows}
     assert cells["mae"].text == "2/3 seeds" and cells["mae"].status == "incomplete"  # RUNNING
@@ -204,13 +205,13 @@ def test_incomplete_cells_are_flagged_not_averaged(incomplete_store):
     assert ("missing", "sim-steeringloss2-none-s0") in kinds
     assert ("outside-grid", "sim-mae-conv3-s0") in kinds  # listed, never counted
 
-    partial = paper_table("table1", runs, partial=True)
+    partial = paper_table(grid_of("table1"), runs, partial=True)
     sl = partial.row("steeringloss").cells["sim:acc@5"]
     # seeds 0 and 2 only: 70 and 74 % (the failed seed's 99 % is not in it)
     assert sl.text == "72.0 ± 2.8 (n=2) [2/3 seeds]" and sl.status == "partial"
     assert partial.row("steeringloss2").cells["sim:acc@5"].text == "missing"
 
-    status = run_status("table1", runs)
+    status = run_status(grid_of("table1"), runs)
     assert len(status) == 12
     assert status["status"].value_counts().to_dict() == {
         "finished": 6,
@@ -220,8 +221,8 @@ def test_incomplete_cells_are_flagged_not_averaged(incomplete_store):
     }
 
 
-def test_table3_rows_are_fusion_points_with_their_published_values(tmp_path):
-    uri = new_store(tmp_path / "mlflow.db")
+def test_table3_rows_are_fusion_points_with_their_published_values(tmp_path, mlflow_store):
+    uri = mlflow_store
     fusions = ["input", "conv1", "conv2", "conv3", "conv4", "conv5"]
     fill_store(
         uri,
@@ -232,7 +233,7 @@ def test_table3_rows_are_fusion_points_with_their_published_values(tmp_path):
         predictions=False,
         artifact_root=tmp_path / "a",
     )
-    t = paper_table("table3", load_runs(uri, "table3"))
+    t = paper_table(grid_of("table3"), load_runs(uri, "table3"))
     assert [r.labels[0] for r in t.rows] == [*fusions, "all-zeros baseline"]
     conv3 = t.row("conv3").cells
     assert conv3["pandora:acc@5"].text == "79.0 ± 2.0 (n=3)"  # 60 + 5*3 + 2 + 2
@@ -240,8 +241,8 @@ def test_table3_rows_are_fusion_points_with_their_published_values(tmp_path):
     assert t.complete
 
 
-def test_several_budgets_must_be_chosen(tmp_path):
-    uri = new_store(tmp_path / "mlflow.db")
+def test_several_budgets_must_be_chosen(tmp_path, mlflow_store):
+    uri = mlflow_store
     grid = {"loss": LOSSES, "seed": [0]}
     fill_store(uri, "table1", grid, metrics, budget="smoke", artifact_root=tmp_path / "a")
     fill_store(
@@ -255,15 +256,15 @@ def test_several_budgets_must_be_chosen(tmp_path):
     )
     runs = load_runs(uri, "table1")
     with pytest.raises(ConfigError, match=r"smoke \(4 runs\), standard \(4 runs\); choose one"):
-        paper_table("table1", runs)
-    t = paper_table("table1", runs, budget="smoke")
+        paper_table(grid_of("table1"), runs)
+    t = paper_table(grid_of("table1"), runs, budget="smoke")
     assert t.row("mae").cells["sim:acc@5"].text == "1/3 seeds"  # only seed 0 in this store
     with pytest.raises(DataError, match="budget='paper'"):
-        paper_table("table1", runs, budget="paper")
+        paper_table(grid_of("table1"), runs, budget="paper")
 
 
-def test_a_rerun_replaces_its_failed_run(tmp_path):
-    uri = new_store(tmp_path / "mlflow.db")
+def test_a_rerun_replaces_its_failed_run(tmp_path, mlflow_store):
+    uri = mlflow_store
     grid = {"loss": LOSSES, "seed": [0, 1, 2]}
     fill_store(
         uri,
@@ -282,7 +283,7 @@ def test_a_rerun_replaces_its_failed_run(tmp_path):
         predictions=False,
         start_ms=1_800_000_000_000,
     )
-    t = paper_table("table1", load_runs(uri, "table1"))
+    t = paper_table(grid_of("table1"), load_runs(uri, "table1"))
     assert t.row("mae").cells["sim:acc@5"].text == "62.0 ± 2.0 (n=3)"
     assert [p.kind for p in t.problems] == ["duplicate"]
 
@@ -334,8 +335,8 @@ def test_report_writes_tables_figures_and_one_offline_page(made):
     assert 'class="status-complete"' in page
 
 
-def test_runs_without_predictions_get_no_figures(tmp_path):
-    uri = new_store(tmp_path / "mlflow.db")
+def test_runs_without_predictions_get_no_figures(tmp_path, mlflow_store):
+    uri = mlflow_store
     fill_store(
         uri,
         "table1",
@@ -399,10 +400,10 @@ def test_incomplete_report_says_so(incomplete_store, tmp_path, capsys):
     assert "INCOMPLETE" in (tmp_path / "paper_table.md").read_text()
 
 
-def test_library_errors_a_user_can_cause(tmp_path, store):
+def test_library_errors_a_user_can_cause(tmp_path, store, mlflow_store):
     with pytest.raises(DataError, match="no MLflow store there"):
         make_report("table1", f"sqlite:///{tmp_path}/nope.db", tmp_path / "o")
-    empty = new_store(tmp_path / "empty.db")
+    empty = mlflow_store
     MlflowClient(empty).create_experiment("table1", artifact_location=tmp_path.as_uri())
     with pytest.raises(DataError, match="has no training runs"):
         make_report("table1", empty, tmp_path / "o")
@@ -431,11 +432,10 @@ def test_report_options_are_not_the_training_groups():
 
 
 # --------------------------------------------------------------------------- command line
-def test_cli_prints_the_paper_table(made, store, tmp_path):
+def test_cli_prints_the_paper_table(made, store, tmp_path, cli):
     # a second report on the store: the summary run of the first (``made``) is no training run
     out = tmp_path / "rep"
-    args = ["experiment=table1", f"tracking_uri={store}", f"out={out}", "dataset=sim"]
-    proc = run_command("report", tmp_path, *args)
+    proc = cli("report", "experiment=table1", f"tracking_uri={store}", f"out={out}", "dataset=sim")
     assert proc.returncode == 0, proc.stderr[-3000:]
     table = [line for line in proc.stdout.splitlines() if line.startswith("| ")]
     assert table[0] == "| loss | sim acc@5 (%) | sim acc@5 paper | sim SD (deg) | sim SD paper |"
@@ -460,18 +460,14 @@ def test_cli_prints_the_paper_table(made, store, tmp_path):
         (["experiment=table1", "partial=maybe"], "partial='maybe' is not valid"),
     ],
 )
-def test_cli_user_errors_exit_2_with_one_line(store, tmp_path, args, message):
+def test_cli_user_errors_exit_2_with_one_line(store, tmp_path, cli, args, message):
     args = [a.format(store=store) for a in args]
-    proc = run_command("report", tmp_path, *args, f"out={tmp_path / 'o'}")
-    assert proc.returncode == 2, proc.stderr[-3000:]
-    lines = proc.stderr.strip().splitlines()
-    assert len(lines) == 1 and lines[0].startswith("steerlab: error: "), proc.stderr
-    assert message in lines[0]
+    one_error_line(cli("report", *args, f"out={tmp_path / 'o'}"), message)
 
 
-def test_cli_cfg_job_prints_the_report_options(tmp_path):
+def test_cli_cfg_job_prints_the_report_options(cli):
     args = ["experiment=table2", "dataset=livi,pandora", "summary_run=false", "--cfg", "job"]
-    proc = run_command("report", tmp_path, *args)
+    proc = cli("report", *args)
     assert proc.returncode == 0, proc.stderr[-3000:]
     cfg = yaml.safe_load(proc.stdout)
     assert (cfg["experiment"], cfg["dataset"], cfg["summary_run"]) == (

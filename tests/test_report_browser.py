@@ -8,7 +8,7 @@ import shutil
 import subprocess
 
 import pytest
-from helpers.report_store import fill_store, new_store
+from helpers.report_store import fill_store
 from test_review_notebook import metrics
 
 from steerlab.reporting.make import make_report
@@ -17,8 +17,8 @@ BROWSER = shutil.which("chromium") or shutil.which("chromium-browser")
 
 
 @pytest.mark.skipif(BROWSER is None, reason="needs Debian's chromium (.ci/run installs it)")
-def test_report_page_renders_rows_and_figures_in_headless_chromium(tmp_path):
-    uri = new_store(tmp_path / "mlflow.db")
+def test_report_page_renders_rows_and_figures_in_headless_chromium(tmp_path, mlflow_store):
+    uri = mlflow_store
     grid = {"loss": ["mae", "mse", "steeringloss", "steeringloss2"], "seed": [0, 1, 2]}
     fill_store(uri, "table1", grid, metrics, artifact_root=tmp_path / "artifacts")
     rep = make_report("table1", uri, tmp_path / "report", summary_run=False)

@@ -22,7 +22,7 @@ from pathlib import Path
 
 import pandas as pd
 import pytest
-from helpers.report_store import drive_metrics, fill_store, new_store
+from helpers.report_store import drive_metrics, fill_store, grid_of, new_store
 from mlflow import MlflowClient
 
 from steerlab.reporting.closed_loop_table import closed_loop_table, has_drive_metrics
@@ -124,7 +124,7 @@ def store(tmp_path_factory) -> str:
 
 @pytest.fixture(scope="module")
 def table(store) -> ReportTable:
-    return closed_loop_table("closed_loop", load_runs(store, "closed_loop"))
+    return closed_loop_table(grid_of("closed_loop"), load_runs(store, "closed_loop"))
 
 
 @pytest.fixture(scope="module")
@@ -134,7 +134,8 @@ def made(store, tmp_path_factory) -> Report:
 
 # --------------------------------------------------------------------------- grid
 def test_grid_of_two_swept_groups_fusion_outer_loss_inner():
-    g = expected_grid("closed_loop")
+    # grid_of: expected_grid's own result, composed once for the session's tests
+    g = grid_of("closed_loop")
     assert g["row_keys"] == ["fusion", "loss"] and g["row_key"] == "fusion+loss"
     assert g["rows"] == ROWS
     assert [g["labels"][r] for r in ROWS] == LABELS
@@ -151,13 +152,13 @@ def test_grid_of_two_swept_groups_fusion_outer_loss_inner():
         "orientations after conv4",
     ]
     # the paper's tables keep their one key and labels
-    t1 = expected_grid("table1")
+    t1 = grid_of("table1")
     assert t1["row_keys"] == ["loss"] and t1["rows"][0] == "mae" and t1["labels"]["mae"] == "MAE"
 
 
 def test_runs_match_a_row_on_both_tags(store):
     runs = load_runs(store, "closed_loop")
-    sel = select("closed_loop", runs)
+    sel = select(grid_of("closed_loop"), runs)
     st = sel.status
     assert len(st) == 18 and list(st["row"].drop_duplicates()) == ROWS
     line = st[(st["row"] == "conv4+mae") & (st["seed"] == 1)].iloc[0]
@@ -172,7 +173,7 @@ def test_runs_match_a_row_on_both_tags(store):
         "fusion=conv3, loss=mae is not in the grid",
     ) in kinds
 
-    paper = paper_table("closed_loop", runs)
+    paper = paper_table(grid_of("closed_loop"), runs)
     assert paper.index == ["fusion · loss"]
     assert [r.labels[0] for r in paper.rows] == [*LABELS, "all-zeros baseline"]
     assert [r.id for r in paper.rows][:2] == ["paper-none-steeringloss2", "paper-none-mae"]
@@ -238,7 +239,8 @@ def test_a_missing_seed_says_k_of_n_seeds(store, table):
     cell = table.row("input+mae").cells["overall:autonomy"]
     assert cell.text == "2/3 seeds" and cell.status == "incomplete"
     assert not table.row("input+mae").complete and not table.complete
-    partial = closed_loop_table("closed_loop", load_runs(store, "closed_loop"), partial=True)
+    runs = load_runs(store, "closed_loop")
+    partial = closed_loop_table(grid_of("closed_loop"), runs, partial=True)
     cell = partial.row("input+mae").cells["overall:autonomy"]  # f = 1, l = 1: 66, 68 %
     assert cell.text == "67.0 ± 1.4 (n=2) [2/3 seeds]" and cell.status == "partial"
 
@@ -313,8 +315,8 @@ def test_report_writes_the_closed_loop_table_and_its_html_section(made, store, t
     assert logged["data"][0][1] == "RGB · SteeringLoss2"
 
 
-def test_camera_shift_paper_and_closed_loop_tables(tmp_path):
-    uri = new_store(tmp_path / "mlflow.db")
+def test_camera_shift_paper_and_closed_loop_tables(tmp_path, mlflow_store):
+    uri = mlflow_store
     grid = {"fusion": FUSIONS, "seed": [0, 1, 2]}
     fill_store(uri, "camera_shift", grid, metrics, predictions=False, artifact_root=tmp_path / "a")
     report = make_report("camera_shift", uri, tmp_path / "out", summary_run=False)
@@ -333,13 +335,13 @@ def test_camera_shift_paper_and_closed_loop_tables(tmp_path):
     assert (tmp_path / "out" / "closed_loop_table.md").is_file()
 
 
-def test_no_closed_loop_table_without_drive_metrics(tmp_path):
-    uri = new_store(tmp_path / "mlflow.db")
+def test_no_closed_loop_table_without_drive_metrics(tmp_path, mlflow_store):
+    uri = mlflow_store
     grid = {"loss": ["mae", "mse", "steeringloss", "steeringloss2"], "seed": [0, 1]}
     fill_store(uri, "table1", grid, open_loop_only, predictions=False, artifact_root=tmp_path / "a")
     runs = load_runs(uri, "table1")
     assert not has_drive_metrics(runs)
-    assert closed_loop_table("table1", runs) is None
+    assert closed_loop_table(grid_of("table1"), runs) is None
     report = make_report("table1", uri, tmp_path / "out", summary_run=False)
     assert report.closed_loop is None
     assert not list((tmp_path / "out").glob("closed_loop_table.*"))

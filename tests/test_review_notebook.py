@@ -7,7 +7,7 @@ from pathlib import Path
 
 import nbformat
 import pytest
-from helpers.report_store import fill_store, new_store
+from helpers.report_store import fill_store
 from nbclient import NotebookClient
 
 NOTEBOOK = Path(__file__).resolve().parents[1] / "notebooks" / "review.ipynb"
@@ -23,8 +23,8 @@ def metrics(run: dict) -> dict[str, float]:
 
 
 @pytest.mark.slow
-def test_review_notebook_executes_on_a_tiny_experiment(tmp_path, monkeypatch):
-    uri = new_store(tmp_path / "mlflow.db")
+def test_review_notebook_executes_on_a_tiny_experiment(tmp_path, monkeypatch, mlflow_store):
+    uri = mlflow_store
     grid = {"loss": ["mae", "mse", "steeringloss", "steeringloss2"], "seed": [0, 1, 2]}
     fill_store(uri, "table1", grid, metrics, artifact_root=tmp_path / "artifacts")
     monkeypatch.setenv("STEERLAB_TRACKING_URI", uri)

@@ -11,11 +11,12 @@ from multiprocessing import get_context
 
 import mlflow
 import pytest
-from hydra import compose, initialize_config_dir
+from helpers.configs import compose_config
+from helpers.loky_probe import forkserver_pool_in_loky_worker
+from helpers.report_store import new_store
 from omegaconf import OmegaConf
 
-from steerlab.cli.conf_dir import CONF_DIR
-from steerlab.runs.tracking import PrepareMLflowStore, StandardStartMethod, prepare_store
+from steerlab.runs.tracking import PrepareMLflowStore, prepare_store
 
 LOSSES = ["mae", "mse", "steeringloss", "steeringloss2"]
 
@@ -65,8 +66,7 @@ def test_prepare_store_from_processes_at_once(tmp_path):
 
 
 def _compose(*overrides: str):
-    with initialize_config_dir(str(CONF_DIR), version_base="1.3"):
-        return compose("train", overrides=list(overrides), return_hydra_config=True)
+    return compose_config("train", list(overrides))
 
 
 def test_callback_prepares_the_store_the_jobs_use(tmp_path, monkeypatch):
@@ -79,16 +79,18 @@ def test_callback_prepares_the_store_the_jobs_use(tmp_path, monkeypatch):
         "steerlab.runs.sweeps.SweepSummary",
         "steerlab.runs.folders.CheckRunFolder",
     }
+    # the store's tables made already (their creation: the prepare_store tests above)
+    uri = new_store(tmp_path / "outputs" / "mlflow.db")
+    assert mlflow.MlflowClient(uri).get_experiment_by_name("table1") is None
     PrepareMLflowStore().on_multirun_start(cfg)
-    uri = f"sqlite:///{tmp_path}/outputs/mlflow.db"
     exp = mlflow.MlflowClient(uri).get_experiment_by_name("table1")
     assert exp.artifact_location == (tmp_path / "outputs" / "mlartifacts").as_uri()
 
 
-def test_callback_follows_mlflow_tracking_uri(tmp_path, monkeypatch):
-    monkeypatch.setenv("MLFLOW_TRACKING_URI", f"sqlite:///{tmp_path}/elsewhere.db")
+def test_callback_follows_mlflow_tracking_uri(tmp_path, monkeypatch, mlflow_store):
+    monkeypatch.setenv("MLFLOW_TRACKING_URI", mlflow_store)  # a store elsewhere, tables made
     PrepareMLflowStore().on_multirun_start(_compose(f"paths.root_dir={tmp_path}"))
-    assert "train" in _experiments(f"sqlite:///{tmp_path}/elsewhere.db")
+    assert "train" in _experiments(mlflow_store)
     assert not (tmp_path / "outputs" / "mlflow.db").exists()
 
 
@@ -101,22 +103,11 @@ def test_callback_does_nothing_without_mlflow(tmp_path, monkeypatch, logger):
     assert not (tmp_path / "outputs").exists()
 
 
-def _forkserver_pool_in_loky_worker() -> tuple[str | None, list[int]]:
-    import multiprocessing
-
-    before = multiprocessing.get_start_method(allow_none=True)
-    StandardStartMethod().on_job_start(None, task_function=None)
-    # what steerlab.sim.generate does with dataset.sim.workers > 1; without the reset the
-    # pool's children die on the start method "loky" and are restarted forever
-    with multiprocessing.get_context("forkserver").Pool(1) as pool:
-        return before, pool.map_async(abs, [-1, -2]).get(timeout=120)
-
-
 def test_jobs_in_loky_workers_can_start_process_pools():
     from joblib import Parallel, delayed
 
     ((before, result),) = Parallel(n_jobs=2, backend="loky")(
-        [delayed(_forkserver_pool_in_loky_worker)()]
+        [delayed(forkserver_pool_in_loky_worker)()]
     )
     assert before in ("loky", None)  # None: a reused worker, already reset
     assert result == [1, 2]
@@ -242,7 +233,7 @@ def test_sweep_with_a_failed_job_records_it_and_the_report_shows_the_gap(tmp_pat
 
 
 def test_slurm_launcher_composes_with_multi_node_ddp():
-    """The README's shape of one multi-node DDP job per sweep point: 2 nodes x 4 GPUs."""
+    """docs/scaling-out.md's shape of one multi-node DDP job per sweep point: 2 nodes x 4 GPUs."""
     pytest.importorskip("hydra_plugins.hydra_submitit_launcher")
     cfg = _compose(
         "hydra/launcher=slurm",

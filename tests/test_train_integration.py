@@ -9,9 +9,7 @@ from pathlib import Path
 import mlflow
 import pytest
 import torch
-from hydra import compose, initialize_config_dir
-from hydra.core.global_hydra import GlobalHydra
-from hydra.core.hydra_config import HydraConfig
+from helpers.configs import as_run, compose_config, composed_config
 from omegaconf import open_dict
 
 from steerlab.cli.conf_dir import CONF_DIR
@@ -36,22 +34,20 @@ GROUP_OPTIONS = {
 
 
 def compose_cfg(tmp_path: Path, overrides: list[str]):
-    GlobalHydra.instance().clear()
-    with initialize_config_dir(str(CONF_DIR), version_base="1.3"):
-        cfg = compose("train", overrides=["debug=smoke", *overrides], return_hydra_config=True)
-    HydraConfig.instance().set_config(cfg)
+    """The smoke training config with ``overrides``, as the run's config, all under ``tmp_path``."""
+    cfg = as_run(compose_config("train", ["debug=smoke", *overrides]), tmp_path / "run")
     with open_dict(cfg):
         cfg.paths.root_dir = str(tmp_path)
-        cfg.paths.output_dir = str(tmp_path / "run")
         cfg.paths.mlflow_uri = f"sqlite:///{tmp_path}/mlflow.db"
     return cfg
 
 
 @pytest.mark.parametrize("group", sorted(GROUP_OPTIONS))
-def test_every_option_composes(tmp_path, group):
+def test_every_option_composes(group):
     for option in GROUP_OPTIONS[group]:
         extra = ["dataset.root=/data"] if group == "dataset" and option != "sim" else []
-        cfg = compose_cfg(tmp_path, [f"{group}={option}", *extra])
+        # (the configs test_config_schema checks: composed once for both)
+        cfg = composed_config("train", [f"{group}={option}", *extra])
         assert cfg.seed == 0 and cfg.fusion.at and cfg.loss.name
 
 
@@ -200,18 +196,16 @@ def test_bad_values_get_clear_errors(tmp_path):
             train(compose_cfg(tmp_path, [override]))
 
 
-def test_sim_dataset_config_uses_the_simulators_crop(tmp_path):
+def test_sim_dataset_config_uses_the_simulators_crop(train_cfg):
     from steerlab.sim.config import DEFAULT_CROP
 
-    cfg = compose_cfg(tmp_path, [])
-    assert dict(cfg.dataset.crop) == DEFAULT_CROP
+    assert dict(train_cfg.dataset.crop) == DEFAULT_CROP
 
 
-def test_mlflow_store_defaults_to_sqlite_under_outputs_and_env_overrides(tmp_path, monkeypatch):
-    monkeypatch.delenv("MLFLOW_TRACKING_URI", raising=False)
-    GlobalHydra.instance().clear()
-    with initialize_config_dir(str(CONF_DIR), version_base="1.3"):
-        cfg = compose("train", overrides=[f"paths.root_dir={tmp_path}"])
+def test_mlflow_store_defaults_to_sqlite_under_outputs_and_env_overrides(
+    train_cfg, tmp_path, monkeypatch
+):
+    cfg = train_cfg  # paths.root_dir=tmp_path, MLFLOW_TRACKING_URI unset
     assert cfg.paths.mlflow_uri == f"sqlite:///{tmp_path}/outputs/mlflow.db"
     monkeypatch.setenv("MLFLOW_TRACKING_URI", "sqlite:////srv/mlflow.db")
     assert cfg.paths.mlflow_uri == "sqlite:////srv/mlflow.db"

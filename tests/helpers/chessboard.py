@@ -59,7 +59,12 @@ class ChessboardCamera:
         criteria = (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 30, 1e-6)
         xy = cv2.undistortPoints(pts, self.K, self.dist, criteria=criteria)
         xy = xy.reshape(self.height * s, self.width * s, 2)
-        return np.ascontiguousarray(xy[..., 0]), np.ascontiguousarray(xy[..., 1])
+        # float32: the board lookup of 2.8 M samples per photo at twice float64's speed (a
+        # sample's board position to ~1e-6 squares)
+        return (
+            np.ascontiguousarray(xy[..., 0], dtype=np.float32),
+            np.ascontiguousarray(xy[..., 1], dtype=np.float32),
+        )
 
     def board_outline(self) -> np.ndarray:
         """The four corners of the white margin in board coordinates, ``(4, 3)``."""
@@ -83,7 +88,8 @@ class ChessboardCamera:
     def render(self, pose: Pose, rng: np.random.Generator | None = None) -> np.ndarray:
         """A grey-scale uint8 photo of the board at ``pose``."""
         R, _ = cv2.Rodrigues(pose.rvec)
-        t = np.asarray(pose.tvec, float).reshape(3)
+        R = R.astype(np.float32)  # (float64 scalars would make every array float64)
+        t = np.asarray(pose.tvec, np.float32).reshape(3)
         n = R[:, 2]  # board normal in camera coordinates
         x, y = self.rays
         with np.errstate(divide="ignore", invalid="ignore"):
@@ -95,7 +101,7 @@ class ChessboardCamera:
         bx = R[0, 0] * px + R[1, 0] * py + R[2, 0] * pz
         by = R[0, 1] * px + R[1, 1] * py + R[2, 1] * pz
         cols, rows = self.pattern
-        qx, qy = bx / self.square, by / self.square
+        qx, qy = bx / np.float32(self.square), by / np.float32(self.square)
         ix, iy = np.floor(qx), np.floor(qy)
         on_squares = (qx >= -1) & (qx < cols) & (qy >= -1) & (qy < rows)
         lo = -1.0 - self.margin

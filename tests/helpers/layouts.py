@@ -16,11 +16,14 @@ import numpy as np
 
 
 def write_jpeg(path: Path, width: int, height: int, value: float, seed: int = 0) -> Path:
-    """A real JPEG whose brightness pattern shifts with ``value`` (so frames differ)."""
+    """A real JPEG whose brightness pattern shifts with ``value`` (so frames differ), with
+    pixel noise (uniform, +-14: integer arithmetic keeps a 640x480 frame at a few ms)."""
     rng = np.random.default_rng(seed)
-    x = np.linspace(0, 1, width)[None, :, None]
-    y = np.linspace(0, 1, height)[:, None, None]
-    img = 80 + 60 * np.sin(6 * x + value / 10) + 40 * y + rng.normal(0, 8, (height, width, 3))
+    x = np.linspace(0, 1, width, dtype=np.float32)[None, :]
+    y = np.linspace(0, 1, height, dtype=np.float32)[:, None]
+    base = (80 + 60 * np.sin(6 * x + np.float32(value / 10)) + 40 * y).astype(np.int16)
+    img = rng.integers(-14, 15, (height, width, 3), dtype=np.int16)
+    img += base[..., None]
     path.parent.mkdir(parents=True, exist_ok=True)
     ok = cv2.imwrite(str(path), np.clip(img, 0, 255).astype(np.uint8))
     assert ok, path

@@ -8,7 +8,9 @@ does), and a small ``predictions/predictions_test.csv`` artifact.
 
 from __future__ import annotations
 
+import copy
 import csv
+import functools
 import itertools
 import shutil
 import tempfile
@@ -19,6 +21,7 @@ import numpy as np
 from mlflow import MlflowClient
 from mlflow.entities import Metric, Param, RunTag
 
+from steerlab.reporting.grid import expected_grid
 from steerlab.runs.contract import MODEL_POLICY, drive_metric_name, mlflow_metric_name, run_name
 
 #: the fixed group of each paper experiment (what its ``override /group:`` sets); a grid that
@@ -27,6 +30,18 @@ FIXED = {"loss": {"fusion": "none"}, "fusion": {"loss": "steeringloss2"}, "fusio
 
 
 _TEMPLATE: list[Path] = []
+
+
+def grid_of(experiment: str) -> dict:
+    """``expected_grid(experiment)``, composed once per test process (each call gets a copy):
+    the report library's functions take the grid in place of the experiment's name, and
+    composing it costs a Hydra composition per row (about a second for table 1)."""
+    return copy.deepcopy(_composed_grid(experiment))
+
+
+@functools.cache
+def _composed_grid(experiment: str) -> dict:
+    return expected_grid(experiment)
 
 
 def new_store(path: Path) -> str:

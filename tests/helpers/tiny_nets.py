@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import json
+from pathlib import Path
+
 import torch
 
 from steerlab.models import SteeringNet
@@ -12,12 +15,17 @@ from steerlab.sim import SimConfig, recommended_crop
 NET = {"lstm_hidden": 16, "fc_dim": 32}
 
 
-def save_tiny_checkpoint(path, fusion: str, preprocess: dict) -> SteeringNet:
-    """Save a seeded tiny network with ``fusion`` and ``preprocess``; returns it in eval mode."""
+def tiny_net(fusion: str) -> SteeringNet:
+    """The seeded tiny network with ``fusion``, in eval mode (the same weights every call)."""
     torch.manual_seed(0)
-    net = SteeringNet(fusion=fusion, **NET)
+    return SteeringNet(fusion=fusion, **NET).eval()
+
+
+def save_tiny_checkpoint(path, fusion: str, preprocess: dict) -> SteeringNet:
+    """Save ``tiny_net(fusion)`` with ``preprocess``; returns the network."""
+    net = tiny_net(fusion)
     save_steering_checkpoint(net, {"fusion": fusion, **NET}, preprocess, path)
-    return net.eval()
+    return net
 
 
 def sim_trained_preprocess(width: int = 320, height: int = 160) -> dict:
@@ -28,3 +36,22 @@ def sim_trained_preprocess(width: int = 320, height: int = 160) -> dict:
     dataset = {"name": "sim", "sim": sim, "crop": recommended_crop(SimConfig(**sim))}
     cfg = {"dataset": dataset, "data": {"height": 66, "width": 200}}
     return preprocess_from_config(cfg, raw_size=(width, height))
+
+
+class TinyCheckpoints:
+    """Tiny checkpoints saved once into ``folder`` (the session's): ``get(fusion, preprocess)``
+    gives the file of that pair and a fresh copy of its network (a test may change it)."""
+
+    def __init__(self, folder: Path) -> None:
+        self.folder = Path(folder)
+        self._saved: dict[tuple[str, str], Path] = {}
+
+    def get(self, fusion: str, preprocess: dict | None = None) -> tuple[Path, SteeringNet]:
+        """``preprocess`` defaults to ``sim_trained_preprocess()`` (320x160 simulator frames)."""
+        preprocess = sim_trained_preprocess() if preprocess is None else preprocess
+        key = (fusion, json.dumps(preprocess, sort_keys=True))
+        if key not in self._saved:
+            path = self.folder / f"{fusion}_{len(self._saved)}.ckpt"
+            save_tiny_checkpoint(path, fusion, preprocess)
+            self._saved[key] = path
+        return self._saved[key], tiny_net(fusion)

@@ -1,0 +1,71 @@
+"""The in-process runner (``helpers.commands.run_main``) the fast command-line tests use gives
+what the real command line gives: the same exit code, stdout and stderr as ``python -m
+steerlab.<command>`` in a subprocess, for a refusal of each command (a Hydra composition error
+included) and Hydra's ``--cfg job``; and the test process is in the same state after a call as
+before."""
+
+from __future__ import annotations
+
+import logging
+import os
+import re
+
+import pytest
+import torch
+from helpers.commands import run_command, run_main
+from hydra.core.global_hydra import GlobalHydra
+from hydra.core.hydra_config import HydraConfig
+
+CASES = [
+    ("train", ["loss=huber"]),  # Hydra's own refusal: its message, exit code 1
+    ("train", ["debug=smoke", "fusion.at=conv9"]),
+    ("train", ["-m", "debug=smoke", "paths.root_dir={tmp}/not_a_folder"]),
+    ("train", ["debug=smoke", "+dataset.sim.n_trian=3"]),  # Lightning logs the seed first
+    ("train", ["-m", "debug=smoke", "model.optimizer.lr=0,abc"]),  # failed jobs in MLflow
+    ("inspect", ["dataset=nosuch"]),
+    ("calibrate", ["out=cal.yaml"]),
+    ("drive", []),
+    ("export", ["ckpt={tmp}/none.ckpt"]),
+    ("predict", ["source={tmp}/none.mp4"]),
+    ("report", ["experiment=table9"]),
+    ("report", ["experiment=table1", "budgt=smoke"]),
+    ("report", ["experiment=table2", "dataset=livi,pandora", "--cfg", "job"]),  # exit code 0
+]
+
+
+@pytest.mark.slow  # a subprocess per case (a fresh interpreter imports torch, Lightning, MLflow)
+@pytest.mark.parametrize(("command", "args"), CASES, ids=[f"{c}:{' '.join(a)}" for c, a in CASES])
+def test_in_process_run_is_the_command_line(command, args, tmp_path, monkeypatch, capfd):
+    (tmp_path / "not_a_folder").write_text("")
+    args = [a.format(tmp=tmp_path) for a in args]
+    real = run_command(command, tmp_path / "sub", *args)
+    here = run_main(command, tmp_path / "here", *args, monkeypatch=monkeypatch, capfd=capfd)
+    assert (here.returncode, here.stdout) == (real.returncode, real.stdout)
+    real_err = real.stderr.replace(str(tmp_path / "sub"), str(tmp_path / "here"))
+    assert _no_clock(here.stderr) == _no_clock(real_err)
+
+
+def _no_clock(text: str) -> str:
+    """``text`` without the run folders' ``${now:...}`` times (the two runs' seconds differ)."""
+    return re.sub(r"\d{4}-\d\d-\d\d_\d\d-\d\d-\d\d", "<now>", text)
+
+
+def test_a_run_leaves_the_process_as_it_found_it(tmp_path, monkeypatch, capfd):
+    root = logging.getLogger()
+    before = (list(root.handlers), root.level, torch.get_rng_state(), dict(os.environ))
+    # a run that gets as far as the data: Hydra's job logging, seeding, a run folder
+    proc = run_main(
+        "train",
+        tmp_path,
+        "debug=smoke",
+        "dataset=folder",
+        f"dataset.root={tmp_path / 'nowhere'}",
+        monkeypatch=monkeypatch,
+        capfd=capfd,
+    )
+    assert proc.returncode == 2, proc.stderr
+    assert not GlobalHydra.instance().is_initialized() and HydraConfig.instance().cfg is None
+    after = (list(root.handlers), root.level, torch.get_rng_state(), dict(os.environ))
+    assert after[:2] == before[:2] and torch.equal(after[2], before[2])
+    monkeypatch.undo()
+    assert dict(os.environ) == before[3]
