@@ -40,14 +40,16 @@ def test_in_process_run_is_the_command_line(command, args, tmp_path, monkeypatch
     args = [a.format(tmp=tmp_path) for a in args]
     real = run_command(command, tmp_path / "sub", *args)
     here = run_main(command, tmp_path / "here", *args, monkeypatch=monkeypatch, capfd=capfd)
-    assert (here.returncode, here.stdout) == (real.returncode, real.stdout)
-    real_err = real.stderr.replace(str(tmp_path / "sub"), str(tmp_path / "here"))
-    assert _no_clock(here.stderr) == _no_clock(real_err)
+    assert here.returncode == real.returncode
+    for ours, theirs in ((here.stdout, real.stdout), (here.stderr, real.stderr)):
+        theirs = theirs.replace(str(tmp_path / "sub"), str(tmp_path / "here"))
+        assert _no_clock(ours) == _no_clock(theirs)
 
 
 def _no_clock(text: str) -> str:
-    """``text`` without the run folders' ``${now:...}`` times (the two runs' seconds differ)."""
-    return re.sub(r"\d{4}-\d\d-\d\d_\d\d-\d\d-\d\d", "<now>", text)
+    """``text`` without times (the run folders' ``${now:...}``, Hydra's and MLflow's log
+    stamps): the two runs' seconds differ."""
+    return re.sub(r"\d{4}[-/]\d\d[-/]\d\d[ _]\d\d[:-]\d\d[:-]\d\d(,\d{3})?", "<now>", text)
 
 
 def test_a_run_leaves_the_process_as_it_found_it(tmp_path, monkeypatch, capfd):
