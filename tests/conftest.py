@@ -43,7 +43,8 @@ def fresh_hydra() -> Iterator[None]:
 def cli(tmp_path, monkeypatch, capfd) -> Callable[..., subprocess.CompletedProcess]:
     """``cli(module, *args, root=None, env=None)``: ``steerlab.<module>.main()`` run in this
     process as the command line runs it (``helpers.commands.run_main``: from ``tmp_path/cwd``,
-    ``STEERLAB_ROOT`` = ``root`` or ``tmp_path``); a ``CompletedProcess``."""
+    ``STEERLAB_ROOT`` = ``root`` or ``tmp_path``); a ``CompletedProcess``. It reads the output
+    with ``capfd``: a test using it cannot also take ``capsys``."""
 
     def run(module: str, *args: str, root: Path | None = None, env: dict | None = None):
         return run_main(

@@ -13,12 +13,14 @@ import re
 import pytest
 import torch
 from helpers.commands import run_command, run_main
+from helpers.process_state import logging_state
 from hydra.core.global_hydra import GlobalHydra
 from hydra.core.hydra_config import HydraConfig
 
 CASES = [
     ("train", ["loss=huber"]),  # Hydra's own refusal: its message, exit code 1
     ("train", ["debug=smoke", "fusion.at=conv9"]),
+    ("train", ["trainer.max_epochs=abc"]),  # refused before the default run's data
     ("train", ["-m", "debug=smoke", "paths.root_dir={tmp}/not_a_folder"]),
     ("train", ["debug=smoke", "+dataset.sim.n_trian=3"]),  # Lightning logs the seed first
     ("train", ["-m", "debug=smoke", "model.optimizer.lr=0,abc"]),  # failed jobs in MLflow
@@ -71,3 +73,17 @@ def test_a_run_leaves_the_process_as_it_found_it(tmp_path, monkeypatch, capfd):
     assert after[:2] == before[:2] and torch.equal(after[2], before[2])
     monkeypatch.undo()
     assert dict(os.environ) == before[3]
+
+
+def test_a_library_logger_made_inside_a_run_keeps_its_import_time_setup():
+    """SQLAlchemy sets its ``sqlalchemy`` logger to WARNING when first imported, which may be
+    inside a command's run; put back to a new logger's NOTSET it would inherit the root's INFO
+    and print its mapper set-up through Hydra's console handler in a later run."""
+    name = "steerlab_test_library_made_inside"
+    assert name not in logging.root.manager.loggerDict
+    root_level = logging.getLogger().level
+    with logging_state():
+        logging.getLogger(name).setLevel(logging.WARNING)
+        logging.getLogger().setLevel(root_level + 1)  # what a run's job logging changes
+    assert logging.getLogger(name).level == logging.WARNING
+    assert logging.getLogger().level == root_level

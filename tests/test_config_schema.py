@@ -11,7 +11,7 @@ from pathlib import Path
 
 import mlflow
 import pytest
-from helpers.commands import one_error_line, run_command
+from helpers.commands import one_error_line
 from helpers.configs import as_run, composed_config
 from omegaconf import OmegaConf
 
@@ -53,10 +53,6 @@ def refused(config_name: str, overrides: list[str]) -> ConfigError:
 
 
 # --------------------------------------------------------------------------- the command line
-def error_lines(stderr: str) -> list[str]:
-    return [line for line in stderr.splitlines() if line.startswith("steerlab: error:")]
-
-
 def assert_nothing_made(root: Path) -> None:
     """No data generated, no cache, no MLflow store: at most the run folder Hydra makes."""
     made = {p.name for p in (root / "outputs").iterdir()} if (root / "outputs").exists() else set()
@@ -72,13 +68,13 @@ def test_a_badly_typed_value_is_one_line_and_exit_2(override, tmp_path, cli):
     assert_nothing_made(tmp_path)
 
 
-def test_the_real_command_line_refuses_before_any_data(tmp_path):
-    """In a subprocess: ``python -m steerlab.train``."""
-    proc = run_command("train", tmp_path, "trainer.max_epochs=abc")
-    assert proc.returncode == 2 and "Traceback" not in proc.stderr
-    assert error_lines(proc.stderr) == [
+def test_the_default_run_is_refused_before_any_data(tmp_path, cli):
+    """Without ``debug=smoke``: the default run would generate its simulator data first.
+    (``python -m steerlab.train`` in a subprocess: tests/test_cli_in_process.py, slow.)"""
+    line = one_error_line(cli("train", "trainer.max_epochs=abc"), "trainer.max_epochs")
+    assert line == (
         "steerlab: error: trainer.max_epochs='abc' is not valid: expected an integer >= -1 or null"
-    ]
+    )
     assert_nothing_made(tmp_path)
 
 

@@ -27,17 +27,24 @@ def exported(request, tmp_path_factory, tiny_checkpoints):
     return net, out, export_checkpoint(ckpt, out)
 
 
-def simulator_frames(net, n=50):
-    """``n`` consecutive camera frames of an expert drive and the camera's maps, prepared by the
-    streaming step (the exported models' inputs)."""
+@pytest.fixture(scope="module")
+def drive():
+    """50 consecutive camera frames of an expert drive and the camera (rendered once)."""
     world = drive_world(SimConfig(), drive_seed(0, "rural", 3), 200.0)
-    stream = StreamingStep(net, FramePrep.from_preprocess(PRE, net))
-    stream.set_camera(world.rig.intrinsics)
-    frames = []
-    for _ in range(n):
-        img = world.observe()
-        frames.append(stream.network_input(img)[0])
+    images = []
+    for _ in range(50):
+        images.append(world.observe())
         world.step(world.expert_steering())
+    return images, world.rig.intrinsics
+
+
+def simulator_frames(net, drive):
+    """The ``drive``'s frames and the camera's maps, prepared by the streaming step (the
+    exported models' inputs)."""
+    images, intrinsics = drive
+    stream = StreamingStep(net, FramePrep.from_preprocess(PRE, net))
+    stream.set_camera(intrinsics)
+    frames = [stream.network_input(img)[0] for img in images]
     maps = stream.maps
     return torch.stack(frames).contiguous(), (maps.contiguous() if maps is not None else None)
 
@@ -57,9 +64,9 @@ def test_export_writes_both_models_in_both_formats_and_reports_errors(exported):
 
 
 @pytest.mark.parametrize("fmt", ["onnx", "torchscript"])
-def test_exported_models_match_pytorch_on_simulator_frames(exported, fmt):
+def test_exported_models_match_pytorch_on_simulator_frames(exported, drive, fmt):
     net, out, _ = exported
-    frames, maps = simulator_frames(net.to(memory_format=torch.contiguous_format))
+    frames, maps = simulator_frames(net.to(memory_format=torch.contiguous_format), drive)
     paths = {"step": out / f"steering_step.{'onnx' if fmt == 'onnx' else 'pt'}"}
     paths["clip"] = out / f"steering_clip.{'onnx' if fmt == 'onnx' else 'pt'}"
     errors = max_errors(net, fmt, paths, frames=frames, maps=maps)

@@ -40,23 +40,22 @@ def _state(logger: logging.Logger) -> tuple:
     return logger.level, tuple(logger.handlers), logger.propagate, logger.disabled
 
 
-#: a logger made after the snapshot goes back to a new logger's state
-_NEW = (logging.NOTSET, (), True, False)
-
-
 @contextmanager
 def logging_state() -> Iterator[None]:
     """Every logger's level, handlers, propagation and ``disabled`` flag as they were; the
-    handlers added inside (Hydra's console and ``<job>.log`` file handlers) closed. (Only the
-    loggers that changed are touched: ``setLevel`` clears every logger's cache.)"""
+    handlers added inside (Hydra's console and ``<job>.log`` file handlers) closed. A logger made
+    inside is a library's, set up by its first import (SQLAlchemy's ``sqlalchemy`` at WARNING,
+    MLflow's with its console handler): it stays as the import left it, as in a process of its
+    own, where the import happens once. (Only the loggers that changed are touched: ``setLevel``
+    clears every logger's cache.)"""
     saved = {name: _state(lg) for name, lg in _loggers().items()}
     known = {h for state in saved.values() for h in state[1]}
     try:
         yield
     finally:
         for name, logger in _loggers().items():
-            state = saved.get(name, _NEW)
-            if _state(logger) == state:
+            state = saved.get(name)
+            if state is None or _state(logger) == state:
                 continue
             for handler in set(logger.handlers) - known:
                 handler.close()
@@ -79,13 +78,15 @@ def console_handlers_on_stderr() -> Iterator[None]:
         if type(h) is logging.StreamHandler  # not a file handler, not pytest's capture
     }
     before = {h: h.stream for h in handlers}
+    # assigned, not ``setStream``: that flushes the old stream, which may be an ended test's
+    # closed capture (a StreamHandler flushes after every record anyway)
     for handler in handlers:
-        handler.setStream(sys.stderr)
+        handler.stream = sys.stderr
     try:
         yield
     finally:
         for handler, stream in before.items():
-            handler.setStream(stream)
+            handler.stream = stream
 
 
 @contextmanager

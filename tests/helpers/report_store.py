@@ -8,6 +8,7 @@ does), and a small ``predictions/predictions_test.csv`` artifact.
 
 from __future__ import annotations
 
+import atexit
 import copy
 import csv
 import functools
@@ -51,7 +52,9 @@ def new_store(path: Path) -> str:
     test process instead.
     """
     if not _TEMPLATE:
-        template = Path(tempfile.mkdtemp(prefix="report_store_")) / "empty.db"
+        folder = tempfile.mkdtemp(prefix="report_store_")
+        atexit.register(shutil.rmtree, folder, ignore_errors=True)
+        template = Path(folder) / "empty.db"
         MlflowClient(f"sqlite:///{template}").search_experiments()  # creates the tables
         _TEMPLATE.append(template)
     path = Path(path)
