@@ -11,6 +11,7 @@ defaults:
   - callbacks: default
   - paths: default
   - closed_loop: default   # closed_loop.enabled=true drives the model after testing it
+  - variant: baseline      # a step of the drive ablation (conf/variant/, experiment=drive_ablation)
   - hydra: default
   - optional experiment: null
   - optional budget: null          # smoke | standard | paper: data size and epochs
@@ -38,6 +39,10 @@ data:
   augment:               # training clips only (off by default: on the simulator neither helped)
     flip_prob: 0.0       # mirror a clip left-right (steering negated, maps mirrored)
     brightness: 0.0      # scale a clip's pixels by a factor in [1 - b, 1 + b]
+  sampling:              # how training clips are drawn (docs/model-and-training.md#balanced-sampling)
+    balanced: false      # draw training clips weighted by their steering magnitude (with replacement)
+    bin_deg: 5.0         # width of the |steering| bins (degrees) whose shares are evened out
+    power: 1.0           # clip weight = (1 / its bin's share) ** power: 0 = uniform, 1 = each bin drawn equally often
 
 # how the run uses the hardware (trainer.precision: auto picks the numeric precision;
 # steerlab/training/compute.py, benchmarks/README.md)

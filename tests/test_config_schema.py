@@ -15,7 +15,7 @@ from helpers.commands import one_error_line
 from helpers.configs import as_run, composed_config
 from omegaconf import OmegaConf
 
-from steerlab import calibrate, drive, export, inspect, predict, report, train
+from steerlab import calibrate, dagger, drive, export, inspect, predict, report, train
 from steerlab.cli import schema
 from steerlab.cli.conf_dir import group_options
 from steerlab.cli.scaffold import command
@@ -23,7 +23,9 @@ from steerlab.data.sources import source_from_config
 from steerlab.errors import ConfigError, config_scope, key_scope
 from steerlab.models import PilotNetEncoder, SteeringNet
 
-COMMANDS = {m.main.config_name: m.main for m in (train, inspect, drive, predict, export, calibrate)}
+COMMANDS = {
+    m.main.config_name: m.main for m in (train, inspect, drive, predict, export, calibrate, dagger)
+}
 COMMANDS["report"] = report.main
 #: the wrongly typed values of the task, each with its key
 BAD_VALUES = [

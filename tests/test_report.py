@@ -122,10 +122,12 @@ def test_expected_grid_comes_from_the_experiment_configs():
     # grid_of: expected_grid's own result, composed once for the session's tests
     g = grid_of("table1")
     assert (g["row_key"], g["rows"], g["seeds"]) == ("loss", LOSSES, [0, 1, 2])
-    assert g["fixed"] == {"fusion": "none"} and g["mlflow_experiment"] == "table1"
+    assert g["fixed"] == {"fusion": "none", "variant": "baseline"}
+    assert g["mlflow_experiment"] == "table1"
     assert [g["labels"][r] for r in LOSSES] == ["MAE", "MSE", "SteeringLoss", "SteeringLoss2"]
     g2 = expected_grid("table2")
-    assert g2["rows"] == ["none", "input"] and g2["fixed"] == {"loss": "steeringloss2"}
+    assert g2["rows"] == ["none", "input"]
+    assert g2["fixed"] == {"loss": "steeringloss2", "variant": "baseline"}
     assert [g2["labels"][r] for r in g2["rows"]] == ["RGB", "RGB + orientations"]
     g3 = grid_of("table3")
     assert g3["rows"] == ["input", "conv1", "conv2", "conv3", "conv4", "conv5"]

@@ -140,12 +140,14 @@ def test_grid_of_two_swept_groups_fusion_outer_loss_inner():
     assert g["rows"] == ROWS
     assert [g["labels"][r] for r in ROWS] == LABELS
     assert g["row_tags"]["input+mae"] == {"fusion": "input", "loss": "mae"}
-    assert g["fixed"] == {} and g["seeds"] == [0, 1, 2] and g["datasets"] is None
+    # the groups it does not sweep: variant (today's default)
+    assert g["fixed"] == {"variant": "baseline"} and g["seeds"] == [0, 1, 2]
+    assert g["datasets"] is None and g["dagger_rows"] == []
     assert g["mlflow_experiment"] == "closed_loop"
 
     c = expected_grid("camera_shift")
     assert (c["row_key"], c["rows"]) == ("fusion", ["none", "input", "conv4"])
-    assert c["fixed"] == {"loss": "steeringloss2"}
+    assert c["fixed"] == {"loss": "steeringloss2", "variant": "baseline"}
     assert [c["labels"][r] for r in c["rows"]] == [
         "RGB",
         "orientations at input",
@@ -209,6 +211,7 @@ def test_closed_loop_table_rows_and_columns(table):
         "whiteness (deg/s)",
         "autonomy highway (%)",  # the simulator's scenario order, only those driven
         "autonomy urban (%)",
+        "wall time (min)",
     ]
 
 

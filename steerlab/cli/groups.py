@@ -47,6 +47,7 @@ class SimDataset:
     on_bad_frame: Policy
     crop: Crop
     sim: SimConfig  # the simulator's own field types; its ranges are SimConfig's checks
+    extra_train: list[FilePath]
 
 
 @dataclass

@@ -26,6 +26,7 @@ from steerlab.cli.typecheck import check_node
 #: training schema imports torch and Lightning for their option lists)
 SCHEMAS = {
     "train": "steerlab.cli.train_schema:TrainConfig",
+    "dagger": "steerlab.cli.dagger_schema:DaggerConfig",
     "drive": "steerlab.cli.command_schemas:DriveConfig",
     "predict": "steerlab.cli.command_schemas:PredictConfig",
     "export": "steerlab.cli.command_schemas:ExportConfig",

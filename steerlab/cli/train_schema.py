@@ -77,6 +77,13 @@ class Augment:
 
 
 @dataclass
+class Sampling:
+    balanced: bool
+    bin_deg: float  # > 0: ClipSampling checks it
+    power: float  # >= 0: ClipSampling
+
+
+@dataclass
 class Data(NetworkInput):
     seq_len: int  # >= 1: SteeringDataModule checks it
     clip_stride: AtLeastOne | None
@@ -87,6 +94,7 @@ class Data(NetworkInput):
     eval_context: AtLeastOne | None
     eval_chunk: int  # >= 1: SteeringDataModule
     augment: Augment
+    sampling: Sampling
 
 
 @dataclass
@@ -252,6 +260,13 @@ class Callbacks:
     progress_bar: ProgressBar
 
 
+@dataclass
+class Variant:
+    """``variant`` (``conf/variant/``): which step of the drive ablation the run is."""
+
+    name: str
+
+
 # --------------------------------------------------------------------------- the whole
 @dataclass
 class TrainConfig:
@@ -269,6 +284,7 @@ class TrainConfig:
     logger: Loggers
     callbacks: Callbacks
     closed_loop: ClosedLoop
+    variant: Variant
     resume: bool | FilePath
     test: bool
     optimized_metric: str

@@ -1,4 +1,5 @@
-"""LightningDataModule: shuffled training clips and whole evaluation sequences from the cache."""
+"""LightningDataModule: shuffled (or balanced) training clips and whole evaluation sequences from
+the cache."""
 
 from __future__ import annotations
 
@@ -13,6 +14,14 @@ from torch.utils.data import DataLoader, Dataset, DistributedSampler
 from steerlab.data.augment import ClipAugment, mirror_orientation_maps
 from steerlab.data.cache import INTERPOLATIONS, FrameCache, build_frame_cache
 from steerlab.data.camera import ORIENTATION_NORMS, normalise_orientation_maps
+from steerlab.data.sampling import (
+    TURN_DEG,
+    ClipSampling,
+    dataset_magnitudes,
+    draw_shares,
+    magnitude_weights,
+    weighted_sampler,
+)
 from steerlab.data.sources import DatasetSource
 from steerlab.errors import ConfigError, DataError, check_choice, check_keys, key_scope
 
@@ -162,8 +171,12 @@ class SteeringDataModule(L.LightningDataModule):
     resize) once, normalised with ``orientation_norm`` (see ``normalise_orientation_maps``), and
     travel with every clip as one (2, H, W) map per clip, not per frame.
 
-    A ``ConfigError`` names the parameter (``seq_len``, ``augment.flip_prob``); one of the
-    source's, raised while the data is prepared, is named ``source.<its parameter>``.
+    ``sampling`` (``steerlab.data.sampling.ClipSampling``): with ``balanced`` training clips are
+    drawn with replacement, weighted by their steering magnitude; else shuffled, each once.
+
+    A ``ConfigError`` names the parameter (``seq_len``, ``augment.flip_prob``,
+    ``sampling.bin_deg``); one of the source's, raised while the data is prepared, is named
+    ``source.<its parameter>``.
     """
 
     def __init__(
@@ -182,6 +195,7 @@ class SteeringDataModule(L.LightningDataModule):
         eval_context: int | None = 16,
         eval_chunk: int = 2048,
         augment: dict | ClipAugment | None = None,
+        sampling: dict | ClipSampling | None = None,
         progress: bool = True,
     ) -> None:
         super().__init__()
@@ -208,6 +222,11 @@ class SteeringDataModule(L.LightningDataModule):
             with key_scope("augment"):
                 augment = ClipAugment(**(augment or {}))
         self.augment = augment
+        if not isinstance(sampling, ClipSampling):
+            check_keys("sampling", sampling or {}, ("balanced", "bin_deg", "power"))
+            with key_scope("sampling"):
+                sampling = ClipSampling(**(sampling or {}))
+        self.sampling = sampling
         self.progress = progress
         self.cache: FrameCache | None = None
 
@@ -293,14 +312,34 @@ class SteeringDataModule(L.LightningDataModule):
             raise DataError(
                 f"no training sequence has seq_len={self.seq_len} frames; lower data.seq_len"
             )
+        sampler = self._balanced_sampler(ds) if self.sampling.balanced else None
         return DataLoader(
             ds,
             batch_size=self.batch_size,
-            shuffle=True,
+            shuffle=sampler is None,
+            sampler=sampler,
             drop_last=len(ds) > self.batch_size,
             num_workers=self.num_workers,
             persistent_workers=self.num_workers > 0,
         )
+
+    def _balanced_sampler(self, ds: ClipDataset):
+        """``ds``'s clips drawn by ``sampling``'s weights; says what it does once per fit (on
+        the first process of a distributed run)."""
+        magnitudes = dataset_magnitudes(ds)
+        weights = magnitude_weights(magnitudes, self.sampling.bin_deg, self.sampling.power)
+        if self.trainer is None or self.trainer.is_global_zero:
+            balanced, uniform = draw_shares(magnitudes, weights)
+            log.info(
+                "balanced sampling (bin_deg=%g, power=%g): clips with mean |steering| >= %g deg "
+                "get %.1f%% of the draws (uniform: %.1f%%)",
+                self.sampling.bin_deg,
+                self.sampling.power,
+                TURN_DEG,
+                100 * balanced,
+                100 * uniform,
+            )
+        return weighted_sampler(weights)
 
     def eval_dataloader(self, split: str, labelled_only: bool = True) -> DataLoader:
         ids = self._labelled(split) if labelled_only else self.split_ids(split)

@@ -17,7 +17,13 @@ from pathlib import Path
 
 from steerlab.data.camera import Crop
 from steerlab.data.problems import DatasetScan, check_bad_frame_policy
-from steerlab.data.readers.folder import read_folder_dataset
+from steerlab.data.readers.folder import (
+    CALIBRATION_FILE,
+    FRAMES_FILE,
+    read_folder_dataset,
+    read_sequence,
+    sequence_dirs,
+)
 from steerlab.data.readers.livi import read_livi
 from steerlab.data.readers.pandora import read_pandora
 from steerlab.data.readers.udacity import read_udacity
@@ -149,7 +155,10 @@ class SimSource(FolderSource):
     """The built-in driving simulator, generated once into ``<root>/<config hash>/``.
 
     ``sim`` holds ``steerlab.sim.SimConfig`` fields; ``crop`` defaults to the simulator's
-    ``DEFAULT_CROP`` (for its default 320x160 raw images).
+    ``DEFAULT_CROP`` (for its default 320x160 raw images). ``extra_train``: folders of further
+    training sequences in the folder format (``<folder>/<sequence>/frames.csv``), added to the
+    generated train split (DAgger's aggregated drives, ``steerlab.imitation``); they are part
+    of the frame cache's key.
     """
 
     name = "sim"
@@ -160,7 +169,13 @@ class SimSource(FolderSource):
         crop: dict | Crop | None = None,
         sim: dict | None = None,
         on_bad_frame: str = "error",
+        extra_train: list | tuple | None = None,
     ) -> None:
+        if extra_train is not None and not isinstance(extra_train, (list, tuple)):
+            raise ConfigError(
+                f"extra_train={extra_train!r}: expected a list of folders", "extra_train"
+            )
+        self.extra_train = [Path(str(f)).expanduser().resolve() for f in extra_train or ()]
         try:
             self.config = SimConfig.from_dict(dict(sim or {}))
         except ConfigError as exc:
@@ -188,6 +203,23 @@ class SimSource(FolderSource):
         except (OSError, DataError):
             if not (self.root / "dataset.yaml").is_file():  # not a concurrent job that won
                 raise
+
+    def scan(self) -> DatasetScan:
+        scan = super().scan()
+        for folder in self.extra_train:
+            if not folder.is_dir():
+                raise ConfigError(f"extra_train: {folder} is not a folder", "extra_train")
+            for d in sequence_dirs(folder, scan.problems, f"{folder.name}/"):
+                scan.files += [d / FRAMES_FILE, d / CALIBRATION_FILE]
+                name = f"extra/{folder.name}/{d.name}"
+                seq = read_sequence(d, "train", name, self._options["crop"], scan.problems)
+                if seq is not None:
+                    scan.splits["train"].append(seq)
+        return scan
+
+    def options(self) -> dict:
+        extra = {"extra_train": [str(f) for f in self.extra_train]} if self.extra_train else {}
+        return {**super().options(), **extra}
 
 
 #: ``dataset.name`` -> source class

@@ -142,3 +142,22 @@ def plot_trajectory(world, results: dict, out: Path, title: str = "") -> Path:
     fig.savefig(out, dpi=110)
     plt.close(fig)
     return out
+
+
+def plot_learning_curve(
+    iterations: list[int], autonomy: list[float], interventions_per_km: list[float], out: Path
+) -> Path:
+    """DAgger's learning curve: closed-loop autonomy (%) and interventions/km per iteration."""
+    fig, ax = plt.subplots(figsize=(6, 3.5), constrained_layout=True)
+    ax.plot(iterations, [100 * a for a in autonomy], "o-", color="tab:blue")
+    ax.set_xlabel("DAgger iteration (0 = expert data only)")
+    ax.set_ylabel("autonomy (%)", color="tab:blue")
+    ax.set_xticks(iterations)
+    ax.grid(alpha=0.3)
+    right = ax.twinx()
+    right.plot(iterations, interventions_per_km, "s--", color="tab:red")
+    right.set_ylabel("interventions / km", color="tab:red")
+    ax.set_title("closed loop on the held-out roads")
+    fig.savefig(out, dpi=110)
+    plt.close(fig)
+    return Path(out)

@@ -18,9 +18,12 @@ with the training config by Hydra: the sweep grid ``hydra.sweeper.params`` (e.g.
 ``loss: mae,mse,steeringloss,steeringloss2`` and ``seed: 0,1,2``) and the groups it fixes
 (``override /fusion: none``); see ``grid.expected_grid``. A grid sweeps ``loss`` or ``fusion``
 (table1..3, camera_shift) or both (closed_loop: one row per combination, the first key written
-the outer loop, labelled e.g. "RGB · SteeringLoss2"). The runs are those of the MLflow
-experiment named by its ``task_name`` whose tags (``dataset``, ``loss``, ``fusion``, ``seed``,
-``budget``, ``experiment``) place them in that grid.
+the outer loop, labelled e.g. "RGB · SteeringLoss2"), or ``variant`` (drive_ablation: the
+variants, then the DAgger rows "+ DAgger, k iterations", matched to the training runs of
+``python -m steerlab.dagger`` iterations by their tag ``dagger_iteration``). The runs are those
+of the MLflow experiment named by its ``task_name`` whose tags (``dataset``, ``loss``,
+``fusion``, ``seed``, ``variant``, ``budget``, ``experiment``, ``dagger_iteration``) place them
+in that grid; run names are not used to place a run (every variant's runs share one).
 
 Rules (they never average silently over what happened to finish):
 
@@ -50,9 +53,11 @@ Rules (they never average silently over what happened to finish):
 * The closed-loop table (``closed_loop_table``) exists when the selected runs drove (metric
   ``drive/overall/autonomy``, logged by ``steerlab.train`` with ``closed_loop.enabled=true``):
   per grid row the open-loop val/test acc@5 (%) and test MAE (deg) beside the closed-loop
-  autonomy (%), interventions/km, mean and max |lateral| (m), collisions, whiteness (deg/s) and
-  the autonomy of each driven scenario, with the same cell rules; reference rows: the expert
-  driver, zero steering (``drive/expert/...``, ``drive/zero/...``) and the all-zeros baseline.
+  autonomy (%), interventions/km, mean and max |lateral| (m), collisions, whiteness (deg/s),
+  the autonomy of each driven scenario and the wall time (minutes, ``runs.WALL_TIME``: from
+  MLflow's run times; a DAgger row's from the start of its DAgger run), with the same cell
+  rules; reference rows: the expert driver, zero steering (``drive/expert/...``,
+  ``drive/zero/...``) and the all-zeros baseline.
 
 Files written to ``out``: ``paper_table.{md,tex,csv}``, ``extended_table.{md,tex,csv}``,
 ``closed_loop_table.{md,tex,csv}`` (only when there is one; CSV in long form: one line per cell

@@ -9,6 +9,7 @@ from dataclasses import dataclass
 import numpy as np
 import pandas as pd
 
+from steerlab.reporting.runs import WALL_TIME
 from steerlab.reporting.selection import Selection
 from steerlab.runs.contract import mlflow_metric_name, parse_drive_metric_name
 
@@ -25,6 +26,8 @@ DRIVE_UNITS = {
     "whiteness_deg_s": "deg/s",
     "elapsed_s": "s",
 }
+#: units of the values the report derives from MLflow's run info (``runs.WALL_TIME``)
+RUN_UNITS = {WALL_TIME: "min"}
 
 
 @dataclass
@@ -59,13 +62,16 @@ def is_percent(metric: str) -> bool:
 def unit(metric: str) -> str:
     if is_percent(metric):
         return "%"
+    if metric in RUN_UNITS:
+        return RUN_UNITS[metric]
     drive = parse_drive_metric_name(metric)
     return DRIVE_UNITS.get(drive.metric, "deg") if drive is not None else "deg"
 
 
 def fmt(metric: str, value: float) -> str:
-    """Accuracy and autonomy (%) with 1 decimal, metres with 3, everything else with 2."""
-    if is_percent(metric):
+    """Accuracy and autonomy (%) and minutes with 1 decimal, metres with 3, everything else
+    with 2."""
+    if is_percent(metric) or unit(metric) == "min":
         return f"{value:.1f}"
     if unit(metric) == "m":
         return f"{value:.3f}"

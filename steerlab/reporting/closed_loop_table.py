@@ -1,7 +1,8 @@
 """The closed-loop table: per grid row the open-loop accuracy and MAE beside how the model drove
 (autonomy, interventions/km, lateral error, collisions, whiteness, the autonomy of each driven
-scenario), with the expert driver, zero steering and the all-zeros baseline as reference rows.
-The closed-loop metric names are the run contract's (``drive_metric_name``)."""
+scenario) and what it cost (wall time), with the expert driver, zero steering and the all-zeros
+baseline as reference rows. The closed-loop metric names are the run contract's
+(``drive_metric_name``)."""
 
 from __future__ import annotations
 
@@ -13,6 +14,7 @@ import pandas as pd
 from steerlab.reporting.cells import Cell, grid_cell, stats_cell, values
 from steerlab.reporting.grid import row_header
 from steerlab.reporting.paper import dataset_label
+from steerlab.reporting.runs import WALL_TIME
 from steerlab.reporting.selection import Selection, select
 from steerlab.reporting.tables import Column, ReportTable, Row, slug
 from steerlab.runs.contract import (
@@ -44,6 +46,9 @@ CLOSED_LOOP_DRIVE = (
     ("collisions", "collisions"),
     ("whiteness_deg_s", "whiteness (deg/s)"),
 )
+#: the last column: minutes from the start of the command to the end of the run
+#: (``runs.WALL_TIME``), no reference values
+WALL_TIME_COLUMN = ("run:wall_time", WALL_TIME, "wall time (min)")
 REFERENCES = (
     ("expert", "expert driver"),
     ("zero", "zero steering"),
@@ -58,7 +63,9 @@ CLOSED_LOOP_NOTE = (
     "elapsed time, in % (overall and per scenario); interventions (lane departures and "
     "collisions) per km driven; mean and max |distance from the planned path|, m; collisions "
     "per run (the count summed over its episodes), mean over seeds; whiteness: RMS rate of "
-    "change of the steering, deg/s. "
+    "change of the steering, deg/s. Wall time: minutes from the MLflow run's start time to its "
+    "end time; for a DAgger row from the start of the DAgger run to the end of iteration k's run "
+    "(the earlier iterations and the drives that collected their data included). "
     "Reference rows: the expert driver and zero steering on the same roads "
     "(drive/expert, drive/zero), the all-zeros baseline on the test split (baseline_zero); "
     "each averaged over all finished runs."
@@ -108,8 +115,9 @@ def closed_loop_table(
     Per data set whose runs drove: one row per grid row with the open-loop ``val acc@5 (%)``,
     ``test acc@5 (%)``, ``test MAE (deg)`` and the closed-loop ``autonomy (%)``,
     ``interventions/km``, ``mean |lateral| (m)``, ``max |lateral| (m)``, ``collisions`` (per
-    run), ``whiteness (deg/s)`` and ``autonomy <scenario> (%)`` of each driven scenario (mean ±
-    std over seeds, the paper table's cell rules); then the reference rows ``expert driver``
+    run), ``whiteness (deg/s)``, ``autonomy <scenario> (%)`` of each driven scenario and
+    ``wall time (min)`` (``runs.WALL_TIME``) (mean ± std over seeds, the paper table's cell
+    rules); then the reference rows ``expert driver``
     (``drive/expert/...``), ``zero steering`` (``drive/zero/...``) and the open-loop
     ``all-zeros baseline`` (``baseline_zero/...``), each over all finished runs.
     """
@@ -128,6 +136,7 @@ def _columns(scenarios: list[str]) -> list[tuple[Column, dict[str, str]]]:
     for m, header, where in drive:
         refs = {p: drive_metric_name(m, where, p) for p in BASELINE_POLICIES}
         specs.append((Column(f"{where}:{m}", drive_metric_name(m, where), header), refs))
+    specs.append((Column(*WALL_TIME_COLUMN), {}))
     return specs
 
 

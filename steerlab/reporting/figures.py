@@ -9,7 +9,7 @@ import numpy as np
 import pandas as pd
 
 from steerlab.evaluation.plots import plot_prediction_trace, plot_steering_distribution
-from steerlab.reporting.grid import run_label
+from steerlab.reporting.grid import run_title
 from steerlab.reporting.paper import dataset_label
 from steerlab.reporting.runs import read_predictions
 from steerlab.reporting.selection import Problem, Selection
@@ -44,7 +44,7 @@ def trace_figure(
     series: dict[str, np.ndarray] = {}
     for r, run_id, seed in representative_runs(sel, dataset):
         pred = read_predictions(tracking_uri, run_id)
-        what = run_label(sel.grid, dataset, r, seed)
+        what = run_title(sel.grid, dataset, r, seed)
         if pred is None:
             if problems is not None:
                 problems.append(Problem("no-predictions", what, "no predictions_test.csv", run_id))

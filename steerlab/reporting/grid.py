@@ -4,7 +4,13 @@ Hydra's own machinery reads it: the training config is composed with the experim
 (``conf/train.yaml`` + ``conf/experiment/<name>.yaml``), its sweep ``hydra.sweeper.params`` is
 parsed by Hydra's override parser exactly as the basic sweeper parses it (``a,b,c``,
 ``choice(a,b)``, ``range(0,3)``), and the tag a run of each grid row carries (``loss.name``,
-``fusion.at``) is read from that row's composed job config.
+``fusion.at``, ``variant.name``) is read from that row's composed job config.
+
+A grid that sweeps ``variant`` (the drive ablation) also expects what
+``python -m steerlab.dagger experiment=<name> variant=<the last variant>`` logs: rows
+``dagger1`` .. ``dagger<N>`` (N = ``dagger.iterations`` of ``conf/dagger.yaml`` composed with the
+experiment), matched to the training runs of those DAgger iterations by their tag
+``dagger_iteration``. A row of the sweep itself never matches a DAgger iteration's run.
 """
 
 from __future__ import annotations
@@ -23,10 +29,18 @@ from omegaconf import DictConfig, OmegaConf
 
 from steerlab.cli.conf_dir import CONF_DIR
 from steerlab.errors import ConfigError, check_choice
-from steerlab.runs.contract import run_name
+from steerlab.runs.contract import (
+    DAGGER_PREFIX,
+    TAG_DAGGER_ITERATION,
+    dagger_run_names,
+    run_name,
+)
 
 #: the groups a grid row can vary, and the config key that becomes the run's tag
-ROW_GROUPS = {"loss": "name", "fusion": "at"}
+ROW_GROUPS = {"loss": "name", "fusion": "at", "variant": "name"}
+#: the row groups that are part of a run's name (``<dataset>-<loss>-<fusion>-s<seed>``); the
+#: others (``variant``) are told apart by their tags alone
+NAMED_GROUPS = ("loss", "fusion")
 ROW_LABELS = {
     "loss": {
         "mae": "MAE",
@@ -35,6 +49,12 @@ ROW_LABELS = {
         "steeringloss2": "SteeringLoss2",
     },
     "fusion": {"none": "none (RGB)"},
+    "variant": {
+        "baseline": "baseline (today's default)",
+        "more_data": "more data",
+        "viewpoint": "+ viewpoint augmentation",
+        "balanced": "+ balanced sampling",
+    },
 }
 #: the parts of a row label where a grid sweeps both loss and fusion ("RGB · SteeringLoss2")
 COMBINED_LABELS = {
@@ -78,10 +98,11 @@ def _compose_api(conf_dir: Path) -> Iterator[None]:
             GlobalHydra.instance().initialize(outer)
 
 
-def _compose(where: str, overrides: list[str]) -> DictConfig:
-    """The training config with ``overrides``; a composition error names the experiment file."""
+def _compose(where: str, overrides: list[str], config_name: str = "train") -> DictConfig:
+    """The training config (or another command's, ``config_name``) with ``overrides``; a
+    composition error names the experiment file."""
     try:
-        return compose("train", overrides=overrides, return_hydra_config=True)
+        return compose(config_name, overrides=overrides, return_hydra_config=True)
     except HydraException as exc:
         first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
         raise ConfigError(f"{where}: {' '.join(overrides)}: {first}") from None
@@ -117,7 +138,11 @@ def expected_grid(experiment: str, conf_dir: Path = CONF_DIR) -> dict[str, Any]:
     Hydra's basic sweeper), "row_tags" (row -> {group: tag value}), "labels" (row -> display
     name, "RGB · SteeringLoss2" for two keys), "seeds" (ints), "fixed" (the tag value of a
     group that is not swept, e.g. {"fusion": "none"}), "datasets" (tag values if the sweep
-    names data sets, else None)}``. A run is in row ``r`` when all of ``row_tags[r]`` match.
+    names data sets, else None), "dagger_rows" (the DAgger rows, see the module docstring:
+    ``dagger1``.. with row tags ``{"variant": <the last variant>, "dagger_iteration": "1"}`` and
+    labels "+ DAgger, 1 iteration"; [] unless the sweep has ``variant``)}``. A run is in row
+    ``r`` when all of ``row_tags[r]`` match, and it is a DAgger iteration's run (tag
+    ``dagger_iteration``) exactly when ``r`` is a DAgger row.
     """
     conf_dir = Path(conf_dir)
     check_choice("experiment", experiment, list_experiments(conf_dir))
@@ -135,8 +160,8 @@ def expected_grid(experiment: str, conf_dir: Path = CONF_DIR) -> dict[str, Any]:
         datasets = values.pop("dataset", None)
         if not values or any(k not in ROW_GROUPS for k in values):
             raise ConfigError(
-                f"{path.name}: a report needs {' and/or '.join(ROW_GROUPS)} swept (besides seed "
-                f"and dataset) and nothing else; hydra.sweeper.params sweeps "
+                f"{path.name}: a report needs one or more of {', '.join(ROW_GROUPS)} swept "
+                f"(besides seed and dataset) and nothing else; hydra.sweeper.params sweeps "
                 f"{sorted(values) or 'none'}"
             )
         row_keys = list(values)
@@ -147,6 +172,16 @@ def expected_grid(experiment: str, conf_dir: Path = CONF_DIR) -> dict[str, Any]:
             job = _compose(path.name, [*base_overrides, *choices])
             tags = {k: str(job[k][ROW_GROUPS[k]]) for k in row_keys}
             row_tags[ROW_JOIN.join(tags.values())] = tags
+        labels = {r: _label(experiment, tags) for r, tags in row_tags.items()}
+        dagger_rows = []
+        if "variant" in row_keys:
+            last = list(row_tags.values())[-1]
+            dagger = _compose(path.name, base_overrides, "dagger").dagger
+            for k in range(1, int(dagger.iterations) + 1):
+                row = f"{DAGGER_PREFIX}{k}"
+                row_tags[row] = {**last, TAG_DAGGER_ITERATION: str(k)}
+                labels[row] = f"+ DAgger, {k} iteration" + ("s" if k > 1 else "")
+                dagger_rows.append(row)
         if datasets is not None:
             datasets = [
                 str(_compose(path.name, [*base_overrides, f"dataset={d}"]).dataset.name)
@@ -162,10 +197,11 @@ def expected_grid(experiment: str, conf_dir: Path = CONF_DIR) -> dict[str, Any]:
         "row_key": ROW_JOIN.join(row_keys),
         "rows": rows,
         "row_tags": row_tags,
-        "labels": {r: _label(experiment, row_tags[r]) for r in rows},
+        "labels": labels,
         "seeds": seeds,
         "fixed": fixed,
         "datasets": datasets,
+        "dagger_rows": dagger_rows,
     }
 
 
@@ -193,7 +229,8 @@ def as_grid(experiment: str | dict[str, Any]) -> dict[str, Any]:
 
 def row_tags(grid: dict[str, Any], row: str) -> dict[str, str]:
     """The tags a run of grid row ``row`` carries for the swept groups (``{"loss": "mae"}``,
-    ``{"fusion": "none", "loss": "mae"}``)."""
+    ``{"fusion": "none", "loss": "mae"}``; a DAgger row's also ``dagger_iteration``:
+    ``{"variant": "balanced", "dagger_iteration": "2"}``)."""
     if "row_tags" in grid:
         return dict(grid["row_tags"][row])
     return {grid["row_key"]: row}
@@ -205,6 +242,23 @@ def row_header(grid: dict[str, Any]) -> str:
 
 
 def run_label(grid: dict[str, Any], dataset: str, row: str, seed: int) -> str:
-    """The run name ``steerlab.train`` gives that run: ``<dataset>-<loss>-<fusion>-s<seed>``."""
+    """The run name ``steerlab.train`` gives that run: ``<dataset>-<loss>-<fusion>-s<seed>``;
+    for a DAgger row, its iteration's (``<that>-dagger<k>``)."""
     key = {**grid["fixed"], **row_tags(grid, row)}
-    return run_name(dataset, key.get("loss", "?"), key.get("fusion", "?"), seed)
+    name = run_name(dataset, key.get("loss", "?"), key.get("fusion", "?"), seed)
+    if TAG_DAGGER_ITERATION in key:
+        return dagger_run_names(name, int(key[TAG_DAGGER_ITERATION]))
+    return name
+
+
+def run_title(grid: dict[str, Any], dataset: str, row: str, seed: int) -> str:
+    """How a report names that run: ``run_label``, followed by the row's tags that its name
+    lacks where the grid sweeps one (``sim-steeringloss2-none-s0 (variant=more_data)``: the
+    runs of every variant have that name)."""
+    extra = {
+        k: v
+        for k, v in row_tags(grid, row).items()
+        if k not in NAMED_GROUPS and k != TAG_DAGGER_ITERATION
+    }
+    label = run_label(grid, dataset, row, seed)
+    return label + (f" ({', '.join(f'{k}={v}' for k, v in extra.items())})" if extra else "")

@@ -17,19 +17,39 @@ from mlflow.exceptions import MlflowException
 
 from steerlab.errors import DataError
 from steerlab.runs.contract import (
+    DAGGER_PREFIX,
+    DAGGER_WALL_TIME_METRIC,
     GRID_TAGS,
     NO_VALUE,
     TAG_BEST_CHECKPOINT,
+    TAG_COMMAND,
+    TAG_DAGGER_ITERATION,
     TAG_DATASET_ROOT,
     TAG_ERROR,
     TAG_OUTPUT_DIR,
+    TAG_PARENT_RUN_ID,
+    WALL_TIME_METRIC,
 )
 from steerlab.runs.tracking import resolve_tracking_uri, sqlite_path
 
 #: tag that marks a summary run (``load_runs`` skips these runs)
 SUMMARY_TAG = "steerlab.report"
 #: the tags ``steerlab.train`` sets on a run (the run contract's), as columns of ``load_runs``
-TAG_COLUMNS = (*GRID_TAGS, TAG_DATASET_ROOT, TAG_OUTPUT_DIR, TAG_BEST_CHECKPOINT, TAG_ERROR)
+TAG_COLUMNS = (
+    *GRID_TAGS,
+    TAG_DATASET_ROOT,
+    TAG_OUTPUT_DIR,
+    TAG_BEST_CHECKPOINT,
+    TAG_ERROR,
+    TAG_DAGGER_ITERATION,
+)
+#: the column of ``load_runs`` holding a run's MLflow parent run (tag ``mlflow.parentRunId``)
+PARENT_COLUMN = "parent_run_id"
+#: the column of ``load_runs`` with each run's wall time in minutes: the run's logged
+#: ``time/wall_s`` (data, fit, test and drive), a DAgger iteration's ``time/dagger_wall_s``
+#: (since its DAgger run began: the earlier iterations and the driving included); for a run
+#: without them (older runs), from MLflow's run info
+WALL_TIME = "wall_time_min"
 
 
 def store_uri(tracking_uri: str | None) -> str:
@@ -97,11 +117,14 @@ def load_runs(tracking_uri: str | None, experiment: str, budget: str | None = No
     ``task_name``: ``table1`` for ``experiment=table1``), oldest first.
 
     One row per run: ``run_id, run_name, status, start_time, end_time, artifact_uri``, the tags
-    ``dataset, loss, fusion, seed`` (int, or <NA>), ``budget`` (``-`` for none), ``experiment,
-    dataset_root, output_dir, best_checkpoint, error`` (None where a run lacks one; the run
-    contract's ``GRID_TAGS`` and ``TAG_*``), and one column per metric
-    under its MLflow name (``test/acc_at_5``; NaN where a run has none). Summary runs (tag
-    ``steerlab.report=true``) and deleted runs are left out; ``budget`` keeps that budget's runs.
+    ``dataset, loss, fusion, seed`` (int, or <NA>), ``variant`` and ``budget`` (``-`` for
+    none), ``experiment, dataset_root, output_dir, best_checkpoint, error, dagger_iteration``
+    (None where a run lacks one; the run contract's ``GRID_TAGS`` and ``TAG_*``),
+    ``parent_run_id`` (``mlflow.parentRunId``), ``wall_time_min`` (``WALL_TIME``; NaN for a run
+    not ended, or a DAgger iteration whose parent run is not in the experiment), and one column
+    per metric under its MLflow name (``test/acc_at_5``; NaN where a run has none). Summary runs
+    (tag ``steerlab.report=true``), DAgger parent runs (tag ``command=dagger``: they train
+    nothing themselves) and deleted runs are left out; ``budget`` keeps that budget's runs.
     Raises ``DataError`` when the store or the experiment does not exist.
     """
     found = search_runs(tracking_uri, experiment)
@@ -111,13 +134,36 @@ def load_runs(tracking_uri: str | None, experiment: str, budget: str | None = No
     runs.insert(1, "run_name", found.get("tags.mlflow.runName"))
     for tag in TAG_COLUMNS:
         runs[tag] = found.get(f"tags.{tag}")
+    runs[PARENT_COLUMN] = found.get(f"tags.{TAG_PARENT_RUN_ID}")
     metrics = sorted(c for c in found.columns if c.startswith("metrics."))
     runs = pd.concat([runs, found[metrics].rename(columns=lambda c: c[len("metrics.") :])], axis=1)
+    runs[WALL_TIME] = wall_minutes(runs)
+    parents = found.get(f"tags.{TAG_COMMAND}", pd.Series(None, index=found.index)) == DAGGER_PREFIX
+    runs = runs[~parents.to_numpy()].copy()
     runs["seed"] = pd.to_numeric(runs["seed"], errors="coerce").astype("Int64")
     runs["budget"] = runs["budget"].fillna(NO_VALUE)  # as steerlab.train tags a run without one
+    runs["variant"] = runs["variant"].fillna(NO_VALUE)  # a run from before variants
     if budget is not None:
         runs = runs[runs["budget"] == str(budget)]
     return runs.sort_values(["start_time", "run_id"], kind="stable").reset_index(drop=True)
+
+
+def wall_minutes(runs: pd.DataFrame) -> pd.Series:
+    """Each run's wall time in minutes (``WALL_TIME``): its logged ``time/wall_s`` (a DAgger
+    iteration's run, tag ``dagger_iteration``: ``time/dagger_wall_s``); where that metric is
+    missing, ``end_time - start_time`` from MLflow (for a DAgger iteration: minus the
+    ``start_time`` of its parent run, ``parent_run_id``, looked up in ``runs``; NaN when it is
+    not there). NaN for a run that has not ended."""
+    start = pd.to_datetime(runs["start_time"], utc=True)
+    end = pd.to_datetime(runs["end_time"], utc=True)
+    by_id = pd.Series(start.to_numpy(), index=runs["run_id"].to_numpy())
+    dagger = runs[TAG_DAGGER_ITERATION].notna().to_numpy()
+    parent_start = pd.to_datetime(runs[PARENT_COLUMN].map(by_id), utc=True)
+    start = start.where(~dagger, parent_start)
+    from_info = (end - start) / pd.Timedelta(minutes=1)
+    nan = pd.Series(float("nan"), index=runs.index)
+    logged = runs.get(WALL_TIME_METRIC, nan).where(~dagger, runs.get(DAGGER_WALL_TIME_METRIC, nan))
+    return (logged / 60.0).fillna(from_info)
 
 
 @contextmanager

@@ -1,7 +1,13 @@
 """Which runs a report uses: the runs of one budget (and the data sets asked for) matched to the
 experiment's grid, one per expected (data set, row, seed): the latest FINISHED one, else the
 latest of any status. What is missing, failed, unfinished, outside the grid or a superseded
-duplicate becomes a ``Problem``; nothing is averaged over silently."""
+duplicate becomes a ``Problem``; nothing is averaged over silently.
+
+Runs are matched by their tags, never by their names (the runs of every ``variant`` of the drive
+ablation share one name). A DAgger iteration's training run (tag ``dagger_iteration``) belongs
+only to the DAgger row of its iteration; a row of the sweep takes only runs without that tag
+(iteration 0 of a DAgger run trains on the expert data alone, with the same tags as the last
+variant's own runs, and is not one of them)."""
 
 from __future__ import annotations
 
@@ -13,9 +19,13 @@ from typing import Any
 import pandas as pd
 
 from steerlab.errors import ConfigError, DataError
-from steerlab.reporting.grid import as_grid, row_tags, run_label
+from steerlab.reporting.grid import as_grid, row_tags, run_label, run_title
 from steerlab.reporting.paper import order_datasets
-from steerlab.runs.contract import NO_VALUE
+from steerlab.runs.contract import NO_VALUE, TAG_DAGGER_ITERATION
+
+#: grid tags added after runs were first logged: a run without one (``-``) predates it and ran
+#: with the group's default, so it fits a grid that does not sweep that group
+LATER_TAGS = ("variant",)
 
 #: the columns of ``run_status`` (and ``runs.csv``): one line per expected run
 STATUS_COLUMNS = (
@@ -97,6 +107,10 @@ def select(
     name = grid["experiment"]
     runs = runs.copy()
     runs["budget"] = runs["budget"].fillna(NO_VALUE)
+    for tag in LATER_TAGS:
+        runs[tag] = runs[tag].fillna(NO_VALUE) if tag in runs else NO_VALUE
+    if TAG_DAGGER_ITERATION not in runs:
+        runs[TAG_DAGGER_ITERATION] = None
     if budget is None:
         budgets = sorted(runs["budget"].unique())
         if len(budgets) > 1:
@@ -118,8 +132,8 @@ def select(
         runs = runs[runs["dataset"].isin(wanted)]
     problems: list[Problem] = []
     fits = []
-    keys = ["run_id", "run_name", "experiment", "dataset", "loss", "fusion", "seed"]
-    for run in runs[keys].itertuples(index=False):
+    keys = ["run_id", "run_name", "experiment", "dataset", "loss", "fusion", "seed", "variant"]
+    for run in runs[[*keys, TAG_DAGGER_ITERATION]].itertuples(index=False):
         why = _outside_grid(grid, run)
         if why:
             problems.append(Problem("outside-grid", str(run.run_name), why, run.run_id))
@@ -129,7 +143,7 @@ def select(
     status, notes = _status(grid, runs, present)
     problems = (
         [
-            Problem(r.status, r.run_name, r.detail, r.run_id)
+            Problem(r.status, run_title(grid, r.dataset, r.row, r.seed), r.detail, r.run_id)
             for r in status.itertuples(index=False)
             if r.status != "finished"
         ]
@@ -144,12 +158,21 @@ def _outside_grid(grid: dict[str, Any], run: Any) -> str:
     if run.experiment != grid["experiment"]:
         return f"tag experiment={run.experiment or '(none)'}, not {grid['experiment']}"
     for key, value in grid["fixed"].items():
-        if getattr(run, key) != value:
-            return f"{key}={getattr(run, key)}, the experiment fixes {key}={value}"
-    keys = list(row_tags(grid, grid["rows"][0])) if grid["rows"] else []
+        have = getattr(run, key)
+        if have != value and not (key in LATER_TAGS and have == NO_VALUE):
+            return f"{key}={have}, the experiment fixes {key}={value}"
+    iteration = _iteration(getattr(run, TAG_DAGGER_ITERATION))
+    keys = grid.get("row_keys") or [grid["row_key"]]
     found = {k: getattr(run, k) for k in keys}
+    if iteration is not None:
+        if not grid.get("dagger_rows"):
+            return f"a DAgger iteration (dagger_iteration={iteration}); the grid has no DAgger rows"
+        found[TAG_DAGGER_ITERATION] = iteration
     if not any(row_tags(grid, r) == found for r in grid["rows"]):
-        return ", ".join(f"{k}={v}" for k, v in found.items()) + " is not in the grid"
+        why = ", ".join(f"{k}={v}" for k, v in found.items()) + " is not in the grid"
+        if iteration == "0":
+            why += " (DAgger's iteration 0: expert data only; the variant's row is its own runs)"
+        return why
     if pd.isna(run.seed) or int(run.seed) not in grid["seeds"]:
         return f"seed={run.seed} is not in the grid"
     if grid["datasets"] and run.dataset not in grid["datasets"]:
@@ -157,14 +180,23 @@ def _outside_grid(grid: dict[str, Any], run: Any) -> str:
     return ""
 
 
+def _iteration(value: Any) -> str | None:
+    """A run's ``dagger_iteration`` tag, or None for a run that is not a DAgger iteration's."""
+    return None if value is None or pd.isna(value) else str(value)
+
+
 def _status(grid: dict, runs: pd.DataFrame, datasets: list[str]) -> tuple[pd.DataFrame, list]:
     """One status line per expected run, and a ``duplicate`` note per run chosen among several."""
     lines, notes = [], []
+    iterations = runs[TAG_DAGGER_ITERATION].map(_iteration)
     for dataset, row, seed in itertools.product(datasets, grid["rows"], grid["seeds"]):
         label = run_label(grid, dataset, row, seed)
         keep = (runs["dataset"] == dataset) & (runs["seed"] == seed)
-        for key, value in row_tags(grid, row).items():
-            keep &= runs[key] == value
+        tags = row_tags(grid, row)
+        for key, value in tags.items():
+            keep &= (iterations if key == TAG_DAGGER_ITERATION else runs[key]) == value
+        if TAG_DAGGER_ITERATION not in tags:
+            keep &= iterations.isna()
         mine = runs[keep]
         line = {"dataset": dataset, "row": row, "seed": seed, "run_name": label}
         if mine.empty:
@@ -183,7 +215,8 @@ def _status(grid: dict, runs: pd.DataFrame, datasets: list[str]) -> tuple[pd.Dat
         if len(mine) > 1:
             others = ", ".join(r for r in mine["run_id"] if r != run["run_id"])
             detail = f"{len(mine)} runs; using {run['run_id']} ({state}), not {others}"
-            notes.append(Problem("duplicate", label, detail, run["run_id"]))
+            title = run_title(grid, dataset, row, seed)
+            notes.append(Problem("duplicate", title, detail, run["run_id"]))
     return pd.DataFrame(lines, columns=STATUS_COLUMNS), notes
 
 

@@ -48,7 +48,7 @@ def drive_run_name(train_folder: str | Path) -> str:
 
 # --------------------------------------------------------------------------- tags
 #: the tags that place a training run in an experiment's grid (``steerlab.report``)
-GRID_TAGS = ("dataset", "loss", "fusion", "seed", "budget", "experiment")
+GRID_TAGS = ("dataset", "loss", "fusion", "seed", "variant", "budget", "experiment")
 TAG_RUN_NAME = "run_name"  # a failed sweep job's run name (``steerlab.runs.sweeps``)
 TAG_DATASET_ROOT = "dataset_root"
 TAG_PRECISION = "precision"  # the numeric precision the run trained in (``trainer.precision``)
@@ -74,15 +74,17 @@ CHOICE_TAGS = ("budget", "experiment")
 def run_tags(
     cfg: DictConfig, dataset: str, dataset_root: Any, choices: Mapping[str, str]
 ) -> dict[str, object]:
-    """The MLflow tags of a training run of ``cfg``: the grid tags (``GRID_TAGS``; ``budget`` and
-    ``experiment`` from ``choices``, the options chosen in the Hydra run), where its data came
-    from, its precision and its run folder."""
+    """The MLflow tags of a training run of ``cfg``: the grid tags (``GRID_TAGS``; ``variant``
+    is ``variant.name``, ``-`` for a config without one; ``budget`` and ``experiment`` from
+    ``choices``, the options chosen in the Hydra run), where its data came from, its precision
+    and its run folder."""
     return {
         "dataset": dataset,
         TAG_DATASET_ROOT: str(dataset_root),
         "loss": cfg.loss.name,
         "fusion": cfg.fusion.at,
         "seed": cfg.seed,
+        "variant": OmegaConf.select(cfg, "variant.name", default=NO_VALUE),
         **{group: choices.get(group, NO_VALUE) for group in CHOICE_TAGS},
         TAG_PRECISION: cfg.trainer.precision,
         TAG_OUTPUT_DIR: str(cfg.paths.output_dir),
@@ -166,3 +168,30 @@ def parse_drive_metric_name(name: str) -> DriveMetric | None:
     if len(parts) == 4 and parts[1] != MODEL_POLICY:
         return DriveMetric(parts[1], parts[2], parts[3])
     return None
+
+
+# --------------------------------------------------------------------------- cost
+#: a training run's wall time (seconds): data, fit, test, artifacts and the closed-loop drive
+WALL_TIME_METRIC = "time/wall_s"
+#: a DAgger iteration's wall time since its DAgger run began (seconds; iteration 0 included)
+DAGGER_WALL_TIME_METRIC = "time/dagger_wall_s"
+
+
+# --------------------------------------------------------------------------- DAgger
+#: MLflow's own tag of a child run: the UI shows the run under that parent run
+TAG_PARENT_RUN_ID = "mlflow.parentRunId"
+TAG_DAGGER_ITERATION = "dagger_iteration"  # a DAgger iteration's training run: its index
+DAGGER_PREFIX = "dagger"
+#: the learning curve the parent run of ``steerlab.dagger`` holds (one step per iteration)
+DAGGER_CURVE = ("train_frames", "autonomy", "interventions_per_km", "collected_frames")
+
+
+def dagger_metric_name(metric: str) -> str:
+    """A DAgger parent run's learning-curve metric: ``dagger/<metric>`` (step = iteration)."""
+    return f"{DAGGER_PREFIX}/{metric}"
+
+
+def dagger_run_names(base: str, iteration: int | None = None) -> str:
+    """``dagger-<base>``: the parent run; ``<base>-dagger<i>``: iteration ``i``'s training run
+    (``base`` is the training run name, ``run_name``)."""
+    return f"{DAGGER_PREFIX}-{base}" if iteration is None else f"{base}-{DAGGER_PREFIX}{iteration}"

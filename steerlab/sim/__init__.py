@@ -14,7 +14,8 @@ Typical use::
     img = world.observe(); state = world.step(world.expert_steering())
     SimWorld(SimConfig(scenario="obstacles"), seed=3).obstacles   # boxes the expert avoids
 
-Scenario presets (``SimConfig.scenario``): see ``steerlab.sim.scenario``.
+Scenario presets (``SimConfig.scenario``): see ``steerlab.sim.scenario``. Viewpoint
+augmentation (``SimConfig.viewpoint_copies``): see ``steerlab.sim.viewpoint``.
 """
 
 from steerlab.sim.appearance import Appearance, sample_appearance
@@ -41,6 +42,7 @@ from steerlab.sim.road import (
 from steerlab.sim.scenario import SCENARIO_CHOICES, SCENARIOS, Scenario
 from steerlab.sim.scene import Obstacle, Scene, SideRoad
 from steerlab.sim.vehicle import BicycleModel, VehicleState
+from steerlab.sim.viewpoint import draw_viewpoint, shifted_pose, viewpoint_frames
 from steerlab.sim.world import SimWorld, WorldState, sequence_seed
 
 __all__ = [
@@ -68,6 +70,7 @@ __all__ = [
     "VehicleState",
     "WorldState",
     "default_rig",
+    "draw_viewpoint",
     "generate_dataset",
     "generate_road",
     "label_statistics",
@@ -78,6 +81,8 @@ __all__ = [
     "sample_appearance",
     "sample_rig",
     "sequence_seed",
+    "shifted_pose",
     "simulate_sequence",
+    "viewpoint_frames",
     "write_simulated_sequence",
 ]

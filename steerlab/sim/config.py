@@ -104,6 +104,12 @@ class SimConfig:
         the driver's slow steering-wheel noise (degrees). ``recoveries_per_min``: mean rate of
         perturbation episodes; ``recovery_yaw_rate_deg_s_range``: peak yaw rate the
         perturbation adds (deg/s); ``recovery_duration_s_range``: its length (s).
+    Viewpoint augmentation (``steerlab.sim.viewpoint``)
+        ``viewpoint_copies``: extra copies of each train sequence (never val/test) rendered from
+        laterally shifted and yawed camera poses along the driven trajectory, each frame
+        labelled with the expert's command from its pose; 0 = off (0..10).
+        ``viewpoint_shift_m_range``: |sideways shift| of the pose (metres, sign drawn at
+        random); ``viewpoint_yaw_deg_range``: |yaw| of the pose (degrees, independent sign).
     Output
         ``jpeg_quality``: 1..100; ``workers``: processes generating sequences in parallel.
     """
@@ -131,6 +137,9 @@ class SimConfig:
     recoveries_per_min: float = 2.0
     recovery_yaw_rate_deg_s_range: tuple[float, float] = (8.0, 20.0)
     recovery_duration_s_range: tuple[float, float] = (0.8, 2.0)
+    viewpoint_copies: int = 0
+    viewpoint_shift_m_range: tuple[float, float] = (0.2, 1.0)
+    viewpoint_yaw_deg_range: tuple[float, float] = (0.0, 5.0)
     jpeg_quality: int = 95
     workers: int = 1
 
@@ -243,6 +252,27 @@ class SimConfig:
         )
         set_(
             self,
+            "viewpoint_copies",
+            _check_number(
+                "viewpoint_copies", self.viewpoint_copies, 0, 10, "copies per train sequence", True
+            ),
+        )
+        set_(
+            self,
+            "viewpoint_shift_m_range",
+            _check_range(
+                "viewpoint_shift_m_range", self.viewpoint_shift_m_range, 0.0, 3.0, "metres, |shift|"
+            ),
+        )
+        set_(
+            self,
+            "viewpoint_yaw_deg_range",
+            _check_range(
+                "viewpoint_yaw_deg_range", self.viewpoint_yaw_deg_range, 0.0, 20.0, "degrees, |yaw|"
+            ),
+        )
+        set_(
+            self,
             "jpeg_quality",
             _check_number("jpeg_quality", self.jpeg_quality, 1, 100, "JPEG quality", True),
         )
@@ -278,10 +308,20 @@ class SimConfig:
         return drive + 400.0
 
     def to_dict(self) -> dict:
+        """The fields as plain values (tuples as lists).
+
+        The ``viewpoint_*`` fields are left out while all three are at their defaults (off):
+        they came later and change nothing then, so a data set's identity (its
+        ``dataset.yaml`` and the cache folder's hash) stays what it was before them.
+        ``from_dict`` restores the defaults, so the round trip is exact.
+        """
         out = asdict(self)
         for f in fields(self):
             if isinstance(out[f.name], tuple):
                 out[f.name] = [float(v) for v in out[f.name]]
+        if all(getattr(self, name) == _DEFAULTS[name] for name in VIEWPOINT_FIELDS):
+            for name in VIEWPOINT_FIELDS:
+                del out[name]
         return out
 
     @classmethod
@@ -293,3 +333,8 @@ class SimConfig:
             raise ConfigError(f"unknown SimConfig option(s) {', '.join(unknown)}; valid: {valid}")
         values = {k: (tuple(v) if isinstance(v, list) else v) for k, v in data.items()}
         return cls(**values)
+
+
+#: The viewpoint-augmentation fields (see ``SimConfig.to_dict``).
+VIEWPOINT_FIELDS = ("viewpoint_copies", "viewpoint_shift_m_range", "viewpoint_yaw_deg_range")
+_DEFAULTS = {f.name: f.default for f in fields(SimConfig)}

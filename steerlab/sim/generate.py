@@ -4,6 +4,7 @@ Layout::
 
     out_dir/dataset.yaml                  generator, version, config, conventions
     out_dir/{train,val,test}/seq_XXXX/    one sequence each (write_sequence)
+    out_dir/train/seq_XXXX_vK/            viewpoint copy K of a train sequence (if any)
 
 Each sequence has its own road, rig and look, drawn from ``sequence_seed(config.seed, split,
 index)``; splitting is by sequence. The same config gives byte-identical files (frames.csv,
@@ -26,6 +27,13 @@ width and obstacles.
 
 The test split is rendered through the held-out camera when the config has one
 (``SimConfig.test_hfov_deg_range`` / ``test_principal_shift_frac``).
+
+With ``SimConfig.viewpoint_copies`` = K > 0 each train sequence also gets K copies
+``seq_XXXX_v1`` .. ``seq_XXXX_vK``, rendered in the same task from shifted and yawed poses along
+the same driven trajectory (``steerlab.sim.viewpoint``: the pose-dependent columns and the
+label are the shifted pose's, ``applied_steering_deg`` stays the driven value; two more columns
+``viewpoint_shift_m`` and ``viewpoint_yaw_deg``; ``viewpoint_copy: K`` in the ``sim:`` block).
+The original sequences are byte-identical whether copies are on or off.
 """
 
 from __future__ import annotations
@@ -48,6 +56,7 @@ from steerlab.errors import DataError
 from steerlab.sim.config import DEFAULT_CROP, SIM_VERSION, SimConfig
 from steerlab.sim.expert import ExpertDriver
 from steerlab.sim.render import Pose
+from steerlab.sim.viewpoint import draw_viewpoint, viewpoint_frames
 from steerlab.sim.world import SimWorld, sequence_seed
 
 DATASET_FILE = "dataset.yaml"
@@ -136,13 +145,17 @@ def write_simulated_sequence(
     seq_dir: Path,
     on_frame: Callable[[], None] | None = None,
     test_rig: bool = False,
+    viewpoint_copies: int = 0,
 ) -> Path:
-    """Simulate, render and write one sequence to ``seq_dir``."""
+    """Simulate, render and write one sequence to ``seq_dir``; return ``seq_dir``.
+
+    ``viewpoint_copies``: also write that many viewpoint copies of it next to it, as
+    ``<seq_dir>_v1`` ... (``steerlab.sim.viewpoint``; the module docstring)."""
     world, cols, poses = simulate_sequence(config, seed, test_rig)
     renderer = world.renderer
 
-    def images():
-        for pose in poses:
+    def images(frame_poses: list[Pose]):
+        for pose in frame_poses:
             yield renderer.render(pose)
             if on_frame is not None:
                 on_frame()
@@ -161,14 +174,28 @@ def write_simulated_sequence(
             "held_out_camera": bool(test_rig and config.has_test_rig),
         },
     }
-    return write_sequence(
+    write_sequence(
         seq_dir,
-        images(),
+        images(poses),
         cols,
         rig.intrinsics,
         jpeg_quality=config.jpeg_quality,
         calibration_extra=extra,
     )
+    for k in range(1, viewpoint_copies + 1):
+        shifts, yaws = draw_viewpoint(
+            seed, k, len(poses), config.viewpoint_shift_m_range, config.viewpoint_yaw_deg_range
+        )
+        copy_cols, copy_poses = viewpoint_frames(world, cols, poses, shifts, yaws)
+        write_sequence(
+            seq_dir.parent / f"{seq_dir.name}_v{k}",
+            images(copy_poses),
+            copy_cols,
+            rig.intrinsics,
+            jpeg_quality=config.jpeg_quality,
+            calibration_extra={**extra, "sim": {**extra["sim"], "viewpoint_copy": k}},
+        )
+    return Path(seq_dir)
 
 
 def recommended_crop(config: SimConfig) -> dict[str, int]:
@@ -183,12 +210,18 @@ def recommended_crop(config: SimConfig) -> dict[str, int]:
 
 
 def _dataset_info(config: SimConfig) -> dict:
-    return {
+    copies = config.viewpoint_copies
+    info = {
         "generator": "steerlab.sim",
         "version": SIM_VERSION,
         # ``workers`` is left out: it changes how fast, not what, so the file stays identical.
         "config": {k: v for k, v in config.to_dict().items() if k != "workers"},
-        "splits": {"train": config.n_train, "val": config.n_val, "test": config.n_test},
+        # train: sequence folders, viewpoint copies included
+        "splits": {
+            "train": config.n_train * (1 + copies),
+            "val": config.n_val,
+            "test": config.n_test,
+        },
         "frames_per_sequence": config.frames_per_sequence,
         "fps": config.fps,
         "image_size": {"width": config.width, "height": config.height},
@@ -200,6 +233,18 @@ def _dataset_info(config: SimConfig) -> dict:
             "applied_steering_deg = steering_deg + perturbation_deg"
         ),
     }
+    if copies:
+        info["label"] += (
+            f"; train/seq_XXXX_v1..v{copies} are viewpoint copies of train/seq_XXXX, seen from "
+            "poses shifted sideways by viewpoint_shift_m and yawed by viewpoint_yaw_deg "
+            "(+ = right), labelled steering_deg + pure_pursuit(shifted pose) - "
+            "pure_pursuit(driven pose); their applied_steering_deg is the driven one"
+        )
+        info["viewpoint_copies"] = {
+            "copies_per_train_sequence": copies,
+            "driven_train_sequences": config.n_train,
+        }
+    return info
 
 
 def _tasks(config: SimConfig) -> list[tuple[str, int, int]]:
@@ -222,7 +267,7 @@ def _init_worker(progress_queue) -> None:
 
 
 def _work(args) -> str:
-    config, seq_dir, seed, test_rig = args
+    config, seq_dir, seed, test_rig, copies = args
     count = [0]
 
     def tick():
@@ -231,7 +276,7 @@ def _work(args) -> str:
             _PROGRESS_QUEUE.put(count[0])
             count[0] = 0
 
-    write_simulated_sequence(config, seed, Path(seq_dir), tick, test_rig)
+    write_simulated_sequence(config, seed, Path(seq_dir), tick, test_rig, copies)
     if count[0]:
         _PROGRESS_QUEUE.put(count[0])
     return str(seq_dir)
@@ -257,19 +302,25 @@ def generate_dataset(
     if tmp.exists():
         shutil.rmtree(tmp)
     tasks = [
-        (config, tmp / split / f"seq_{i:04d}", seed, split == "test")
+        (
+            config,
+            tmp / split / f"seq_{i:04d}",
+            seed,
+            split == "test",
+            config.viewpoint_copies if split == "train" else 0,
+        )
         for split, i, seed in _tasks(config)
     ]
-    total = len(tasks) * config.frames_per_sequence
+    total = sum(1 + t[4] for t in tasks) * config.frames_per_sequence
     try:
         tmp.mkdir(parents=True)
         for split in SPLIT_NAMES:
             (tmp / split).mkdir()
         with tqdm(total=total, unit="frame", desc="simulating", disable=not progress) as bar:
             if config.workers <= 1 or len(tasks) <= 1:
-                for cfg, seq_dir, seed, test_rig in tasks:
+                for cfg, seq_dir, seed, test_rig, copies in tasks:
                     write_simulated_sequence(
-                        cfg, seed, seq_dir, lambda: bar.update(1), test_rig=test_rig
+                        cfg, seed, seq_dir, lambda: bar.update(1), test_rig, copies
                     )
             else:
                 _run_pool(tasks, config.workers, bar)
@@ -298,7 +349,7 @@ def _run_pool(tasks, workers: int, bar) -> None:
     n = min(workers, len(tasks))
     with ctx.Pool(n, initializer=_init_worker, initargs=(progress_queue,)) as pool:
         result = pool.map_async(
-            _work, [(c, str(d), s, held) for c, d, s, held in tasks], chunksize=1
+            _work, [(c, str(d), s, held, k) for c, d, s, held, k in tasks], chunksize=1
         )
         while True:
             try:

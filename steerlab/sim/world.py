@@ -4,6 +4,7 @@
     image = world.observe()                   # uint8 (H, W, 3) RGB from the current pose
     state = world.step(steering_deg)          # hold this steering-wheel angle for 1/fps s
     world.expert_steering()                   # what pure pursuit would steer now (deg)
+    world.expert_steering_at(x, y, heading, speed)   # ... from any other pose
 
 Everything about an episode derives from its seed: the road, the rig, the look, the cruise
 speed and the initial offset (and, in data generation, the expert's noise and perturbations),
@@ -267,6 +268,28 @@ class SimWorld:
         target = self.scene.plan(self._s + lookahead_m(self.vehicle.speed_mps))
         return pure_pursuit_wheel_deg(self.road, self.model, self.vehicle, self._s, target)
 
+    def expert_steering_at(
+        self,
+        x_m: float,
+        y_m: float,
+        heading_rad: float,
+        speed_mps: float,
+        s_hint: float | None = None,
+    ) -> float:
+        """``expert_steering`` for a car at another pose (rear axle ``x_m, y_m``, heading) and
+        speed: pure pursuit towards the planned path at ``s + lookahead``, ``s`` the pose's
+        road projection (``s_hint``: a nearby arc length, for a local search)."""
+        s, _ = self.road.project(x_m, y_m, s_hint=s_hint)
+        car = VehicleState(x_m, y_m, heading_rad, speed_mps)
+        target = self.scene.plan(s + lookahead_m(speed_mps))
+        return pure_pursuit_wheel_deg(self.road, self.model, car, s, target)
+
+    def pose_state(self, pose: Pose, s_hint: float | None = None) -> WorldState:
+        """The state the car would have at ``pose`` (where it is on the road, collision);
+        speed, wheel, acceleration and time are the current ones. Changes nothing."""
+        car = replace(self.vehicle, x_m=pose.x_m, y_m=pose.y_m, heading_rad=pose.heading_rad)
+        return self._state_of(car, self._s if s_hint is None else s_hint)
+
     def step(self, steering_deg: float) -> WorldState:
         """Command the steering-wheel angle (deg, + = right) for the next ``1 / fps`` seconds."""
         if not math.isfinite(steering_deg):
@@ -292,9 +315,12 @@ class SimWorld:
 
     # ------------------------------------------------------------------ helpers
     def _make_state(self) -> WorldState:
-        v = self.vehicle
-        s, d = self.road.project(v.x_m, v.y_m, s_hint=self._s)
-        self._s = s
+        state = self._state_of(self.vehicle, self._s)
+        self._s = state.s_m
+        return state
+
+    def _state_of(self, v: VehicleState, s_hint: float) -> WorldState:
+        s, d = self.road.project(v.x_m, v.y_m, s_hint=s_hint)
         _, _, th = self.road.pose_at(s)
         herr = math.degrees(math.remainder(v.heading_rad - th, 2 * math.pi))
         sec = self.scene.section

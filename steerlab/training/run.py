@@ -15,7 +15,8 @@ from pathlib import Path
 import lightning as L
 from omegaconf import DictConfig
 
-from steerlab.runs.contract import config_run_name, logged_params
+from steerlab.runs.checkpoints import load_steering_checkpoint
+from steerlab.runs.contract import WALL_TIME_METRIC, config_run_name, logged_params
 from steerlab.runs.resume import run_fingerprint, start_run_state, write_run_state
 from steerlab.runs.tracking import SteerlabMLFlowLogger
 from steerlab.training.artifacts import drive_after_training, write_artifacts
@@ -39,8 +40,12 @@ log = logging.getLogger("steerlab.train")
 warnings.filterwarnings("ignore", message=r".*isinstance\(treespec, LeafSpec\).*")
 
 
-def train(cfg: DictConfig) -> dict[str, float]:
-    """Train, validate and test one configuration; returns its metrics (``val/...``, ``test/``)."""
+def train(cfg: DictConfig, init_weights: str | Path | None = None) -> dict[str, float]:
+    """Train, validate and test one configuration; returns its metrics (``val/...``, ``test/``).
+
+    ``init_weights``: a steerlab checkpoint whose weights the network starts from (fine-tuning,
+    as DAgger's ``dagger.init=finetune`` does) instead of its initialisation; the optimiser and
+    the schedule start afresh."""
     t0 = time.perf_counter()
     validate_config(cfg)
     apply_compute(cfg)
@@ -53,6 +58,8 @@ def train(cfg: DictConfig) -> dict[str, float]:
     source = build_source(cfg)
     dm = build_datamodule(cfg, source)
     module = build_module(cfg)
+    if init_weights is not None:
+        load_weights(module, init_weights)
     name = config_run_name(cfg, source.name)
     # the data first: a data set with problems stops the run before any MLflow run exists
     with data_scope():
@@ -61,6 +68,7 @@ def train(cfg: DictConfig) -> dict[str, float]:
     # the raw frame size the crop was given for, known once the data is read
     module.hparams.preprocess["raw_size"] = preprocess_raw_size(dm, module)
     t_data = time.perf_counter() - t0
+    frames = float(dm.split_steering("train").size)  # labelled training frames
 
     loggers = build_loggers(cfg, name, point)
     trainer = build_trainer(cfg, loggers)
@@ -77,7 +85,9 @@ def train(cfg: DictConfig) -> dict[str, float]:
         )
     if mlflow is not None:
         mlflow.set_tags(training_run_tags(cfg, source.name, source.root))
-        mlflow.log_metrics({"data/dropped_frames": float(dm.cache.dropped_frames)})
+        mlflow.log_metrics(
+            {"data/dropped_frames": float(dm.cache.dropped_frames), "data/train_frames": frames}
+        )
     try:
         trainer.fit(
             module,
@@ -87,6 +97,7 @@ def train(cfg: DictConfig) -> dict[str, float]:
         )
         t_fit = time.perf_counter() - t0 - t_data
         metrics = {k: float(v) for k, v in trainer.callback_metrics.items()}
+        metrics["data/train_frames"] = frames
         best = best_checkpoint(trainer)
         if cfg.get("test", True):
             metrics.update(evaluate_best(trainer, module, dm, best.path if best else None))
@@ -98,10 +109,20 @@ def train(cfg: DictConfig) -> dict[str, float]:
         if trainer.is_global_zero:
             write_run_state(out_dir, status="failed")
         raise
+    total = time.perf_counter() - t0
+    metrics[WALL_TIME_METRIC] = total
     if trainer.is_global_zero:
+        if mlflow is not None:  # the whole run: data, fit, test, artifacts and the drive
+            mlflow.log_metrics({WALL_TIME_METRIC: total})
         write_run_state(out_dir, status="finished")
-    log.info("data %.1fs, fit %.1fs, total %.1fs", t_data, t_fit, time.perf_counter() - t0)
+    log.info("data %.1fs, fit %.1fs, total %.1fs", t_data, t_fit, total)
     return metrics
+
+
+def load_weights(module, path: str | Path) -> None:
+    """The network weights of the checkpoint ``path`` into ``module`` (same architecture)."""
+    net, _ = load_steering_checkpoint(path)
+    module.net.load_state_dict(net.state_dict())
 
 
 def evaluate_best(trainer: L.Trainer, module, dm, ckpt: str | None) -> dict[str, float]:

@@ -3,7 +3,8 @@
 ``fill_store`` writes no checkpoints and trains nothing: each run gets the tags, a few params,
 the test/val/baseline (and closed-loop ``drive/...``, see ``drive_metrics``) metrics
 ``metrics_fn`` returns (steerlab names, '@' mapped to '_at_' as ``steerlab.runs.tracking``
-does), and a small ``predictions/predictions_test.csv`` artifact.
+does), and a small ``predictions/predictions_test.csv`` artifact. ``fill_dagger`` adds what
+``python -m steerlab.dagger`` logs: a parent run and one training run per iteration.
 """
 
 from __future__ import annotations
@@ -23,11 +24,27 @@ from mlflow import MlflowClient
 from mlflow.entities import Metric, Param, RunTag
 
 from steerlab.reporting.grid import expected_grid
-from steerlab.runs.contract import MODEL_POLICY, drive_metric_name, mlflow_metric_name, run_name
+from steerlab.runs.contract import (
+    MODEL_POLICY,
+    TAG_COMMAND,
+    TAG_DAGGER_ITERATION,
+    TAG_OUTPUT_DIR,
+    TAG_PARENT_RUN_ID,
+    dagger_run_names,
+    drive_metric_name,
+    mlflow_metric_name,
+    run_name,
+)
 
 #: the fixed group of each paper experiment (what its ``override /group:`` sets); a grid that
-#: sweeps both (closed_loop) fixes none
-FIXED = {"loss": {"fusion": "none"}, "fusion": {"loss": "steeringloss2"}, "fusion+loss": {}}
+#: sweeps both (closed_loop) fixes none; the drive ablation (variant) fixes both to the defaults
+FIXED = {
+    "loss": {"fusion": "none"},
+    "fusion": {"loss": "steeringloss2"},
+    "fusion+loss": {},
+    "variant": {"loss": "steeringloss2", "fusion": "none"},
+}
+MINUTE_MS = 60_000
 
 
 _TEMPLATE: list[Path] = []
@@ -117,6 +134,7 @@ def fill_store(
     artifact_root: Path | None = None,
     predictions: bool = True,
     start_ms: int = 1_700_000_000_000,
+    minutes: Callable[[dict], float] | None = None,
 ) -> dict[str, str]:
     """Create one run per (dataset, row, seed) of ``grid`` (``{"loss": [...], "seed": [...]}``,
     ``{"fusion": [...], "seed": [...]}``, or both groups: ``{"fusion": [...], "loss": [...],
@@ -129,7 +147,11 @@ def fill_store(
     (``test/acc@5``, ``baseline_zero/test/sd``, ``drive/overall/autonomy``, ...; a value of
     None is not logged). Run names in ``leave_out`` are not created, those in ``failed`` end
     FAILED, those in ``running`` stay RUNNING. Returns ``{run name: run id}``. Runs start 1 s
-    apart in grid order.
+    apart in grid order and end 0.5 s later, or ``minutes(run)`` minutes later.
+
+    A grid of ``variant`` rows (the drive ablation) gives every run a ``variant`` tag; its runs
+    all have the same name, so ``leave_out`` and the like then take ``<name>@<variant>`` and
+    the result's keys are those.
     """
     client = MlflowClient(tracking_uri)
     exp = client.get_experiment_by_name(experiment)
@@ -154,7 +176,8 @@ def fill_store(
                 "index": {key: j for key, (j, _) in zip(row_keys, row, strict=True)},
             }
             name = run_name(dataset, spec["loss"], spec["fusion"], seed)
-            if name in leave_out:
+            key = f"{name}@{spec['variant']}" if "variant" in spec else name
+            if key in leave_out:
                 continue
             tags = {
                 "dataset": dataset,
@@ -165,37 +188,121 @@ def fill_store(
                 "budget": budget,
                 "experiment": experiment_tag or experiment,
                 "output_dir": f"/outputs/multiruns/x/{k}",
+                **({"variant": spec["variant"]} if "variant" in spec else {}),
             }
             start = start_ms + 1000 * k
-            run = client.create_run(exp_id, start_time=start, tags=tags, run_name=name)
-            run_id = run.info.run_id
-            params = {
-                "dataset/name": dataset,
-                "loss/name": spec["loss"],
-                "fusion/at": spec["fusion"],
-                "seed": str(seed),
-            }
-            metrics = {"data/dropped_frames": 0.0, **metrics_fn(spec)}
-            client.log_batch(
-                run_id,
-                metrics=[
-                    Metric(mlflow_metric_name(m), float(v), start_ms + 1000 * k, 0)
-                    for m, v in metrics.items()
-                    if v is not None
-                ],
-                params=[Param(p, v) for p, v in params.items()],
-                tags=[RunTag("best_checkpoint", f"/outputs/multiruns/x/{k}/best.ckpt")],
-            )
+            run_id = _log_run(client, exp_id, name, tags, metrics_fn(spec), start)
             if predictions:
-                folder = Path(tmp) / name
+                folder = Path(tmp) / key
                 folder.mkdir()
                 csv_path = write_predictions(
                     folder / "predictions_test.csv", split_frames(dataset), 0.8 + 0.05 * i, 0.5
                 )
                 client.log_artifact(run_id, str(csv_path), "predictions")
-            ids[name] = run_id
-            if name in running:
+            ids[key] = run_id
+            if key in running:
                 continue
-            status = "FAILED" if name in failed else "FINISHED"
-            client.set_terminated(run_id, status, end_time=start_ms + 1000 * k + 500)
+            status = "FAILED" if key in failed else "FINISHED"
+            end = start + (500 if minutes is None else round(minutes(spec) * MINUTE_MS))
+            client.set_terminated(run_id, status, end_time=end)
+    return ids
+
+
+def _log_run(
+    client: MlflowClient, exp_id: str, name: str, tags: dict, metrics: dict, start: int
+) -> str:
+    """A new RUNNING run with ``tags``, the params of its grid tags and ``metrics`` (steerlab
+    names; None not logged); returns its id."""
+    run = client.create_run(exp_id, start_time=start, tags=tags, run_name=name)
+    params = {
+        "dataset/name": tags["dataset"],
+        "loss/name": tags["loss"],
+        "fusion/at": tags["fusion"],
+        "seed": tags["seed"],
+    }
+    metrics = {"data/dropped_frames": 0.0, **metrics}
+    client.log_batch(
+        run.info.run_id,
+        metrics=[
+            Metric(mlflow_metric_name(m), float(v), start, 0)
+            for m, v in metrics.items()
+            if v is not None
+        ],
+        params=[Param(p, v) for p, v in params.items()],
+        tags=[RunTag("best_checkpoint", f"{tags['output_dir']}/best.ckpt")],
+    )
+    return run.info.run_id
+
+
+def fill_dagger(
+    tracking_uri: str,
+    experiment: str,
+    seeds: Sequence[int],
+    metrics_fn: Callable[[dict], dict[str, float]],
+    *,
+    variant: str,
+    iterations: int,
+    train_minutes: Callable[[int, int], float],
+    collect_minutes: float,
+    leave_out: Collection[tuple[int, int]] = (),
+    budget: str = "-",
+    start_ms: int = 1_750_000_000_000,
+) -> dict[tuple[int, int | None], str]:
+    """What ``python -m steerlab.dagger experiment=<experiment> variant=<variant> seed=S`` logs
+    for each seed S (on ``sim``, SteeringLoss2, no fusion), in the MLflow experiment
+    ``experiment`` (which must exist): a parent run ``dagger-<run name>`` (tag
+    ``command=dagger``) and for iterations 0..``iterations`` a training run
+    ``<run name>-dagger<i>`` tagged as a training run of ``variant`` plus ``dagger_iteration=i``
+    and ``mlflow.parentRunId``.
+
+    Times, in minutes from the parent's start (which is 1 hour after the previous seed's):
+    iteration 0 trains for ``train_minutes(seed, 0)``; each later iteration first collects for
+    ``collect_minutes`` (no run), then its run trains for ``train_minutes(seed, i)``; the
+    parent ends with the last iteration. ``metrics_fn`` gets ``{"dataset", "loss", "fusion",
+    "seed", "variant", "dagger_iteration"}``. ``(seed, i)`` in ``leave_out``: that iteration's
+    run is not created (the parent still is). Returns ``{(seed, i): run id}`` and
+    ``{(seed, None): parent run id}``.
+    """
+    client = MlflowClient(tracking_uri)
+    exp_id = client.get_experiment_by_name(experiment).experiment_id
+    ids: dict[tuple[int, int | None], str] = {}
+    for n, seed in enumerate(seeds):
+        base = run_name("sim", "steeringloss2", "none", seed)
+        t0 = start_ms + 60 * MINUTE_MS * n
+        folder = f"/outputs/dagger/{seed}"
+        parent = client.create_run(
+            exp_id,
+            start_time=t0,
+            tags={TAG_COMMAND: "dagger", TAG_OUTPUT_DIR: folder},
+            run_name=dagger_run_names(base),
+        ).info.run_id
+        ids[(seed, None)] = parent
+        t = t0
+        for i in range(iterations + 1):
+            if i > 0:
+                t += round(collect_minutes * MINUTE_MS)
+            end = t + round(train_minutes(seed, i) * MINUTE_MS)
+            if (seed, i) not in leave_out:
+                tags = {
+                    "dataset": "sim",
+                    "dataset_root": "/data/sim",
+                    "loss": "steeringloss2",
+                    "fusion": "none",
+                    "seed": str(seed),
+                    "variant": variant,
+                    "budget": budget,
+                    "experiment": experiment,
+                    "output_dir": f"{folder}/iteration_{i}",
+                    TAG_DAGGER_ITERATION: str(i),
+                    TAG_PARENT_RUN_ID: parent,
+                }
+                spec = {k: tags[k] for k in ("dataset", "loss", "fusion", "variant")}
+                spec.update(seed=int(seed), dagger_iteration=i)
+                run_id = _log_run(
+                    client, exp_id, dagger_run_names(base, i), tags, metrics_fn(spec), t
+                )
+                client.set_terminated(run_id, "FINISHED", end_time=end)
+                ids[(seed, i)] = run_id
+            t = end
+        client.set_terminated(parent, "FINISHED", end_time=t)
     return ids

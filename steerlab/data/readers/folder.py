@@ -163,7 +163,9 @@ def read_sequence(
     )
 
 
-def _sequence_dirs(folder: Path, problems: list[Problem], prefix: str) -> list[Path]:
+def sequence_dirs(folder: Path, problems: list[Problem], prefix: str) -> list[Path]:
+    """The sequence folders (those with a frames file) in ``folder``; a folder without one is a
+    problem named ``prefix + its name``."""
     out = []
     for d in subdirs(folder):
         if (d / FRAMES_FILE).is_file():
@@ -195,13 +197,13 @@ def read_folder_dataset(
             if split not in split_dirs:
                 problems.append(Problem(str(root / split), f"missing split folder {split}/"))
                 continue
-            for d in _sequence_dirs(split_dirs[split], problems, f"{split}/"):
+            for d in sequence_dirs(split_dirs[split], problems, f"{split}/"):
                 scan.files += [d / FRAMES_FILE, d / CALIBRATION_FILE]
                 seq = read_sequence(d, split, f"{split}/{d.name}", crop, problems)
                 if seq is not None:
                     out[split].append(seq)
     else:
-        dirs = {d.name: d for d in _sequence_dirs(root, problems, "")}
+        dirs = {d.name: d for d in sequence_dirs(root, problems, "")}
         if not dirs:
             problems.append(
                 Problem(

@@ -1,0 +1,367 @@
+"""DAgger over steerlab's training: iteration 0 trains on the simulator's expert data; each
+later iteration drives the current model (``collect``), adds what it recorded to the training
+data and trains again (``steerlab.dagger`` is the command).
+
+MLflow: one parent run (``dagger-<run name>``, experiment ``${task_name}`` = ``dagger``) holds
+the learning curve (``dagger/autonomy``, ``dagger/interventions_per_km``,
+``dagger/train_frames``, ``dagger/collected_frames``; step = iteration) and
+``learning_curve.png``; each iteration is a training run (``<run name>-dagger<i>``) under it
+(MLflow's ``mlflow.parentRunId`` tag), with its data size, its open-loop metrics and its
+closed-loop report (``closed_loop.enabled``: the held-out evaluation roads, as in training).
+
+Resumption (``state``): an interrupted run rerun with ``resume=true`` keeps its complete
+iterations and restarts the interrupted one from its beginning; its parent run is continued.
+"""
+
+from __future__ import annotations
+
+import copy
+import json
+import logging
+import os
+import sys
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+from omegaconf import DictConfig, OmegaConf, open_dict
+
+from steerlab.errors import ConfigError, check_choice, config_scope
+from steerlab.evaluation.closed_loop import InterventionRule
+from steerlab.evaluation.plots import plot_learning_curve
+from steerlab.imitation.collect import DriveSpec, beta_at, collect_drives
+from steerlab.imitation.state import DaggerState, Iteration, find_resumable, new_state
+from steerlab.runs.checkpoints import load_steering_checkpoint
+from steerlab.runs.contract import (
+    BEST_CHECKPOINT,
+    DAGGER_CURVE,
+    DAGGER_PREFIX,
+    DAGGER_WALL_TIME_METRIC,
+    NO_VALUE,
+    TAG_BEST_CHECKPOINT,
+    TAG_DAGGER_ITERATION,
+    TAG_OUTPUT_DIR,
+    TAG_PARENT_RUN_ID,
+    WALL_TIME_METRIC,
+    config_run_name,
+    dagger_metric_name,
+    dagger_run_names,
+    drive_metric_name,
+    logged_params,
+)
+from steerlab.runs.resume import read_run_state, run_fingerprint
+from steerlab.runs.sweeps import hydra_choice
+from steerlab.runs.tracking import TrackedRun, start_run
+from steerlab.sim.config import SimConfig
+from steerlab.sim.scenario import SCENARIOS
+from steerlab.training.run import train
+
+log = logging.getLogger("steerlab.dagger")
+INITS = ("scratch", "finetune")
+
+
+@dataclass(frozen=True)
+class DaggerOptions:
+    """The ``dagger:`` config node, checked (module docstring of ``steerlab.dagger``)."""
+
+    iterations: int = 3
+    beta_decay: float = 0.5
+    init: str = "scratch"
+    scenarios: tuple[str, ...] = ("rural", "highway")
+    roads: int = 8
+    distance_m: float = 500.0
+    seed: int = 0
+    min_frames: int = 16
+    epochs: int | None = None  # training epochs of iterations >= 1 (None: trainer.max_epochs)
+    start: str | None = None  # a finished, driven training run folder to take as iteration 0
+
+    def __post_init__(self) -> None:
+        with config_scope("dagger"):
+            if not 0 <= self.iterations <= 20:
+                raise ConfigError(f"dagger.iterations={self.iterations} must be in 0..20")
+            if not 0.0 <= self.beta_decay <= 1.0:
+                raise ConfigError(f"dagger.beta_decay={self.beta_decay} must be in [0, 1]")
+            check_choice("dagger.init", self.init, INITS)
+            if not self.scenarios:
+                raise ConfigError("dagger.scenarios is empty; valid: " + ", ".join(SCENARIOS))
+            for sc in self.scenarios:
+                check_choice("dagger.scenarios", sc, tuple(SCENARIOS))
+            if self.roads < 1:
+                raise ConfigError(f"dagger.roads={self.roads} must be >= 1")
+            if not self.distance_m > 0:
+                raise ConfigError(f"dagger.distance_m={self.distance_m} must be > 0 (metres)")
+            if self.min_frames < 1:
+                raise ConfigError(f"dagger.min_frames={self.min_frames} must be >= 1 (frames)")
+            if self.epochs is not None and self.epochs < 1:
+                raise ConfigError(f"dagger.epochs={self.epochs} must be >= 1 or null")
+
+    @classmethod
+    def from_config(cls, node) -> DaggerOptions:
+        d = OmegaConf.to_container(node, resolve=True) if OmegaConf.is_config(node) else node
+        d = dict(d or {})
+        d["scenarios"] = tuple(d.get("scenarios") or ())
+        return cls(**d)
+
+
+def dagger_fingerprint(cfg: DictConfig) -> dict:
+    """What a resumed DAgger run must share with the run it continues (not ``output``)."""
+    fp = run_fingerprint(cfg)
+    fp.pop("output", None)
+    return fp
+
+
+def run_dagger(cfg: DictConfig, on_iteration: Callable[[int], None] | None = None) -> dict:
+    """Run (or, ``resume``, continue) DAgger as ``cfg`` says; the result::
+
+    {"iterations": [{"iteration", "train_frames", "autonomy", "interventions_per_km",
+                     "mlflow_run_id"}, ...],
+     "final": <the closed-loop report of the last iteration's model>,
+     "mlflow_parent_run_id": str, "folder": str}
+
+    ``on_iteration(i)`` is called before iteration ``i`` starts (a test stops a run there)."""
+    opts = DaggerOptions.from_config(cfg.dagger)
+    if hydra_choice("experiment") == NO_VALUE:  # else the experiment's MLflow experiment
+        cfg.task_name = DAGGER_PREFIX
+    if cfg.dataset.name != "sim":
+        raise ConfigError(
+            f"dataset={cfg.dataset.name}: DAgger needs the simulator's expert (dataset=sim)"
+        )
+    if cfg.get("logger") is None or "mlflow" not in cfg.logger:
+        raise ConfigError("logger: DAgger logs its iterations to MLflow (logger=mlflow)")
+    fingerprint = dagger_fingerprint(cfg)
+    state = find_resumable(cfg.get("resume"), Path(cfg.paths.outputs_dir) / "dagger", fingerprint)
+    resumed = state is not None
+    if state is None:
+        state = new_state(Path(cfg.paths.output_dir), fingerprint)
+    for gone in state.clear_partial():
+        log.info("resume: removed the interrupted iteration's %s", gone)
+    uri = str(cfg.paths.mlflow_uri)
+    base = config_run_name(cfg, "sim")
+    parent = _parent_run(cfg, state, uri, base, resumed)
+    sim = SimConfig.from_dict(OmegaConf.to_container(cfg.dataset.sim, resolve=True))
+    cl = cfg.closed_loop
+    spec = DriveSpec(
+        sim=sim,
+        scenarios=opts.scenarios,
+        roads=opts.roads,
+        distance_m=opts.distance_m,
+        rule=InterventionRule(float(cl.max_path_error_m), float(cl.takeover_s)),
+        seed=opts.seed,
+        min_frames=opts.min_frames,
+    )
+    try:
+        for i in range(opts.iterations + 1):
+            if i in state.done:
+                log.info("DAgger iteration %d: complete before, kept", i)
+                continue
+            if on_iteration is not None:
+                on_iteration(i)
+            if i == 0 and opts.start is not None:
+                it = adopt_run(Path(opts.start), uri)
+            else:
+                it = _iteration(cfg, opts, spec, state, i, parent.run_id, base)
+                TrackedRun.existing(uri, it.mlflow_run_id).log_metrics(
+                    {DAGGER_WALL_TIME_METRIC: sum(x.seconds for x in state.iterations) + it.seconds}
+                )
+            state.iterations.append(it)
+            state.save()
+            parent.log_metrics(
+                {dagger_metric_name(k): float(getattr(it, k)) for k in DAGGER_CURVE}, step=i
+            )
+            log.info(
+                "DAgger iteration %d: %d training frames, autonomy %.1f%%, %.2f interventions/km",
+                i,
+                it.train_frames,
+                100 * it.autonomy,
+                it.interventions_per_km,
+            )
+        curve = plot_learning_curve(
+            [it.iteration for it in state.iterations],
+            [it.autonomy for it in state.iterations],
+            [it.interventions_per_km for it in state.iterations],
+            state.folder / "learning_curve.png",
+        )
+        parent.log_artifact(curve)
+        parent.log_artifact(state.folder / "dagger_state.json")
+    except BaseException:
+        parent.end("KILLED" if _interrupted() else "FAILED")
+        raise
+    state.status = "finished"
+    state.save()
+    parent.end("FINISHED")
+    last = state.iterations[-1]
+    final = json.loads((Path(last.run_dir) / "drive" / "report.json").read_text())
+    return {
+        "iterations": [
+            {
+                "iteration": it.iteration,
+                "train_frames": it.train_frames,
+                "autonomy": it.autonomy,
+                "interventions_per_km": it.interventions_per_km,
+                "mlflow_run_id": it.mlflow_run_id,
+            }
+            for it in sorted(state.iterations, key=lambda it: it.iteration)
+        ],
+        "final": final,
+        "mlflow_parent_run_id": parent.run_id,
+        "folder": str(state.folder),
+    }
+
+
+def _interrupted() -> bool:
+    """The exception being handled is a Ctrl-C or a kill (not a failure)."""
+    return isinstance(sys.exc_info()[1], KeyboardInterrupt | SystemExit)
+
+
+def _parent_run(
+    cfg: DictConfig, state: DaggerState, uri: str, base: str, resumed: bool
+) -> TrackedRun:
+    if state.parent_run_id is not None:
+        run = TrackedRun.existing(uri, state.parent_run_id)
+        run.client.update_run(run.run_id, status="RUNNING")
+        run.set_tags({"resumed": "true"})
+        return run
+    params = logged_params(cfg)
+    run = start_run(
+        uri,
+        str(cfg.task_name),
+        dagger_run_names(base),
+        tags={"command": "dagger", TAG_OUTPUT_DIR: str(state.folder), **dict(cfg.tags or {})},
+        artifact_location=cfg.paths.mlflow_artifacts,
+    )
+    run.log_params(_flat(params))
+    state.parent_run_id = run.run_id
+    state.save()
+    return run
+
+
+def _flat(d: dict, prefix: str = "") -> dict:
+    out = {}
+    for k, v in d.items():
+        if isinstance(v, dict):
+            out.update(_flat(v, f"{prefix}{k}."))
+        else:
+            out[f"{prefix}{k}"] = v
+    return out
+
+
+def _iteration(
+    cfg: DictConfig,
+    opts: DaggerOptions,
+    spec: DriveSpec,
+    state: DaggerState,
+    i: int,
+    parent_id: str,
+    base: str,
+) -> Iteration:
+    t0 = time.perf_counter()
+    collected, beta = 0, 1.0
+    previous = _best_checkpoint(state, i - 1) if i > 0 else None
+    if i > 0:
+        beta = beta_at(i, opts.beta_decay)
+        net, preprocess = load_steering_checkpoint(previous)
+        tmp = state.data_dir(i, tmp=True)
+        log.info("DAgger iteration %d: driving with beta = %.3f", i, beta)
+        stats = collect_drives(net, preprocess, spec, tmp, i, beta)
+        os.replace(tmp, state.data_dir(i))
+        collected = int(stats["frames"])
+        log.info(
+            "DAgger iteration %d: recorded %d frames in %d pieces of %d drives "
+            "(the mixture: %.2f interventions/km)",
+            i,
+            collected,
+            stats["sequences"],
+            stats["drives"],
+            stats["mixture"]["interventions_per_km"],
+        )
+    run_tmp, run_dir = state.run_dir(i, tmp=True), state.run_dir(i)
+    icfg = iteration_config(cfg, state, i, run_tmp, parent_id, base)
+    if i > 0 and opts.epochs is not None:
+        icfg.trainer.max_epochs = opts.epochs
+    init = previous if (opts.init == "finetune" and previous is not None) else None
+    metrics = train(icfg, init_weights=init)
+    run_state = read_run_state(run_tmp) or {}
+    run_id = str(run_state.get("mlflow_run_id"))
+    os.replace(run_tmp, run_dir)
+    run = TrackedRun.existing(str(cfg.paths.mlflow_uri), run_id)
+    run.set_tags(
+        {TAG_OUTPUT_DIR: str(run_dir), TAG_BEST_CHECKPOINT: str(run_dir / BEST_CHECKPOINT)}
+    )
+    train_frames = metrics["data/train_frames"]
+    run.log_metrics({"data/collected_frames": collected})
+    return Iteration(
+        iteration=i,
+        train_frames=int(train_frames),
+        collected_frames=collected,
+        beta=beta,
+        autonomy=float(metrics[drive_metric_name("autonomy")]),
+        interventions_per_km=float(metrics[drive_metric_name("interventions_per_km")]),
+        mlflow_run_id=run_id,
+        run_dir=str(run_dir),
+        data_dir=str(state.data_dir(i)) if i > 0 else None,
+        seconds=time.perf_counter() - t0,
+        metrics={k: float(v) for k, v in metrics.items()},
+    )
+
+
+def adopt_run(folder: Path, uri: str) -> Iteration:
+    """Iteration 0 from a training run that exists already (``dagger.start``): a finished run
+    folder (or a checkpoint in it) that was driven after training (``drive/report.json``); its
+    metrics, its wall time and its MLflow run are read, nothing is copied or moved."""
+    folder = folder.expanduser().resolve()
+    if folder.suffix == ".ckpt":
+        folder = folder.parent.parent
+    run_state = read_run_state(folder) or {}
+    report = folder / "drive" / "report.json"
+    if run_state.get("status") != "finished" or not (folder / BEST_CHECKPOINT).is_file():
+        raise ConfigError(f"dagger.start={folder}: not a finished steerlab training run folder")
+    if not report.is_file():
+        raise ConfigError(
+            f"dagger.start={folder}: the run was not driven after training (no {report}; "
+            "train it with closed_loop.enabled=true)"
+        )
+    run_id = str(run_state.get("mlflow_run_id"))
+    metrics = TrackedRun.existing(uri, run_id).client.get_run(run_id).data.metrics
+    drive = json.loads(report.read_text())["overall"]
+    return Iteration(
+        iteration=0,
+        train_frames=int(metrics.get("data/train_frames", -1)),
+        collected_frames=0,
+        beta=1.0,
+        autonomy=float(drive["autonomy"]),
+        interventions_per_km=float(drive["interventions_per_km"]),
+        mlflow_run_id=run_id,
+        run_dir=str(folder),
+        data_dir=None,
+        seconds=float(metrics.get(WALL_TIME_METRIC, float("nan"))),
+        metrics={k: float(v) for k, v in metrics.items()},
+    )
+
+
+def iteration_config(
+    cfg: DictConfig, state: DaggerState, i: int, run_dir: Path, parent_id: str, base: str
+) -> DictConfig:
+    """The training config of iteration ``i``: ``cfg`` with the aggregated drives of
+    iterations 1..i as ``dataset.extra_train``, its own run folder, name and tags, and the
+    closed loop on. The DAgger-only keys are left out (it is a training config)."""
+    icfg = copy.deepcopy(cfg)
+    with open_dict(icfg):
+        for key in ("dagger", "output"):
+            icfg.pop(key, None)
+        icfg.paths.output_dir = str(run_dir)
+        icfg.dataset.extra_train = [str(state.data_dir(k)) for k in range(1, i + 1)]
+        icfg.closed_loop.enabled = True
+        icfg.resume = False
+        icfg.run_name = dagger_run_names(base, i)
+        icfg.tags = {
+            **dict(cfg.tags or {}),
+            TAG_PARENT_RUN_ID: parent_id,
+            TAG_DAGGER_ITERATION: str(i),
+        }
+    return icfg
+
+
+def _best_checkpoint(state: DaggerState, i: int) -> Path:
+    it = next(it for it in state.iterations if it.iteration == i)
+    return Path(it.run_dir) / BEST_CHECKPOINT
