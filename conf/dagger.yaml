@@ -19,8 +19,8 @@ dagger:
   iterations: 3          # DAgger iterations after iteration 0 (expert data only)
   beta_decay: 0.5        # expert share of the driving in iteration i: beta_decay ** i (0..1)
   init: finetune         # scratch | finetune: each iteration trains from a fresh network or the previous one's weights
-  scenarios: [rural, highway]   # where the model is driven to collect data (steerlab/sim/scenario.py)
-  roads: 8               # fresh roads per scenario and iteration
+  scenarios: [rural, highway, urban, obstacles]   # where the model is driven to collect data (steerlab/sim/scenario.py)
+  roads: 4               # fresh roads per scenario and iteration
   distance_m: 500.0      # metres driven per road
   seed: 0                # DAgger's roads derive from this (never a training or evaluation road)
   min_frames: 16         # pieces of a drive between interventions shorter than this are dropped (frames)

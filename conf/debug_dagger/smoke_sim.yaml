@@ -3,6 +3,7 @@
 # one DAgger iteration on one short road per scenario, about two minutes in all.
 dagger:
   iterations: 1
+  scenarios: [rural, obstacles]
   roads: 1
   distance_m: 120.0
   min_frames: 8

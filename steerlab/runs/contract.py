@@ -62,7 +62,7 @@ TAG_COMMAND = "command"  # the command of a run logged outside Lightning (``driv
 TAG_CHECKPOINT = "checkpoint"  # the checkpoint a ``drive`` run drove
 TAG_TRAIN_RUN_ID = "train_run_id"  # the training run that wrote that checkpoint
 #: the tags a ``drive`` run copies from the training run of its checkpoint
-INHERITED_TAGS = ("loss", "fusion", "seed", "experiment", "budget")
+INHERITED_TAGS = ("loss", "fusion", "seed", "experiment", "budget", "variant")
 #: a value for a tag that has none (a run outside a Hydra group, no best checkpoint)
 NO_VALUE = "-"
 
