@@ -7,7 +7,7 @@ defaults:
   - train
   - _self_
   - optional debug_dagger@_global_: ${debug}_${dataset}   # debug=smoke: debug_dagger/smoke_sim.yaml
-  - override variant: balanced   # the recipe's data: 400 mixed-world sequences + viewpoint copies, balanced clips
+  - override variant: orientations   # the recipe: 400 mixed-world sequences + viewpoint copies, balanced clips, orientation maps
 
 # task_name (the MLflow experiment): dagger, or the chosen experiment's (experiment=NAME)
 output: text           # text | json (exactly one JSON object on stdout; the rest goes to stderr)

@@ -150,6 +150,9 @@ def test_dagger_smoke_prints_its_json_and_every_run_is_in_mlflow(tmp_path, cli):
         assert run.data.metrics["data/train_frames"] == it["train_frames"]
         assert run.data.metrics["drive/overall/autonomy"] == pytest.approx(it["autonomy"])
         assert Path(run.data.tags["best_checkpoint"]).is_file()  # the renamed folder's
+        assert 0 < run.data.metrics["time/wall_s"] <= run.data.metrics["time/dagger_wall_s"]
+    walls = [runs[it["mlflow_run_id"]].data.metrics["time/dagger_wall_s"] for it in its]
+    assert walls[0] < walls[1]  # since the DAgger run began: iteration 0 counts in iteration 1
     curve = MlflowClient(f"sqlite:///{tmp_path / 'outputs' / 'mlflow.db'}").get_metric_history(
         parent.info.run_id, "dagger/autonomy"
     )

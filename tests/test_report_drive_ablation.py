@@ -35,19 +35,21 @@ from steerlab.reporting.selection import select
 from steerlab.reporting.tables import paper_table
 from steerlab.runs.contract import GRID_TAGS, NO_VALUE, run_tags
 
-VARIANTS = ["baseline", "more_data", "viewpoint", "balanced"]
+VARIANTS = ["baseline", "more_data", "viewpoint", "balanced", "orientations"]
 DAGGER_ROWS = ["dagger1", "dagger2", "dagger3"]
 LABELS = [
     "baseline (today's default)",
     "more data",
     "+ viewpoint augmentation",
     "+ balanced sampling",
+    "+ orientation maps (fusion=input)",
     "+ DAgger, 1 iteration",
     "+ DAgger, 2 iterations",
     "+ DAgger, 3 iterations",
 ]
 SCENARIOS = ["rural", "highway", "urban", "obstacles"]
-NAME = "sim-steeringloss2-none-s{}"  # every variant's runs, and DAgger's base name
+NAME = "sim-steeringloss2-none-s{}"  # the runs of every variant but orientations
+DAGGER_NAME = "sim-steeringloss2-input-s{}"  # orientations' (fusion=input): DAgger's base name
 LEFT_OUT = {f"{NAME.format(2)}@more_data"}
 DAGGER_LEFT_OUT = {(1, 3)}
 
@@ -111,7 +113,7 @@ def store(tmp_path_factory) -> str:
         "drive_ablation",
         [0, 1, 2],
         dagger_metrics,
-        variant="balanced",
+        variant="orientations",
         iterations=3,
         train_minutes=lambda s, i: 20 + s + i,
         collect_minutes=3,
@@ -164,6 +166,7 @@ def test_the_variants_are_cumulative_steps_from_todays_default():
         # twice the frames at half the epochs: the same 128,000 frames seen
         {"dataset.sim.viewpoint_copies": (0, 1), "trainer.max_epochs": (4, 2)},
         {"data.sampling.balanced": (False, True)},
+        {"fusion.at": ("none", "input")},
     ]
     for a, b, step in zip(VARIANTS[:-1], VARIANTS[1:], steps, strict=True):
         assert _changes(a, b) == {"variant.name": (a, b), **step}, (a, b)
@@ -174,10 +177,9 @@ def test_every_variant_passes_the_schema_and_tags_its_runs(tmp_path):
         cfg = as_run(composed_config("train", [f"variant={variant}"]), tmp_path)
         schema.check(cfg, "train")
         assert run_tags(cfg, "sim", "/data", {})["variant"] == variant
-    cfg = as_run(
-        composed_config("dagger", ["experiment=drive_ablation", "variant=balanced"]), tmp_path
-    )
+    cfg = as_run(composed_config("dagger", ["experiment=drive_ablation"]), tmp_path)
     schema.check(cfg, "dagger")
+    assert cfg.variant.name == "orientations"  # the recipe's variant is DAgger's default
     assert cfg.data.sampling.balanced and cfg.dataset.sim.viewpoint_copies == 1
     assert "variant" in GRID_TAGS
     # a config from before the variants (no variant node): "-"
@@ -199,7 +201,7 @@ def test_the_experiment_drives_every_scenario_without_video():
     cl = cfg.closed_loop
     assert (cl.enabled, cl.episodes, list(cl.scenarios), cl.video) == (True, 8, SCENARIOS, None)
     assert dict(cfg.hydra.sweeper.params) == {
-        "variant": "baseline,more_data,viewpoint,balanced",
+        "variant": "baseline,more_data,viewpoint,balanced,orientations",
         "seed": "0,1,2",
     }
 
@@ -211,21 +213,24 @@ def test_grid_rows_are_the_variants_then_dagger_iterations():
     assert [g["labels"][r] for r in g["rows"]] == LABELS
     assert g["dagger_rows"] == DAGGER_ROWS  # dagger.iterations of conf/dagger.yaml: 3
     assert g["row_tags"]["balanced"] == {"variant": "balanced"}
-    assert g["row_tags"]["dagger2"] == {"variant": "balanced", "dagger_iteration": "2"}
-    assert g["fixed"] == {"loss": "steeringloss2", "fusion": "none"}
+    assert g["row_tags"]["dagger2"] == {"variant": "orientations", "dagger_iteration": "2"}
+    # the orientations variant sets fusion.at: only the loss is every row's
+    assert g["fixed"] == {"loss": "steeringloss2"}
+    assert g["row_fixed"]["balanced"] == {"loss": "steeringloss2", "fusion": "none"}
+    assert g["row_fixed"]["dagger1"] == {"loss": "steeringloss2", "fusion": "input"}
     assert g["seeds"] == [0, 1, 2] and g["mlflow_experiment"] == "drive_ablation"
     assert g["title"].startswith("Models that drive: baseline, + more data")
 
 
 # --------------------------------------------------------------------------- selection
 def test_load_runs_leaves_out_dagger_parents_and_times_every_run(runs):
-    # 11 training runs + 3 x 4 DAgger iterations less one; the 3 parent runs are not training runs
-    assert len(runs) == 11 + 11
+    # 14 training runs + 3 x 4 DAgger iterations less one; the 3 parent runs are not training runs
+    assert len(runs) == 14 + 11
     assert not runs["run_name"].str.startswith("dagger-").any()
     one = runs[(runs["variant"] == "viewpoint") & (runs["seed"] == 1)]
     assert one[WALL_TIME].tolist() == [pytest.approx(21.0)]  # 10 + 5 * 2 + 1
     it = runs[(runs["dagger_iteration"] == "2") & (runs["seed"] == 0)]
-    assert it["run_name"].tolist() == ["sim-steeringloss2-none-s0-dagger2"]
+    assert it["run_name"].tolist() == ["sim-steeringloss2-input-s0-dagger2"]
     # from the parent's start: iterations 0, 1, 2 (20, 21, 22 min) and two collections (3 min)
     assert it[WALL_TIME].tolist() == [pytest.approx(69.0)]
     zero = runs[(runs["dagger_iteration"] == "0") & (runs["seed"] == 2)]
@@ -235,7 +240,7 @@ def test_load_runs_leaves_out_dagger_parents_and_times_every_run(runs):
 def test_rows_match_tags_not_names_and_dagger_iteration_0_is_no_balanced_run(store, runs):
     sel = select(grid_of("drive_ablation"), runs)
     st = sel.status
-    assert len(st) == 7 * 3 and list(st["row"].drop_duplicates()) == [*VARIANTS, *DAGGER_ROWS]
+    assert len(st) == 8 * 3 and list(st["row"].drop_duplicates()) == [*VARIANTS, *DAGGER_ROWS]
     chosen = runs.set_index("run_id")
     for row in VARIANTS:
         ids = st.loc[(st["row"] == row) & (st["status"] == "finished"), "run_id"]
@@ -245,17 +250,17 @@ def test_rows_match_tags_not_names_and_dagger_iteration_0_is_no_balanced_run(sto
         ids = st.loc[(st["row"] == row) & (st["status"] == "finished"), "run_id"]
         assert set(chosen.loc[ids, "dagger_iteration"]) == {str(k)}
     line = st[(st["row"] == "dagger3") & (st["seed"] == 2)].iloc[0]
-    assert line["run_name"] == "sim-steeringloss2-none-s2-dagger3" and line["runs"] == 1
+    assert line["run_name"] == "sim-steeringloss2-input-s2-dagger3" and line["runs"] == 1
 
     kinds = sorted((p.kind, p.what, p.detail) for p in sel.problems)
     zero_note = (
-        "variant=balanced, dagger_iteration=0 is not in the grid (DAgger's iteration 0: expert "
+        "variant=orientations, dagger_iteration=0 is not in the grid (DAgger's iteration 0: expert "
         "data only; the variant's row is its own runs)"
     )
     assert kinds == [
-        ("missing", "sim-steeringloss2-none-s1-dagger3 (variant=balanced)", "no run"),
+        ("missing", "sim-steeringloss2-input-s1-dagger3 (variant=orientations)", "no run"),
         ("missing", "sim-steeringloss2-none-s2 (variant=more_data)", "no run"),
-        *[("outside-grid", f"{NAME.format(s)}-dagger0", zero_note) for s in range(3)],
+        *[("outside-grid", f"{DAGGER_NAME.format(s)}-dagger0", zero_note) for s in range(3)],
     ]
 
 
@@ -325,7 +330,7 @@ def test_closed_loop_table_rows_cells_and_wall_time(runs):
     assert t.row("dagger3").cells["run:wall_time"].text == "2/3 seeds"
     assert not t.row("dagger3").complete
     expert = t.row("expert").cells  # the 19 finished runs of the grid, no iteration 0
-    assert expert["overall:autonomy"].text == "100.0 ± 0.0 (n=19)"
+    assert expert["overall:autonomy"].text == "100.0 ± 0.0 (n=22)"
     assert expert["run:wall_time"].text == "-"
 
     partial = closed_loop_table(grid_of("drive_ablation"), runs, partial=True)
@@ -355,18 +360,18 @@ def test_the_report_command_rebuilds_the_table(store, tmp_path, cli):
         for line in closed
     )
     assert "  missing: sim-steeringloss2-none-s2 (variant=more_data) (no run)" in lines
-    assert "  missing: sim-steeringloss2-none-s1-dagger3 (variant=balanced) (no run)" in lines
+    assert "  missing: sim-steeringloss2-input-s1-dagger3 (variant=orientations) (no run)" in lines
     assert "is incomplete: 2 expected runs missing" in proc.stderr
     written = (out / "closed_loop_table.md").read_text()
     assert "| sim | + balanced sampling |" in written
-    assert (out / "runs.csv").read_text().count("\n") == 1 + 7 * 3
+    assert (out / "runs.csv").read_text().count("\n") == 1 + 8 * 3
 
 
 def test_make_report_summary_names_the_rows(store, tmp_path):
     report = make_report("drive_ablation", store, tmp_path / "out", summary_run=False)
     text = summary_text(report)
     assert "drive_ablation: Models that drive" in text
-    assert "19 of 21 expected runs finished" in text
+    assert "22 of 24 expected runs finished" in text
     assert report.closed_loop is not None
     ids = [r.id for r in report.closed_loop.rows]
-    assert ids[:7] == [f"closed_loop-sim-{r}" for r in [*VARIANTS, *DAGGER_ROWS]]
+    assert ids[:8] == [f"closed_loop-sim-{r}" for r in [*VARIANTS, *DAGGER_ROWS]]

@@ -54,6 +54,7 @@ ROW_LABELS = {
         "more_data": "more data",
         "viewpoint": "+ viewpoint augmentation",
         "balanced": "+ balanced sampling",
+        "orientations": "+ orientation maps (fusion=input)",
     },
 }
 #: the parts of a row label where a grid sweeps both loss and fusion ("RGB · SteeringLoss2")
@@ -137,7 +138,9 @@ def expected_grid(experiment: str, conf_dir: Path = CONF_DIR) -> dict[str, Any]:
     by ``+`` for two keys, e.g. "none+steeringloss2"; the first key is the outer loop, as in
     Hydra's basic sweeper), "row_tags" (row -> {group: tag value}), "labels" (row -> display
     name, "RGB · SteeringLoss2" for two keys), "seeds" (ints), "fixed" (the tag value of a
-    group that is not swept, e.g. {"fusion": "none"}), "datasets" (tag values if the sweep
+    group that is not swept and that every row's job has alike, e.g. {"fusion": "none"}: every
+    run must carry it), "row_fixed" (row -> the tags of the groups it does not sweep, as that
+    row's job has them: a variant may set ``fusion.at``), "datasets" (tag values if the sweep
     names data sets, else None), "dagger_rows" (the DAgger rows, see the module docstring:
     ``dagger1``.. with row tags ``{"variant": <the last variant>, "dagger_iteration": "1"}`` and
     labels "+ DAgger, 1 iteration"; [] unless the sweep has ``variant``)}``. A run is in row
@@ -166,12 +169,19 @@ def expected_grid(experiment: str, conf_dir: Path = CONF_DIR) -> dict[str, Any]:
             )
         row_keys = list(values)
         # one composed job config per row (as the sweep composes it): the tags its runs carry
-        row_tags = {}
+        row_tags, row_fixed = {}, {}
         for combo in itertools.product(*(values[k] for k in row_keys)):
             choices = [f"{k}={v}" for k, v in zip(row_keys, combo, strict=True)]
             job = _compose(path.name, [*base_overrides, *choices])
             tags = {k: str(job[k][ROW_GROUPS[k]]) for k in row_keys}
-            row_tags[ROW_JOIN.join(tags.values())] = tags
+            row = ROW_JOIN.join(tags.values())
+            row_tags[row] = tags
+            # the other groups' tags as this row's job has them (a variant may set fusion.at)
+            row_fixed[row] = {
+                g: str(job[g][key])
+                for g, key in ROW_GROUPS.items()
+                if g not in values and g in job and key in job[g]
+            }
         labels = {r: _label(experiment, tags) for r, tags in row_tags.items()}
         dagger_rows = []
         if "variant" in row_keys:
@@ -180,6 +190,7 @@ def expected_grid(experiment: str, conf_dir: Path = CONF_DIR) -> dict[str, Any]:
             for k in range(1, int(dagger.iterations) + 1):
                 row = f"{DAGGER_PREFIX}{k}"
                 row_tags[row] = {**last, TAG_DAGGER_ITERATION: str(k)}
+                row_fixed[row] = row_fixed[ROW_JOIN.join(last.values())]
                 labels[row] = f"+ DAgger, {k} iteration" + ("s" if k > 1 else "")
                 dagger_rows.append(row)
         if datasets is not None:
@@ -188,7 +199,12 @@ def expected_grid(experiment: str, conf_dir: Path = CONF_DIR) -> dict[str, Any]:
                 for d in datasets
             ]
     rows = list(row_tags)
-    fixed = {g: str(base[g][key]) for g, key in ROW_GROUPS.items() if g not in values}
+    # a group no row sweeps, with the same tag in every row's job: runs must carry it
+    fixed = {
+        g: str(base[g][key])
+        for g, key in ROW_GROUPS.items()
+        if g not in values and all(f.get(g) == str(base[g][key]) for f in row_fixed.values())
+    }
     return {
         "experiment": experiment,
         "mlflow_experiment": str(base.task_name),
@@ -200,6 +216,7 @@ def expected_grid(experiment: str, conf_dir: Path = CONF_DIR) -> dict[str, Any]:
         "labels": labels,
         "seeds": seeds,
         "fixed": fixed,
+        "row_fixed": row_fixed,
         "datasets": datasets,
         "dagger_rows": dagger_rows,
     }
@@ -244,7 +261,7 @@ def row_header(grid: dict[str, Any]) -> str:
 def run_label(grid: dict[str, Any], dataset: str, row: str, seed: int) -> str:
     """The run name ``steerlab.train`` gives that run: ``<dataset>-<loss>-<fusion>-s<seed>``;
     for a DAgger row, its iteration's (``<that>-dagger<k>``)."""
-    key = {**grid["fixed"], **row_tags(grid, row)}
+    key = {**grid["fixed"], **grid.get("row_fixed", {}).get(row, {}), **row_tags(grid, row)}
     name = run_name(dataset, key.get("loss", "?"), key.get("fusion", "?"), seed)
     if TAG_DAGGER_ITERATION in key:
         return dagger_run_names(name, int(key[TAG_DAGGER_ITERATION]))

@@ -173,6 +173,9 @@ def parse_drive_metric_name(name: str) -> DriveMetric | None:
 # --------------------------------------------------------------------------- cost
 #: a training run's wall time (seconds): data, fit, test, artifacts and the closed-loop drive
 WALL_TIME_METRIC = "time/wall_s"
+#: the part of it that made the data ready (generating the simulator's data set, if this run
+#: was the first to need it; building the frame cache)
+DATA_TIME_METRIC = "time/data_s"
 #: a DAgger iteration's wall time since its DAgger run began (seconds; iteration 0 included)
 DAGGER_WALL_TIME_METRIC = "time/dagger_wall_s"
 

@@ -16,7 +16,12 @@ import lightning as L
 from omegaconf import DictConfig
 
 from steerlab.runs.checkpoints import load_steering_checkpoint
-from steerlab.runs.contract import WALL_TIME_METRIC, config_run_name, logged_params
+from steerlab.runs.contract import (
+    DATA_TIME_METRIC,
+    WALL_TIME_METRIC,
+    config_run_name,
+    logged_params,
+)
 from steerlab.runs.resume import run_fingerprint, start_run_state, write_run_state
 from steerlab.runs.tracking import SteerlabMLFlowLogger
 from steerlab.training.artifacts import drive_after_training, write_artifacts
@@ -113,7 +118,7 @@ def train(cfg: DictConfig, init_weights: str | Path | None = None) -> dict[str, 
     metrics[WALL_TIME_METRIC] = total
     if trainer.is_global_zero:
         if mlflow is not None:  # the whole run: data, fit, test, artifacts and the drive
-            mlflow.log_metrics({WALL_TIME_METRIC: total})
+            mlflow.log_metrics({WALL_TIME_METRIC: total, DATA_TIME_METRIC: t_data})
         write_run_state(out_dir, status="finished")
     log.info("data %.1fs, fit %.1fs, total %.1fs", t_data, t_fit, total)
     return metrics

@@ -44,6 +44,8 @@ FIXED = {
     "fusion+loss": {},
     "variant": {"loss": "steeringloss2", "fusion": "none"},
 }
+#: the variants of conf/variant/ that set fusion.at (their runs are tagged with it)
+VARIANT_FUSION = {"orientations": "input"}
 MINUTE_MS = 60_000
 
 
@@ -175,6 +177,7 @@ def fill_store(
                 "row_index": i,
                 "index": {key: j for key, (j, _) in zip(row_keys, row, strict=True)},
             }
+            spec["fusion"] = VARIANT_FUSION.get(spec.get("variant"), spec["fusion"])
             name = run_name(dataset, spec["loss"], spec["fusion"], seed)
             key = f"{name}@{spec['variant']}" if "variant" in spec else name
             if key in leave_out:
@@ -267,7 +270,7 @@ def fill_dagger(
     exp_id = client.get_experiment_by_name(experiment).experiment_id
     ids: dict[tuple[int, int | None], str] = {}
     for n, seed in enumerate(seeds):
-        base = run_name("sim", "steeringloss2", "none", seed)
+        base = run_name("sim", "steeringloss2", VARIANT_FUSION.get(variant, "none"), seed)
         t0 = start_ms + 60 * MINUTE_MS * n
         folder = f"/outputs/dagger/{seed}"
         parent = client.create_run(
@@ -287,7 +290,7 @@ def fill_dagger(
                     "dataset": "sim",
                     "dataset_root": "/data/sim",
                     "loss": "steeringloss2",
-                    "fusion": "none",
+                    "fusion": VARIANT_FUSION.get(variant, "none"),
                     "seed": str(seed),
                     "variant": variant,
                     "budget": budget,
