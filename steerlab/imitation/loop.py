@@ -129,6 +129,8 @@ def run_dagger(cfg: DictConfig, on_iteration: Callable[[int], None] | None = Non
         )
     if cfg.get("logger") is None or "mlflow" not in cfg.logger:
         raise ConfigError("logger: DAgger logs its iterations to MLflow (logger=mlflow)")
+    if opts.start is not None:
+        start_folder(Path(opts.start))  # before any run is opened
     fingerprint = dagger_fingerprint(cfg)
     state = find_resumable(cfg.get("resume"), Path(cfg.paths.outputs_dir) / "dagger", fingerprint)
     resumed = state is not None
@@ -305,22 +307,31 @@ def _iteration(
     )
 
 
-def adopt_run(folder: Path, uri: str) -> Iteration:
-    """Iteration 0 from a training run that exists already (``dagger.start``): a finished run
-    folder (or a checkpoint in it) that was driven after training (``drive/report.json``); its
-    metrics, its wall time and its MLflow run are read, nothing is copied or moved."""
-    folder = folder.expanduser().resolve()
+def start_folder(path: Path) -> Path:
+    """The run folder ``dagger.start`` names (a folder or a checkpoint in it), checked: a
+    finished training run with a best checkpoint that was driven after training."""
+    folder = Path(path).expanduser().resolve()
     if folder.suffix == ".ckpt":
         folder = folder.parent.parent
     run_state = read_run_state(folder) or {}
-    report = folder / "drive" / "report.json"
     if run_state.get("status") != "finished" or not (folder / BEST_CHECKPOINT).is_file():
         raise ConfigError(f"dagger.start={folder}: not a finished steerlab training run folder")
+    report = folder / "drive" / "report.json"
     if not report.is_file():
         raise ConfigError(
             f"dagger.start={folder}: the run was not driven after training (no {report}; "
             "train it with closed_loop.enabled=true)"
         )
+    return folder
+
+
+def adopt_run(folder: Path, uri: str) -> Iteration:
+    """Iteration 0 from a training run that exists already (``dagger.start``): a finished run
+    folder (or a checkpoint in it) that was driven after training (``drive/report.json``); its
+    metrics, its wall time and its MLflow run are read, nothing is copied or moved."""
+    folder = start_folder(folder)
+    run_state = read_run_state(folder) or {}
+    report = folder / "drive" / "report.json"
     run_id = str(run_state.get("mlflow_run_id"))
     metrics = TrackedRun.existing(uri, run_id).client.get_run(run_id).data.metrics
     drive = json.loads(report.read_text())["overall"]
