@@ -191,10 +191,10 @@ def test_a_killed_dagger_run_resumes_without_redoing_finished_iterations(
     assert ckpt0.stat().st_mtime_ns == stamp  # iteration 0 was not trained again
     assert not (folder / "data" / "iter_1.tmp").exists() and (folder / "data" / "iter_1").is_dir()
     runs = runs_of(tmp_path)
-    names = sorted(r.info.run_name for r in runs)
+    names = sorted(r.info.run_name for r in runs)  # the recipe's variant: fusion=input
     assert names == sorted(
-        ["dagger-sim-steeringloss2-none-s0", "sim-steeringloss2-none-s0-dagger0",
-         "sim-steeringloss2-none-s0-dagger1"]
+        ["dagger-sim-steeringloss2-input-s0", "sim-steeringloss2-input-s0-dagger0",
+         "sim-steeringloss2-input-s0-dagger1"]
     )  # fmt: skip
     assert {r.info.status for r in runs} == {"FINISHED"}
 
