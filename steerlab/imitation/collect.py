@@ -110,15 +110,7 @@ class _Recorder:
             "policy_deg": self.policy.model_deg,
             "applied_steering_deg": info["expert_deg"] if expert_applied else info["command_deg"],
             "expert_applied": int(expert_applied),
-            "lateral_offset_m": st.lateral_offset_m,
-            "heading_error_deg": st.heading_error_deg,
-            "road_curvature_1pm": st.curvature_1pm,
-            "s_m": st.s_m,
-            "x_m": st.x_m,
-            "y_m": st.y_m,
-            "heading_deg": math.degrees(st.heading_rad),
-            "planned_offset_m": st.planned_offset_m,
-            "path_error_m": st.path_error_m,
+            **st.columns(),
         }
         self.images.append(image)
         for k, v in row.items():

@@ -38,7 +38,6 @@ The original sequences are byte-identical whether copies are on or off.
 
 from __future__ import annotations
 
-import math
 import multiprocessing as mp
 import os
 import queue
@@ -121,16 +120,7 @@ def simulate_sequence(
             "applied_steering_deg": applied,
             "perturbation_deg": pert,
             "recovery": int(recovering),
-            "lateral_offset_m": st.lateral_offset_m,
-            "heading_error_deg": st.heading_error_deg,
-            "road_curvature_1pm": st.curvature_1pm,
-            "s_m": st.s_m,
-            "x_m": st.x_m,
-            "y_m": st.y_m,
-            "heading_deg": math.degrees(st.heading_rad),
-            "planned_offset_m": st.planned_offset_m,
-            "path_error_m": st.path_error_m,
-            "collision": int(st.collision),
+            **st.columns(),
         }
         for k, v in row.items():
             cols[k].append(v if isinstance(v, int) else float(v))

@@ -119,16 +119,7 @@ def viewpoint_frames(
         st = world.pose_state(q, s_hint=s_i)
         row = {
             "steering_deg": cols["steering_deg"][i] + (pp_shifted - pp_driven),
-            "lateral_offset_m": st.lateral_offset_m,
-            "heading_error_deg": st.heading_error_deg,
-            "road_curvature_1pm": st.curvature_1pm,
-            "s_m": st.s_m,
-            "x_m": st.x_m,
-            "y_m": st.y_m,
-            "heading_deg": math.degrees(st.heading_rad),
-            "planned_offset_m": st.planned_offset_m,
-            "path_error_m": st.path_error_m,
-            "collision": int(st.collision),
+            **st.columns(),
         }
         for k in POSE_COLUMNS:
             out[k][i] = row[k] if isinstance(row[k], int) else float(row[k])

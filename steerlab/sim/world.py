@@ -89,6 +89,22 @@ class WorldState:
     def pose(self) -> Pose:
         return Pose(self.x_m, self.y_m, self.heading_rad)
 
+    def columns(self) -> dict[str, float | int]:
+        """The state's ``frames.csv`` columns (``steerlab.sim.generate``): where the car is on
+        the road and its pose, in the data sets' units (heading in degrees, collision 0/1)."""
+        return {
+            "lateral_offset_m": self.lateral_offset_m,
+            "heading_error_deg": self.heading_error_deg,
+            "road_curvature_1pm": self.curvature_1pm,
+            "s_m": self.s_m,
+            "x_m": self.x_m,
+            "y_m": self.y_m,
+            "heading_deg": math.degrees(self.heading_rad),
+            "planned_offset_m": self.planned_offset_m,
+            "path_error_m": self.path_error_m,
+            "collision": int(self.collision),
+        }
+
 
 class SimWorld:
     """A road world with one car; see the module docstring."""
