@@ -55,6 +55,11 @@ compute:
 # run folder (or a checkpoint in it). steerlab/runs/resume.py
 resume: false
 
+# true: a job whose results fingerprint (steerlab/runs/reuse.py) a FINISHED run in the MLflow
+# store already has is not trained again (the paper-table experiments set it: Table 2's RGB
+# row is Table 1's SteeringLoss2 row); the report finds that run by the same fingerprint
+reuse: false
+
 # checkpoints (conf/callbacks/default.yaml): checkpoints/last.ckpt = the last finished epoch
 # (resume continues from it), checkpoints/best.ckpt = the best val/acc@5 epoch.
 # test: after training, validate and test the best checkpoint (best.ckpt); its predictions,

@@ -6,6 +6,7 @@ Command line (Hydra, ``conf/commands/report/report.yaml``)::
 
     python -m steerlab.report experiment=table1 [budget=standard] [dataset=livi|livi,pandora]
                               [tracking_uri=URI] [out=DIR] [partial=true] [summary_run=false]
+                              [reference=ROW] [output=text|json]
     python -m steerlab.report experiment=closed_loop      # or camera_shift: + the closed-loop table
 
 The command composes from its own config folder, so ``experiment``, ``budget`` and ``dataset``
@@ -14,6 +15,7 @@ are plain options here, not the training command's config groups of the same nam
 
 from __future__ import annotations
 
+import json
 import re
 import sys
 from collections.abc import Sequence
@@ -29,13 +31,26 @@ from omegaconf import DictConfig, ListConfig, OmegaConf
 from steerlab.cli.conf_dir import CONF_DIR, group_options
 from steerlab.cli.scaffold import command
 from steerlab.errors import ConfigError, check_choice
+from steerlab.reporting.comparison import as_json
 from steerlab.reporting.grid import list_experiments
 from steerlab.reporting.make import Report, make_report, summary_text
 from steerlab.reporting.selection import Problem
 
 #: the report's own config folder (``conf/commands/report/``; a wheel's ``steerlab/conf/...``)
 REPORT_CONF_DIR = CONF_DIR / "commands" / "report"
-OPTIONS = ("experiment", "budget", "dataset", "tracking_uri", "out", "partial", "summary_run")
+OPTIONS = (
+    "experiment",
+    "budget",
+    "dataset",
+    "tracking_uri",
+    "out",
+    "partial",
+    "summary_run",
+    "reference",
+    "output",
+)
+#: what the command prints: the tables as text, or one JSON object (``comparison.as_json``)
+OUTPUTS = ("text", "json")
 #: dotted keys that reach Hydra as they are (``paths.root_dir=``, ``hydra.verbose=``)
 NODES = ("paths", "hydra")
 USAGE = "python -m steerlab.report experiment=NAME [budget=NAME] [dataset=NAME] [out=DIR] ..."
@@ -94,6 +109,7 @@ def main(cfg: DictConfig) -> Report:
     for key in ("partial", "summary_run"):
         if not isinstance(cfg[key], bool):
             raise ConfigError(f"{key}={cfg[key]!r} is not valid; choose one of: true, false")
+    check_choice("output", str(cfg.output), OUTPUTS)
     report = make_report(
         str(cfg.experiment),
         str(cfg.tracking_uri),
@@ -102,8 +118,12 @@ def main(cfg: DictConfig) -> Report:
         datasets=dataset_names(cfg.dataset),
         partial=cfg.partial,
         summary_run=cfg.summary_run,
+        reference=None if cfg.reference is None else str(cfg.reference),
     )
-    print(summary_text(report))
+    if cfg.output == "json":
+        print(json.dumps(as_json(report.comparison, report.selection.budget), allow_nan=False))
+    else:
+        print(summary_text(report))
     if not report.complete:
         bad = sum(p.kind in Problem.INCOMPLETE for p in report.problems)
         print(

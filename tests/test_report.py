@@ -439,11 +439,13 @@ def test_cli_prints_the_paper_table(made, store, tmp_path, cli):
     out = tmp_path / "rep"
     proc = cli("report", "experiment=table1", f"tracking_uri={store}", f"out={out}", "dataset=sim")
     assert proc.returncode == 0, proc.stderr[-3000:]
-    table = [line for line in proc.stdout.splitlines() if line.startswith("| ")]
+    paper_part, _, versus = proc.stdout.partition("Against the reference row:")
+    table = [line for line in paper_part.splitlines() if line.startswith("| ")]
     assert table[0] == "| loss | sim acc@5 (%) | sim acc@5 paper | sim SD (deg) | sim SD paper |"
     rows = [line.split("|")[1].strip() for line in table[1:]]
     assert rows == ["MAE", "MSE", "SteeringLoss", "SteeringLoss2", "all-zeros baseline"]
     assert table[1] == "| MAE | 62.0 ± 2.0 (n=3) | - | 6.00 ± 1.00 (n=3) | - |"
+    assert "| sim | MSE | 3 | +5.00 | [+5.00, +5.00] |" in versus  # each row against MAE
     assert f"wrote {out}" in proc.stdout and (out / "report.html").is_file()
     assert "MLflow: summary run" in proc.stdout
     assert "INCOMPLETE" not in proc.stdout and "steerlab:" not in proc.stderr

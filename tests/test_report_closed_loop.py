@@ -296,8 +296,13 @@ def test_report_writes_the_closed_loop_table_and_its_html_section(made, store, t
 
     page = (made.out / "report.html").read_text()
     ids = made.dom_ids()
-    assert ids["tables"] == ["paper-table", "closed_loop-table", "extended-table"]
-    assert ids["sections"] == ["closed-loop"]
+    assert ids["tables"] == [
+        "paper-table",
+        "comparison-table",
+        "closed_loop-table",
+        "extended-table",
+    ]
+    assert ids["sections"] == ["comparison", "closed-loop"]
     assert '<section id="closed-loop">' in page and 'id="closed_loop-table"' in page
     assert page.index('id="paper-table"') < page.index('id="closed_loop-table"')
     for row_id in ids["rows"]["closed_loop-table"]:
@@ -351,5 +356,6 @@ def test_no_closed_loop_table_without_drive_metrics(tmp_path, mlflow_store):
     page = (tmp_path / "out" / "report.html").read_text()
     assert 'id="closed-loop"' not in page and 'id="closed_loop-table"' not in page
     ids = report.dom_ids()
-    assert ids["tables"] == ["paper-table", "extended-table"] and ids["sections"] == []
+    assert ids["tables"] == ["paper-table", "comparison-table", "extended-table"]
+    assert ids["sections"] == ["comparison"]
     assert "Closed-loop table:" not in summary_text(report)

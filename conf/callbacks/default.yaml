@@ -7,6 +7,9 @@ model_checkpoint:         # checkpoints/best.ckpt: the best epoch by val/acc@5, 
 last_checkpoint:          # checkpoints/last.ckpt: the last finished epoch, rewritten every epoch; resume=true continues from it
   _target_: steerlab.training.callbacks.LastCheckpoint
   dirpath: ${paths.output_dir}/checkpoints
+weight_averaging:         # an exponential moving average of the weights, validated, checkpointed and tested in place
+  _target_: steerlab.training.averaging.weight_averaging   # of the raw weights (steerlab/training/averaging.py)
+  decay: null             # per optimiser step, e.g. 0.999 (about the last 1,000 steps); null = off
 lr_monitor:
   _target_: lightning.pytorch.callbacks.LearningRateMonitor
   logging_interval: epoch

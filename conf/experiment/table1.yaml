@@ -5,6 +5,7 @@
 defaults:
   - override /fusion: none
 task_name: table1          # the MLflow experiment the runs go to
+reuse: true                # a row another table already trained (same config) is not trained again
 hydra:
   sweeper:
     params:

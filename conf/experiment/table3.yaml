@@ -4,6 +4,7 @@
 defaults:
   - override /loss: steeringloss2
 task_name: table3
+reuse: true                # a row another table already trained (same config) is not trained again
 hydra:
   sweeper:
     params:

@@ -4,6 +4,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Literal
 
 from steerlab.cli.groups import (
     ClosedLoop,
@@ -82,3 +83,5 @@ class ReportConfig:
     out: FilePath
     partial: bool
     summary_run: bool
+    reference: str | None  # the report checks it against the experiment's rows
+    output: Literal["text", "json"]

@@ -251,11 +251,17 @@ class ProgressBar:
 
 
 @dataclass
+class WeightAveraging:
+    decay: Annotated[float, Range(gt=0, lt=1)] | None
+
+
+@dataclass
 class Callbacks:
     """``callbacks`` (``conf/callbacks/default.yaml``: ``training.callbacks``, Lightning's)."""
 
     model_checkpoint: BestCheckpoint
     last_checkpoint: LastCheckpoint
+    weight_averaging: WeightAveraging
     lr_monitor: LearningRateMonitor
     progress_bar: ProgressBar
 
@@ -286,5 +292,6 @@ class TrainConfig:
     closed_loop: ClosedLoop
     variant: Variant
     resume: bool | FilePath
+    reuse: bool
     test: bool
     optimized_metric: str

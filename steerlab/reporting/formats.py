@@ -83,8 +83,10 @@ def to_latex(table: ReportTable) -> str:
 
 def to_csv(table: ReportTable, path: str | Path | None = None) -> str:
     """The table in long form (one line per cell: ``table, row_id, row, label, dataset, metric,
-    unit, mean, std, n, expected, status, text, paper``); written to ``path`` if given."""
-    text = table.tidy().to_csv(index=False)
+    unit, mean, std, n, expected, status, text, paper``; the comparison table: its
+    ``long_form``); written to ``path`` if given."""
+    frame = table.tidy() if table.long_form is None else table.long_form
+    text = frame.to_csv(index=False)
     if path is not None:
         Path(path).write_text(text)
     return text

@@ -31,6 +31,7 @@ from steerlab.cli.conf_dir import CONF_DIR
 from steerlab.errors import ConfigError, check_choice
 from steerlab.runs.contract import (
     DAGGER_PREFIX,
+    NO_VALUE,
     TAG_DAGGER_ITERATION,
     dagger_run_names,
     run_name,
@@ -140,7 +141,9 @@ def expected_grid(experiment: str, conf_dir: Path = CONF_DIR) -> dict[str, Any]:
     name, "RGB · SteeringLoss2" for two keys), "seeds" (ints), "fixed" (the tag value of a
     group that is not swept and that every row's job has alike, e.g. {"fusion": "none"}: every
     run must carry it), "row_fixed" (row -> the tags of the groups it does not sweep, as that
-    row's job has them: a variant may set ``fusion.at``), "datasets" (tag values if the sweep
+    row's job has them: a variant may set ``fusion.at``), "row_overrides" (row -> the sweep's
+    overrides that make its job, e.g. ["loss=mae"]; none for DAgger rows), "datasets" (tag
+    values if the sweep
     names data sets, else None), "dagger_rows" (the DAgger rows, see the module docstring:
     ``dagger1``.. with row tags ``{"variant": <the last variant>, "dagger_iteration": "1"}`` and
     labels "+ DAgger, 1 iteration"; [] unless the sweep has ``variant``)}``. A run is in row
@@ -169,13 +172,14 @@ def expected_grid(experiment: str, conf_dir: Path = CONF_DIR) -> dict[str, Any]:
             )
         row_keys = list(values)
         # one composed job config per row (as the sweep composes it): the tags its runs carry
-        row_tags, row_fixed = {}, {}
+        row_tags, row_fixed, row_overrides = {}, {}, {}
         for combo in itertools.product(*(values[k] for k in row_keys)):
             choices = [f"{k}={v}" for k, v in zip(row_keys, combo, strict=True)]
             job = _compose(path.name, [*base_overrides, *choices])
             tags = {k: str(job[k][ROW_GROUPS[k]]) for k in row_keys}
             row = ROW_JOIN.join(tags.values())
             row_tags[row] = tags
+            row_overrides[row] = choices
             # the other groups' tags as this row's job has them (a variant may set fusion.at)
             row_fixed[row] = {
                 g: str(job[g][key])
@@ -217,9 +221,36 @@ def expected_grid(experiment: str, conf_dir: Path = CONF_DIR) -> dict[str, Any]:
         "seeds": seeds,
         "fixed": fixed,
         "row_fixed": row_fixed,
+        "row_overrides": row_overrides,
         "datasets": datasets,
         "dagger_rows": dagger_rows,
     }
+
+
+def row_fingerprints(
+    grid: dict[str, Any],
+    wanted: list[tuple[str, str]],
+    budget: str | None,
+    conf_dir: Path = CONF_DIR,
+) -> dict[tuple[str, str], DictConfig]:
+    """The composed training config of each ``(row, dataset)`` in ``wanted`` as the sweep's
+    job composes it (``experiment=<name>``, the row's overrides, ``budget=`` unless None or
+    ``-``, ``dataset=``), for ``steerlab.runs.reuse.results_fingerprint`` (set its ``seed``
+    first). A row without overrides (a DAgger row) or a data set that is no ``conf/dataset``
+    option is left out."""
+    path = Path(conf_dir) / "experiment" / f"{grid['experiment']}.yaml"
+    base = [f"experiment={grid['experiment']}"]
+    if budget not in (None, NO_VALUE):
+        base.append(f"budget={budget}")
+    datasets = {p.stem for p in (Path(conf_dir) / "dataset").glob("*.yaml")}
+    out = {}
+    with _compose_api(Path(conf_dir)):
+        for row, dataset in wanted:
+            overrides = grid.get("row_overrides", {}).get(row)
+            if overrides is None or dataset not in datasets:
+                continue
+            out[(row, dataset)] = _compose(path.name, [*base, *overrides, f"dataset={dataset}"])
+    return out
 
 
 def _title(path: Path) -> str:

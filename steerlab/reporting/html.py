@@ -16,6 +16,8 @@ from steerlab.reporting.tables import ReportTable, slug
 
 #: the id of the HTML section holding the closed-loop table
 CLOSED_LOOP_SECTION = "closed-loop"
+#: the id of the HTML section holding the comparison with the reference row
+COMPARISON_SECTION = "comparison"
 CSS = """
 body { font-family: system-ui, sans-serif; margin: 2em; color: #1d1d1f; max-width: 1400px; }
 h1 { font-size: 1.5em; } h2 { font-size: 1.2em; margin-top: 2em; }
@@ -76,9 +78,11 @@ def html_report(
     figures: dict[str, Path],
     meta: dict[str, str] | None = None,
     closed_loop: ReportTable | None = None,
+    comparison: ReportTable | None = None,
 ) -> str:
-    """One self-contained HTML page: the tables (the closed-loop table, when there is one, in
-    ``<section id="closed-loop">`` after the paper table), the problem list, the figures as
+    """One self-contained HTML page: the tables (the comparison with the reference row, when
+    given, in ``<section id="comparison">`` after the paper table; the closed-loop table, when
+    there is one, in ``<section id="closed-loop">`` after that), the problem list, the figures as
     ``data:`` URIs; inline CSS, no scripts, no external references (``html_dom_ids`` names its
     ids)."""
     esc = html.escape
@@ -109,6 +113,13 @@ def html_report(
         )
         parts.append(f'<ul id="problems">{items}</ul>')
     parts += ["<h2>Paper table</h2>", _html_table(paper)]
+    if comparison is not None:
+        parts += [
+            f'<section id="{COMPARISON_SECTION}">',
+            "<h2>Against the reference row</h2>",
+            _html_table(comparison),
+            "</section>",
+        ]
     if closed_loop is not None:
         parts += [
             f'<section id="{CLOSED_LOOP_SECTION}">',
@@ -135,6 +146,7 @@ def html_dom_ids(
     extended: ReportTable,
     figures: Iterable[str],
     closed_loop: ReportTable | None = None,
+    comparison: ReportTable | None = None,
 ) -> dict:
     """The element ids ``html_report`` writes, for a (browser) test to look for::
 
@@ -142,8 +154,9 @@ def html_dom_ids(
      "rows": {"paper-table": [...], "extended-table": [...]},  # <tr id=...>
      "figures": [...], "images": [...]}  # <figure id="fig-X">, <img id="img-X" src="data:...">
 
-    With a closed-loop table, "tables" and "rows" also hold ``closed_loop-table`` (after
-    ``paper-table``) and ``"sections": ["closed-loop"]`` names its ``<section>`` (else []).
+    With a comparison table, "tables" and "rows" also hold ``comparison-table`` (after
+    ``paper-table``) and "sections" holds ``comparison``; with a closed-loop table they hold
+    ``closed_loop-table`` (after those) and ``closed-loop`` (else "sections" is []).
 
     Rows carry ``class="run-row|baseline-row complete|incomplete"`` and ``data-row``; cells
     ``class="cell <status>"`` (``Cell.status``) with ``data-dataset`` and ``data-metric``;
@@ -151,12 +164,14 @@ def html_dom_ids(
     ``<li class="problem <kind>">``.
     """
     figs = [_figure_id(n) for n in figures]
-    tables = [paper, extended] if closed_loop is None else [paper, closed_loop, extended]
+    tables = [t for t in (paper, comparison, closed_loop, extended) if t is not None]
+    sections = [COMPARISON_SECTION] if comparison is not None else []
+    sections += [CLOSED_LOOP_SECTION] if closed_loop is not None else []
     return {
         "tables": [f"{t.name}-table" for t in tables],
         "status": "report-status",
         "rows": {f"{t.name}-table": [r.id for r in t.rows] for t in tables},
-        "sections": [] if closed_loop is None else [CLOSED_LOOP_SECTION],
+        "sections": sections,
         "figures": figs,
         "images": [f"img-{f[4:]}" for f in figs],
     }

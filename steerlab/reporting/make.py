@@ -11,11 +11,18 @@ from pathlib import Path
 
 from steerlab.errors import DataError
 from steerlab.reporting.closed_loop_table import build_closed_loop_table
+from steerlab.reporting.comparison import (
+    Comparison,
+    compare,
+    comparison_frame,
+    comparison_table,
+)
 from steerlab.reporting.figures import distribution_figure, trace_figure
 from steerlab.reporting.formats import to_csv, to_latex, to_markdown
 from steerlab.reporting.grid import expected_grid
 from steerlab.reporting.html import html_dom_ids, html_report
-from steerlab.reporting.runs import load_runs, store_uri
+from steerlab.reporting.reused import fill_reused
+from steerlab.reporting.runs import load_runs, read_predictions, store_uri
 from steerlab.reporting.selection import Problem, Selection, select
 from steerlab.reporting.summary import SUMMARY_RUN_NAME, log_summary_run
 from steerlab.reporting.tables import ReportTable, build_extended_table, build_paper_table
@@ -35,6 +42,9 @@ class Report:
     summary_run_id: str | None = None
     #: the closed-loop table; None when no run drove (``closed_loop_table``)
     closed_loop: ReportTable | None = None
+    #: every row against the reference row (``comparison.compare``) and its table
+    comparison: Comparison | None = None
+    comparison_table: ReportTable | None = None
 
     @property
     def complete(self) -> bool:
@@ -46,7 +56,9 @@ class Report:
 
     def dom_ids(self) -> dict:
         """The element ids of ``report.html`` (see ``html_dom_ids``)."""
-        return html_dom_ids(self.paper, self.extended, self.figures, self.closed_loop)
+        return html_dom_ids(
+            self.paper, self.extended, self.figures, self.closed_loop, self.comparison_table
+        )
 
 
 def _write_tables(tables: list[ReportTable], sel: Selection, out: Path) -> list[Path]:
@@ -87,10 +99,13 @@ def make_report(
     datasets: Sequence[str] | None = None,
     partial: bool = False,
     summary_run: bool = True,
+    reference: str | None = None,
 ) -> Report:
     """Read the experiment's runs, write the tables, figures and HTML page into ``out``, and
-    (``summary_run``) log them to the MLflow summary run. Raises ``DataError`` when the store
-    holds no training run of the experiment (after the ``budget``/``datasets`` selection)."""
+    (``summary_run``) log them to the MLflow summary run; every row is compared with
+    ``reference`` (default: the grid's first row, ``comparison.compare``). Raises
+    ``DataError`` when the store holds no training run of the experiment (after the
+    ``budget``/``datasets`` selection)."""
     grid = expected_grid(experiment)
     uri = store_uri(tracking_uri)
     runs = load_runs(uri, grid["mlflow_experiment"])
@@ -99,7 +114,7 @@ def make_report(
             f"MLflow experiment {grid['mlflow_experiment']!r} in {uri} has no training runs; "
             f"run python -m steerlab.train -m experiment={experiment} first"
         )
-    sel = select(grid, runs, budget, datasets)
+    sel = fill_reused(select(grid, runs, budget, datasets), uri)
     if sel.runs.empty:
         what = f"budget={sel.budget}" + (f", dataset={','.join(datasets)}" if datasets else "")
         outside = sum(p.kind == "outside-grid" for p in sel.problems)
@@ -109,7 +124,10 @@ def make_report(
         )
     paper, extended = build_paper_table(sel, partial), build_extended_table(sel, partial)
     closed_loop = build_closed_loop_table(sel, partial)
-    tables = [paper, extended] if closed_loop is None else [paper, extended, closed_loop]
+    comparison = compare(sel, lambda run_id: read_predictions(uri, run_id), reference)
+    versus = comparison_table(comparison, sel)
+    versus.long_form = comparison_frame(comparison)
+    tables = [paper, versus, extended] + ([] if closed_loop is None else [closed_loop])
 
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
@@ -127,9 +145,12 @@ def make_report(
         "generated": datetime.now(UTC).strftime("%Y-%m-%d %H:%M UTC"),
     }
     page = out / "report.html"
-    page.write_text(html_report(paper, extended, figures, meta, closed_loop), encoding="utf-8")
+    page.write_text(
+        html_report(paper, extended, figures, meta, closed_loop, versus), encoding="utf-8"
+    )
     files.append(page)
     report = Report(sel, paper, extended, figures, files, uri, out, closed_loop=closed_loop)
+    report.comparison, report.comparison_table = comparison, versus
     if summary_run:
         selection = f"budget={sel.budget};datasets={','.join(datasets) if datasets else 'all'}"
         report.summary_run_id = log_summary_run(
@@ -139,7 +160,7 @@ def make_report(
             paper,
             selection,
             tags={"experiment": experiment, "budget": sel.budget or "-"},
-            tables=[] if closed_loop is None else [closed_loop],
+            tables=[versus] + ([] if closed_loop is None else [closed_loop]),
         )
     return report
 
@@ -156,6 +177,9 @@ def summary_text(report: Report) -> str:
         "",
         to_markdown(report.paper, problems=False).rstrip(),
     ]
+    if report.comparison_table is not None:
+        versus = to_markdown(report.comparison_table, problems=False).rstrip()
+        lines += ["", "Against the reference row:", "", versus]
     if report.closed_loop is not None:
         closed = to_markdown(report.closed_loop, problems=False).rstrip()
         lines += ["", "Closed-loop table:", "", closed]

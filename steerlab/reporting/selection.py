@@ -46,7 +46,8 @@ class Problem:
     """Something the report left out or could not find.
 
     ``kind``: ``missing`` | ``failed`` | ``unfinished`` (these make a report incomplete) |
-    ``outside-grid`` | ``duplicate`` | ``no-predictions`` (notes).
+    ``outside-grid`` | ``duplicate`` | ``no-predictions`` | ``reused`` (an expected run taken
+    from another experiment with the same results fingerprint, ``reporting.reused``) (notes).
     """
 
     kind: str

@@ -80,6 +80,8 @@ class ReportTable:
     rows: list[Row]
     notes: list[str] = field(default_factory=list)
     problems: list[Problem] = field(default_factory=list)
+    #: the table's CSV where it is not ``tidy()`` (the comparison's numbers, unformatted)
+    long_form: pd.DataFrame | None = None
 
     @property
     def complete(self) -> bool:

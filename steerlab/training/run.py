@@ -18,11 +18,14 @@ from omegaconf import DictConfig
 from steerlab.runs.checkpoints import load_steering_checkpoint
 from steerlab.runs.contract import (
     DATA_TIME_METRIC,
+    TAG_CONFIG_FINGERPRINT,
     WALL_TIME_METRIC,
     config_run_name,
     logged_params,
+    mlflow_metric_name,
 )
 from steerlab.runs.resume import run_fingerprint, start_run_state, write_run_state
+from steerlab.runs.reuse import results_fingerprint
 from steerlab.runs.tracking import SteerlabMLFlowLogger
 from steerlab.training.artifacts import drive_after_training, write_artifacts
 from steerlab.training.callbacks import best_checkpoint
@@ -36,6 +39,7 @@ from steerlab.training.setup import (
     data_scope,
     find_resume,
     preprocess_raw_size,
+    reusable_run,
     training_run_tags,
     validate_config,
 )
@@ -53,6 +57,10 @@ def train(cfg: DictConfig, init_weights: str | Path | None = None) -> dict[str, 
     the schedule start afresh."""
     t0 = time.perf_counter()
     validate_config(cfg)
+    results = results_fingerprint(cfg)  # of the config as composed (steerlab.runs.reuse)
+    reused = reusable_run(cfg, results)
+    if reused is not None:
+        return reused_metrics(cfg, reused)
     apply_compute(cfg)
     fingerprint = run_fingerprint(cfg)
     point = find_resume(cfg, fingerprint)
@@ -89,7 +97,7 @@ def train(cfg: DictConfig, init_weights: str | Path | None = None) -> dict[str, 
             resumed=point is not None,
         )
     if mlflow is not None:
-        mlflow.set_tags(training_run_tags(cfg, source.name, source.root))
+        mlflow.set_tags(training_run_tags(cfg, source.name, source.root, results))
         mlflow.log_metrics(
             {"data/dropped_frames": float(dm.cache.dropped_frames), "data/train_frames": frames}
         )
@@ -121,6 +129,24 @@ def train(cfg: DictConfig, init_weights: str | Path | None = None) -> dict[str, 
             mlflow.log_metrics({WALL_TIME_METRIC: total, DATA_TIME_METRIC: t_data})
         write_run_state(out_dir, status="finished")
     log.info("data %.1fs, fit %.1fs, total %.1fs", t_data, t_fit, total)
+    return metrics
+
+
+def reused_metrics(cfg: DictConfig, run) -> dict[str, float]:
+    """What a job returns in place of training (``reuse=true``): the metrics of the finished
+    run ``run`` that has the job's results (steerlab names where the job asks for one)."""
+    metrics = dict(run.data.metrics)
+    wanted = str(cfg.optimized_metric)
+    if mlflow_metric_name(wanted) in metrics:
+        metrics[wanted] = metrics[mlflow_metric_name(wanted)]
+    log.info(
+        "reuse=true: run %s (%s, experiment %s) has this config's results "
+        "(fingerprint %s); not training it again",
+        run.info.run_id,
+        run.info.run_name,
+        run.data.tags.get("experiment", run.info.experiment_id),
+        run.data.tags.get(TAG_CONFIG_FINGERPRINT, "?"),
+    )
     return metrics
 
 

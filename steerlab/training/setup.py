@@ -16,6 +16,7 @@ import lightning as L
 from hydra.utils import instantiate
 from lightning.pytorch.callbacks import LearningRateMonitor
 from lightning.pytorch.loggers import Logger
+from mlflow import MlflowClient
 from omegaconf import DictConfig, OmegaConf
 
 from steerlab.data.datamodule import SteeringDataModule
@@ -23,8 +24,15 @@ from steerlab.data.sources import DatasetSource, source_from_config
 from steerlab.errors import ConfigError, check_choice, config_scope
 from steerlab.models import FUSIONS
 from steerlab.runs.checkpoints import checked_checkpoint_io, preprocess_from_config
-from steerlab.runs.contract import CHOICE_TAGS, TAG_RUN_NAME, config_run_name, run_tags
+from steerlab.runs.contract import (
+    CHOICE_TAGS,
+    TAG_CONFIG_FINGERPRINT,
+    TAG_RUN_NAME,
+    config_run_name,
+    run_tags,
+)
 from steerlab.runs.resume import ResumePoint, find_resume_point
+from steerlab.runs.reuse import finished_run_with
 from steerlab.runs.sweeps import hydra_choice, in_multirun
 from steerlab.runs.tracking import resolve_tracking_uri, run_exists
 from steerlab.training.compute import resolve_precision, set_threads
@@ -169,7 +177,8 @@ def _existing_mlflow_run(lcfg: DictConfig, point: ResumePoint) -> str:
 def build_trainer(cfg: DictConfig, loggers: list[Logger]) -> L.Trainer:
     """The trainer of ``cfg.trainer`` with the callbacks of ``cfg.callbacks`` and checkpoints
     whose failed writes name the file and the reason."""
-    callbacks = [instantiate(c) for c in (cfg.get("callbacks") or {}).values()]
+    made = (instantiate(c) for c in (cfg.get("callbacks") or {}).values() if c is not None)
+    callbacks = [c for c in made if c is not None]  # an entry that is off builds None
     if not loggers:  # nothing to monitor the learning rate into
         callbacks = [c for c in callbacks if not isinstance(c, LearningRateMonitor)]
     return instantiate(
@@ -178,9 +187,26 @@ def build_trainer(cfg: DictConfig, loggers: list[Logger]) -> L.Trainer:
 
 
 # --------------------------------------------------------------------------- names and tags
-def training_run_tags(cfg: DictConfig, dataset: str, dataset_root) -> dict[str, object]:
-    """The MLflow tags that place a run in an experiment's grid (``steerlab.report``)."""
-    return run_tags(cfg, dataset, dataset_root, {g: hydra_choice(g) for g in CHOICE_TAGS})
+def training_run_tags(
+    cfg: DictConfig, dataset: str, dataset_root, fingerprint: str | None = None
+) -> dict[str, object]:
+    """The MLflow tags that place a run in an experiment's grid (``steerlab.report``), and
+    its results ``fingerprint`` where given (``steerlab.runs.reuse.results_fingerprint`` of the
+    config as composed, before ``apply_compute`` resolves ``trainer.precision: auto``)."""
+    tags = run_tags(cfg, dataset, dataset_root, {g: hydra_choice(g) for g in CHOICE_TAGS})
+    if fingerprint is not None:
+        tags[TAG_CONFIG_FINGERPRINT] = fingerprint
+    return tags
+
+
+def reusable_run(cfg: DictConfig, fingerprint: str):
+    """With ``reuse=true`` (and no resume), the FINISHED run of the config's MLflow store that
+    has the results ``fingerprint`` (``steerlab.runs.reuse``), else None."""
+    lcfg = (cfg.get("logger") or {}).get("mlflow")
+    if not cfg.get("reuse") or cfg.get("resume") or lcfg is None:
+        return None
+    uri = resolve_tracking_uri(lcfg.get("tracking_uri"))
+    return finished_run_with(MlflowClient(uri), fingerprint)
 
 
 def failed_job_tags(cfg: DictConfig) -> dict[str, object]:

@@ -1,6 +1,7 @@
 # Experiment report:
 #   python -m steerlab.report experiment=table1 [budget=NAME] [dataset=NAME|A,B]
 #                             [tracking_uri=URI] [out=DIR] [partial=true] [summary_run=false]
+#                             [reference=ROW] [output=text|json]
 # Reads the training runs of an experiment (conf/experiment/<name>.yaml) from MLflow and writes
 # the paper's table (accuracy at 5 deg, SD) and an extended table as Markdown, LaTeX and CSV,
 # for experiments whose runs drove in closed loop (closed_loop, camera_shift) also the
@@ -27,6 +28,10 @@ tracking_uri: ${paths.mlflow_uri}     # MLFLOW_TRACKING_URI, else outputs/mlflow
 out: ${paths.outputs_dir}/reports/${experiment}   # relative = to the current directory
 partial: false       # true: incomplete cells show the mean over the finished seeds (flagged)
 summary_run: true    # log the outputs to the MLflow summary run `report`
+reference: null      # the row every other row is compared with (paired by seed); null = the
+                     # grid's first row (table1: mae, table2: none, table3: input)
+output: text         # text: the tables | json: one JSON object (the rows, their seeds and the
+                     # comparison with the reference row; docs/reviewing-results.md)
 
 # where the outputs and the MLflow store are: the keys of conf/paths/default.yaml the report uses
 paths:

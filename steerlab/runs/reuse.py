@@ -1,0 +1,103 @@
+"""A run's results fingerprint, and finding a finished run that already has a config's results.
+
+Two training configs whose **results fingerprint** is equal train the same network on the same
+data in the same way, whichever experiment (MLflow experiment, ``task_name``) they belong to:
+Table 2's RGB row is Table 1's SteeringLoss2 row, Table 3's input row is Table 2's orientation
+row. The fingerprint is a hash of the resolved training config without the keys that name,
+place or display a run and cannot change its numbers (``NOT_RESULTS``): its names and tags,
+every path, the loggers, the thread and memory-format settings (same numbers up to rounding),
+how often it logs, its progress bars, the video of a drive, and for the simulator the data
+folder (the generated data is the simulator config's, wherever it is written). Everything else
+counts, the seed, the data set's config, the budget's epochs and the closed loop included.
+
+``steerlab.train`` tags every training run with its fingerprint (``TAG_CONFIG_FINGERPRINT``);
+with ``reuse=true`` (the paper-table experiments) a job whose fingerprint a FINISHED run of the
+same store already has is not trained again, and ``steerlab.report`` fills an expected run that
+its experiment lacks with that run (``steerlab.reporting.selection``).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from typing import Any
+
+from mlflow import MlflowClient
+from mlflow.entities import ViewType
+from omegaconf import DictConfig, OmegaConf, open_dict
+
+from steerlab.runs.contract import TAG_CONFIG_FINGERPRINT
+
+#: dotted config keys that cannot change a run's results (see the module docstring)
+NOT_RESULTS = (
+    "task_name",
+    "run_name",
+    "tags",
+    "resume",
+    "reuse",
+    "optimized_metric",
+    "logger",
+    "compute",
+    "dataset.progress",
+    "dataset.sim.workers",
+    "trainer.default_root_dir",
+    "trainer.log_every_n_steps",
+    "trainer.enable_model_summary",
+    "trainer.profiler",
+    "callbacks.model_checkpoint.dirpath",
+    "callbacks.last_checkpoint",
+    "callbacks.lr_monitor",
+    "callbacks.progress_bar",
+    "callbacks.epoch_summary",
+    "callbacks.rng_state",
+    "closed_loop.video",
+    "closed_loop.video_max_frames",
+    "closed_loop.device",
+)
+#: the data sets whose data folder does not name the data (generated from their own config)
+GENERATED_DATASETS = ("sim",)
+
+
+def results_config(cfg: DictConfig) -> dict[str, Any]:
+    """The part of a training config that decides its results: resolved, without Hydra's node,
+    ``NOT_RESULTS`` and ``paths`` (and ``dataset.root`` for a generated data set)."""
+    plain = OmegaConf.to_container(cfg, resolve=False)
+    plain.pop("hydra", None)
+    copy = OmegaConf.create(plain)  # a detached copy: the caller's config is left as it was
+    with open_dict(copy):
+        for key in NOT_RESULTS:
+            parent, _, leaf = key.rpartition(".")
+            node = OmegaConf.select(copy, parent) if parent else copy
+            if isinstance(node, DictConfig) and leaf in node:
+                del node[leaf]
+        if OmegaConf.select(copy, "dataset.name") in GENERATED_DATASETS:
+            del copy.dataset["root"]
+        if "output_dir" in copy.get("paths", {}):  # Hydra's run folder: none when composed
+            del copy.paths["output_dir"]
+    resolved = OmegaConf.to_container(copy, resolve=True)
+    resolved.pop("paths", None)
+    return resolved
+
+
+def results_fingerprint(cfg: DictConfig) -> str:
+    """The hash (16 hex digits) of ``results_config(cfg)``."""
+    text = json.dumps(results_config(cfg), sort_keys=True, default=str)
+    return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+def finished_run_with(client: MlflowClient, fingerprint: str):
+    """The newest FINISHED run of any experiment in the store tagged with ``fingerprint``, or
+    None."""
+    ids = [e.experiment_id for e in client.search_experiments(view_type=ViewType.ACTIVE_ONLY)]
+    if not ids:
+        return None
+    found = client.search_runs(
+        ids,
+        filter_string=(
+            f"tags.{TAG_CONFIG_FINGERPRINT} = '{fingerprint}' and attributes.status = 'FINISHED'"
+        ),
+        run_view_type=ViewType.ACTIVE_ONLY,
+        order_by=["attributes.start_time DESC"],
+        max_results=1,
+    )
+    return found[0] if found else None
