@@ -133,6 +133,10 @@ def test_expected_grid_comes_from_the_experiment_configs():
     assert g3["rows"] == ["input", "conv1", "conv2", "conv3", "conv4", "conv5"]
     with pytest.raises(ConfigError, match="table9.*table1, table2, table3"):
         expected_grid("table9")
+    # a budget may sweep more seeds (budget=decisive: five); the rows stay the experiment's
+    g5 = expected_grid("table2", budget="decisive")
+    assert (g5["rows"], g5["seeds"]) == (g2["rows"], [0, 1, 2, 3, 4])
+    assert g2["row_overrides"] == {"none": ["fusion=none"], "input": ["fusion=input"]}
 
 
 def test_metric_names_are_steerlabs_mlflow_names():
@@ -484,20 +488,49 @@ def test_cli_cfg_job_prints_the_report_options(cli):
 
 @pytest.mark.slow
 def test_smoke_experiment_then_report_prints_its_rows(tmp_path, sim_root):
-    """The real thing, end to end: a smoke-budget sweep of table 2, then its report."""
+    """The real thing, end to end: a smoke-budget sweep of table 2 with 2 seeds, then its
+    report as text and as JSON (``output=json``)."""
     train = run_command(
         "train",
         tmp_path,
         "-m",
         "experiment=table2",
         "budget=smoke",
+        "seed=0,1",
         f"dataset.root={sim_root}",
         "dataset.progress=false",
         timeout=900,
     )
     assert train.returncode == 0, train.stderr[-3000:]
-    rep = run_command("report", tmp_path, "experiment=table2", timeout=300)
+    rep = run_command("report", tmp_path, "experiment=table2", "partial=true", timeout=300)
     assert rep.returncode == 0, rep.stderr[-3000:]
-    for row in ("| RGB |", "| RGB + orientations |", "(n=3)"):
+    for row in ("| RGB |", "| RGB + orientations |", "(n=2) [2/3 seeds]", "Against the reference"):
         assert row in rep.stdout, rep.stdout
     assert (tmp_path / "outputs" / "reports" / "table2" / "report.html").is_file()
+    rep = run_command(
+        "report", tmp_path, "experiment=table2", "partial=true", "output=json", timeout=300
+    )
+    assert rep.returncode == 0, rep.stderr[-3000:]
+    obj = json.loads(rep.stdout)
+    assert (obj["experiment"], obj["reference_row"], obj["budget"]) == ("table2", "none", "smoke")
+    ref, maps = obj["rows"]
+    assert (ref["row"], maps["row"]) == ("none", "input")
+    for row in (ref, maps):
+        assert row["dataset"] == "sim" and row["n_seeds"] == 2 and row["seeds"] == [0, 1]
+        for metric in ("acc@5", "sd", "mae"):
+            m = row["metrics"][metric]
+            assert len(m["values"]) == 2 and m["mean"] == pytest.approx(sum(m["values"]) / 2)
+    assert ref["vs_reference"] is None
+    vs = maps["vs_reference"]
+    for metric in ("acc@5", "mae"):
+        diffs = [
+            a - b
+            for a, b in zip(
+                maps["metrics"][metric]["values"], ref["metrics"][metric]["values"], strict=True
+            )
+        ]
+        assert vs[metric]["diff"] == pytest.approx(sum(diffs) / 2)
+        lo, hi = vs[metric]["ci95"]
+        assert lo <= vs[metric]["diff"] <= hi
+        assert len(vs[metric]["ci95_bootstrap"]) == 2  # the runs logged their predictions
+        assert isinstance(vs[metric]["significant"], bool)

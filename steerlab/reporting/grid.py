@@ -129,8 +129,12 @@ def sweep_values(where: str, params: dict[str, Any]) -> dict[str, list[str]]:
     return values
 
 
-def expected_grid(experiment: str, conf_dir: Path = CONF_DIR) -> dict[str, Any]:
-    """What ``python -m steerlab.train -m experiment=<experiment>`` runs.
+def expected_grid(
+    experiment: str, conf_dir: Path = CONF_DIR, budget: str | None = None
+) -> dict[str, Any]:
+    """What ``python -m steerlab.train -m experiment=<experiment> [budget=<budget>]`` runs (a
+    budget may set the seeds: ``budget=decisive`` sweeps five; ``budget`` None, ``-`` or not a
+    ``conf/budget`` option: the experiment's own sweep).
 
     Returns ``{"experiment", "mlflow_experiment" (its task_name), "title" (the file's first
     comment), "row_keys" (the swept groups, as written: ["loss"], ["fusion"] or, for
@@ -154,6 +158,8 @@ def expected_grid(experiment: str, conf_dir: Path = CONF_DIR) -> dict[str, Any]:
     check_choice("experiment", experiment, list_experiments(conf_dir))
     path = conf_dir / "experiment" / f"{experiment}.yaml"
     base_overrides = [f"experiment={experiment}"]
+    if budget is not None and (conf_dir / "budget" / f"{budget}.yaml").is_file():
+        base_overrides.append(f"budget={budget}")
     with _compose_api(conf_dir):
         base = _compose(path.name, base_overrides)
         params = base.hydra.sweeper.get("params")

@@ -26,6 +26,7 @@ from steerlab.reporting.runs import load_runs, read_predictions, store_uri
 from steerlab.reporting.selection import Problem, Selection, select
 from steerlab.reporting.summary import SUMMARY_RUN_NAME, log_summary_run
 from steerlab.reporting.tables import ReportTable, build_extended_table, build_paper_table
+from steerlab.runs.contract import NO_VALUE
 
 
 @dataclass
@@ -114,6 +115,9 @@ def make_report(
             f"MLflow experiment {grid['mlflow_experiment']!r} in {uri} has no training runs; "
             f"run python -m steerlab.train -m experiment={experiment} first"
         )
+    budgets = [budget] if budget is not None else list(runs["budget"].unique())
+    if len(budgets) == 1 and budgets[0] != NO_VALUE:  # the budget may set the seeds
+        grid = expected_grid(experiment, budget=str(budgets[0]))
     sel = fill_reused(select(grid, runs, budget, datasets), uri)
     if sel.runs.empty:
         what = f"budget={sel.budget}" + (f", dataset={','.join(datasets)}" if datasets else "")
