@@ -1,16 +1,14 @@
 # @package _global_
 # budget=decisive: tables whose rows can be told apart. 5 seeds; on the simulator 100 training
-# and 200 test sequences, the learning rate halved every epoch and an exponential moving average
-# of the weights (budget_data/decisive_sim.yaml); chosen by measuring the seed spread of each
-# noise source (docs/results.md, "The budget"). All three tables: about 50 runs.
+# and 200 test sequences and the learning rate halved after every epoch
+# (budget_data/decisive_sim.yaml). Chosen by measuring what each source of noise does to the
+# seed spread (docs/results.md, "The budget"). All three tables: 50 runs (rows they share are
+# trained once: reuse=true).
 trainer:
   max_epochs: 6
 model:
   scheduler:
     warmup_steps: 100   # optimiser steps
-callbacks:
-  weight_averaging:
-    decay: 0.995        # per optimiser step: about the last 200 steps (1.6 epochs on the simulator)
 hydra:
   sweeper:
     params:
