@@ -1,5 +1,5 @@
 # @package _global_
-# The paper's Table 1: RGB input, the four losses, 3 seeds.
+# The paper's Table 1: RGB input, the four losses (3 seeds; budget=decisive: 5).
 #   python -m steerlab.train -m experiment=table1 [budget=smoke|standard|paper] [dataset=...]
 #   python -m steerlab.report experiment=table1
 defaults:

@@ -1,5 +1,5 @@
 # @package _global_
-# The paper's Table 2: SteeringLoss2, RGB vs RGB + orientation maps at the input, 3 seeds.
+# The paper's Table 2: SteeringLoss2, RGB vs RGB + orientation maps at the input (3 seeds; budget=decisive: 5).
 #   python -m steerlab.train -m experiment=table2 ; python -m steerlab.report experiment=table2
 defaults:
   - override /loss: steeringloss2
