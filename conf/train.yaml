@@ -16,6 +16,7 @@ defaults:
   - optional experiment: null
   - optional budget: null          # smoke | standard | paper: data size and epochs
   - optional budget_data@_global_: ${budget}_${dataset}  # e.g. budget_data/standard_sim.yaml
+  - optional hparams_search: null  # an Optuna search: -m hparams_search=sim_optuna (after budget, before debug)
   - optional debug: null
   - optional debug_data@_global_: ${debug}_${dataset}   # e.g. debug_data/smoke_sim.yaml
 
@@ -67,3 +68,9 @@ reuse: false
 test: true
 # the metric returned to sweepers (hydra optimisers maximise/minimise it)
 optimized_metric: val/acc@5
+# log the tested network as an MLflow model of the run (a pyfunc: frames as the network sees
+# them in, degrees out; steerlab/inference/pyfunc.py), linked to its test metrics
+log_model: true
+# a registered model NAME: the logged model becomes its next version (models:/NAME/<version>,
+# mlflow models serve -m models:/NAME/1); null: not registered. Needs log_model=true
+register_as: null

@@ -3,7 +3,8 @@
 
 Returns the validation metric named by ``optimized_metric`` (for sweepers). In a multirun
 (``-m``) a job that fails, its config refused by the schema included, is recorded
-(``steerlab.runs.sweeps``) and the sweep goes on.
+(``steerlab.runs.sweeps``) and the sweep goes on. ``-m hparams_search=<name>`` searches
+hyperparameters with Optuna (``steerlab.search``): each trial is such a job.
 """
 
 from __future__ import annotations
@@ -17,6 +18,7 @@ from steerlab.cli.scaffold import command
 from steerlab.errors import as_user_error
 from steerlab.runs.resume import RunAlreadyFinished
 from steerlab.runs.sweeps import record_failed_job
+from steerlab.search import SWEEPER_PLUGIN
 from steerlab.training.run import train
 from steerlab.training.setup import failed_job_tags
 
@@ -36,7 +38,12 @@ def job_failed(cfg: DictConfig, exc: Exception) -> None:
     return None
 
 
-@command("train", user_errors=(MisconfigurationException,), job_failed=job_failed)
+@command(
+    "train",
+    user_errors=(MisconfigurationException,),
+    job_failed=job_failed,
+    plugins=(SWEEPER_PLUGIN,),  # hydra/sweeper=steerlab_optuna (hparams_search=...)
+)
 def main(cfg: DictConfig) -> float | None:
     metrics = train(cfg)
     value = metrics.get(cfg.optimized_metric)

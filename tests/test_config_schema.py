@@ -39,7 +39,7 @@ BAD_VALUES = [
     "model.optimizer.lr=0",
 ]
 TRAIN_GROUPS = ("dataset", "fusion", "loss", "model", "trainer", "logger", "callbacks", "debug")
-TRAIN_GROUPS += ("budget", "experiment", "closed_loop", "variant")
+TRAIN_GROUPS += ("budget", "experiment", "closed_loop", "variant", "hparams_search")
 
 
 def composed(config_name: str, overrides: list[str], tmp_path: Path | None = None):

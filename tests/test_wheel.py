@@ -15,7 +15,7 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 #: what the wheel is built from (a copy: no build/ or egg-info left in the checkout)
-SOURCES = ("steerlab", "conf", "setup.py", "pyproject.toml", "README.md")
+SOURCES = ("steerlab", "conf", "hydra_plugins", "setup.py", "pyproject.toml", "README.md")
 
 
 def run(args: list, cwd: Path, env: dict | None = None, timeout: int = 600):
@@ -62,6 +62,7 @@ def test_the_installed_wheel_runs_the_commands_from_anywhere(tmp_path):
     wheel = build_wheel(tmp_path)
     names = set(zipfile.ZipFile(wheel).namelist())
     assert {"steerlab/conf/train.yaml", "steerlab/conf/dataset/sim.yaml"} <= names
+    assert "hydra_plugins/steerlab_optuna_sweeper/__init__.py" in names  # hparams_search=
     python, site = fresh_venv(tmp_path)
     run(
         [
@@ -93,6 +94,9 @@ def test_the_installed_wheel_runs_the_commands_from_anywhere(tmp_path):
         env,
     ).stdout.split()
     assert where == [str(site / "steerlab" / "__init__.py"), str(site / "steerlab" / "conf")]
+    # installed (not editable), the sweeper is found by Hydra's own scan of hydra_plugins
+    scan = "from hydra.core.plugins import Plugins as P; print(P.instance().class_name_to_class)"
+    assert "SteerlabOptunaSweeper" in run([python, "-c", scan], work, env).stdout
 
     train = run([python.parent / "steerlab-train", "debug=smoke"], work, env)
     assert "all-zeros baseline" in train.stdout

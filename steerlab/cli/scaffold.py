@@ -18,12 +18,14 @@ re-raises what must stop the sweep); without it the first refused job ends the s
 from __future__ import annotations
 
 import functools
+import importlib
 import sys
 from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
 import hydra
+from hydra.core.plugins import Plugins
 from omegaconf import DictConfig
 
 from steerlab.cli import schema
@@ -43,6 +45,7 @@ def command(
     rewrite_argv: Callable[[Sequence[str]], list[str]] | None = None,
     config_dir: Path | None = None,
     job_failed: Callable[[DictConfig, Exception], Any] | None = None,
+    plugins: Sequence[str] = (),
 ) -> Callable[[Callable[[DictConfig], Any]], Callable[[], Any]]:
     """Turn ``run(cfg)`` into the command ``main()`` composing ``conf/<config_name>.yaml``.
 
@@ -51,6 +54,8 @@ def command(
     parses it; a ``ConfigError`` it raises is the user's. ``config_dir``: another folder than
     ``CONF_DIR`` to compose from (a command whose options must not meet the training groups).
     ``job_failed``: what becomes of a failed multirun job (see the module docstring).
+    ``plugins``: Hydra plugin classes (``module.Class``) of steerlab's own that the command's
+    configs may name (``register_plugins``).
     """
 
     def wrap(run: Callable[[DictConfig], Any]) -> Callable[[], Any]:
@@ -70,6 +75,7 @@ def command(
 
         @functools.wraps(run)
         def main() -> Any:
+            register_plugins(plugins)
             if rewrite_argv is not None:
                 with exit_on_user_error(*user_errors):
                     sys.argv = [sys.argv[0], *rewrite_argv(sys.argv[1:])]
@@ -81,6 +87,22 @@ def command(
         return main
 
     return wrap
+
+
+def register_plugins(names: Sequence[str]) -> None:
+    """Register the Hydra plugin classes ``names`` (``module.Class`` in ``hydra_plugins``) with
+    Hydra. Hydra finds plugins by listing the ``hydra_plugins`` package, which it cannot do for
+    the part an editable install (``pip install -e .``: setuptools' import hooks) maps there,
+    so they are registered by name (``Plugins.register``; nothing changes when the scan found
+    them). One that is not installed (a checkout installed before it existed) is left out:
+    Hydra names it if a config asks for it."""
+    for name in names:
+        module, _, cls = name.rpartition(".")
+        try:
+            plugin = getattr(importlib.import_module(module), cls)
+        except ImportError:
+            continue
+        Plugins.instance().register(plugin)
 
 
 def _in_multirun() -> bool:

@@ -67,6 +67,15 @@ Devices = Annotated[
     Check(_devices, "a number of devices (-1: all), auto, or device indices like [0, 1]"),
 ]
 Unit = Literal[UNITS]
+#: a registered model's name (``register_as``): MLflow's registry takes any text, and a name
+#: with '/' or ':' could not be written in a ``models:/NAME/VERSION`` URI
+RegisteredModelName = Annotated[
+    str,
+    Check(
+        lambda v: re.fullmatch(r"[A-Za-z0-9][A-Za-z0-9_.\- ]*", v) is not None,
+        "a registered model name (letters, digits, '_', '-', '.', spaces; not '/' or ':')",
+    ),
+]
 
 
 # --------------------------------------------------------------------------- data
@@ -295,3 +304,5 @@ class TrainConfig:
     reuse: bool
     test: bool
     optimized_metric: str
+    log_model: bool
+    register_as: RegisteredModelName | None

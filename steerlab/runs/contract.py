@@ -9,6 +9,7 @@ module: no Lightning, no torch; OmegaConf only).
 * metric names: how a steerlab metric is stored in MLflow (``mlflow_metric_name``: MLflow
   metric names may not contain '@', so ``val/acc@5`` is stored as ``val/acc_at_5``), and the
   closed-loop metric names (``drive_metric_name`` / ``parse_drive_metric_name``);
+* the experiment kind tag (``TAG_EXPERIMENT_KIND``) and the logged model's name;
 * checkpoint files of a training run (``CHECKPOINT_DIR``, ``LAST_CHECKPOINT``,
   ``BEST_CHECKPOINT``).
 """
@@ -67,6 +68,15 @@ TAG_CONFIG_FINGERPRINT = "config_fingerprint"
 INHERITED_TAGS = ("loss", "fusion", "seed", "experiment", "budget", "variant")
 #: a value for a tag that has none (a run outside a Hydra group, no best checkpoint)
 NO_VALUE = "-"
+#: MLflow 3's experiment tag that decides the UI's view of an experiment; every experiment
+#: steerlab creates is marked as model training, so the UI opens on its runs (not on the GenAI
+#: tracing overview)
+TAG_EXPERIMENT_KIND = "mlflow.experimentKind"
+EXPERIMENT_KIND = "custom_model_development"
+#: the logged MLflow model of a training run (``steerlab.training.logged_model``): its name,
+#: and the run tag holding its model id
+LOGGED_MODEL_NAME = "steering_model"
+TAG_LOGGED_MODEL_ID = "logged_model_id"
 
 
 #: the Hydra config groups whose chosen option is a grid tag of the same name

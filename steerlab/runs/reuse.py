@@ -36,6 +36,8 @@ NOT_RESULTS = (
     "resume",
     "reuse",
     "optimized_metric",
+    "log_model",
+    "register_as",
     "logger",
     "compute",
     "dataset.progress",

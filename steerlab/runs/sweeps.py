@@ -7,8 +7,8 @@ not stop the sweep, and its failure must be visible where the results are read:
   error, writes it to ``error.txt`` in the job's folder, and marks the job's MLflow run FAILED
   with the message in the tag ``error``. A job that failed before its MLflow run existed (bad
   data is found before training starts) gets a FAILED run with the job's tags (``dataset``,
-  ``loss``, ``fusion``, ``seed``, ``budget``, ``experiment``) and params, so
-  ``steerlab.report`` lists it as failed in its cell instead of missing.
+  ``loss``, ``fusion``, ``seed``, ``budget``, ``experiment``, and the config's ``tags``) and
+  params, so ``steerlab.report`` lists it as failed in its cell instead of missing.
 * ``SweepSummary`` (a Hydra callback, ``conf/hydra/default.yaml``) prints, after the last job,
   which jobs failed and why, and exits with code 2; the other jobs' runs are complete.
 
@@ -91,12 +91,18 @@ def _mark_failed_in_mlflow(cfg: DictConfig, out_dir: Path, message: str, tags: d
         uri,
         OmegaConf.select(lcfg, "experiment_name") or "lightning_logs",
         str(tags.get(TAG_RUN_NAME, "failed")),
-        {**tags, TAG_ERROR: error},
+        {**_config_tags(lcfg), **tags, TAG_ERROR: error},
         OmegaConf.select(lcfg, "artifact_location"),
     )
     # the params a training run logs, flattened as Lightning's logger flattens them
     run.log_params(_flatten_dict(_convert_params(logged_params(cfg))))
     run.end("FAILED")
+
+
+def _config_tags(lcfg: DictConfig) -> dict[str, Any]:
+    """The tags the logger's config gives its run (``tags``: a search trial's ``optuna_trial``)."""
+    tags = OmegaConf.select(lcfg, "tags")
+    return OmegaConf.to_container(tags, resolve=True) if isinstance(tags, DictConfig) else {}
 
 
 class SweepSummary(Callback):

@@ -28,7 +28,7 @@ from hydra.experimental.callback import Callback
 from lightning.pytorch.loggers import MLFlowLogger
 from omegaconf import DictConfig, OmegaConf
 
-from steerlab.runs.contract import mlflow_metric_name
+from steerlab.runs.contract import EXPERIMENT_KIND, TAG_EXPERIMENT_KIND, mlflow_metric_name
 
 log = logging.getLogger(__name__)
 
@@ -55,6 +55,22 @@ def resolve_tracking_uri(uri: str | None = None) -> str:
         Path(path).parent.mkdir(parents=True, exist_ok=True)
         uri = prefix + path
     return uri
+
+
+#: the MLflow UI's view of model training. MLflow 3.18's UI shows an experiment by the
+#: browser's *workflow type* (the sidebar's GenAI / model training switch, kept in the
+#: browser; a fresh browser starts on GenAI, whose experiment page is the tracing onboarding)
+#: unless the address says ``workflowType=machine_learning``; older 3.x UIs go by the
+#: experiment's ``mlflow.experimentKind`` tag, which ``prepare_store`` sets. Measured with
+#: headless Chromium: tests/test_mlflow_ui_browser.py.
+UI_WORKFLOW = "workflowType=machine_learning"
+
+
+def ui_address(experiment_id: str, run_id: str | None = None, base: str = "") -> str:
+    """The MLflow UI address of an experiment's runs table (or of one run) in the model
+    training view: ``<base>/#/experiments/<id>/runs?workflowType=machine_learning``."""
+    page = f"runs/{run_id}" if run_id else "runs"
+    return f"{base.rstrip('/')}/#/experiments/{experiment_id}/{page}?{UI_WORKFLOW}"
 
 
 def sqlite_path(uri: str) -> Path | None:
@@ -94,6 +110,8 @@ def prepare_store(
     lock_timeout_s: float = 120.0,
 ) -> str:
     """Create the store's schema and the experiment if absent; return the experiment's id.
+    The experiment is tagged ``mlflow.experimentKind=custom_model_development`` (model
+    training: MLflow 3's UI opens it on its runs), also when it exists without that tag.
 
     Idempotent, and safe to call from several threads or processes at once: for a SQLite store
     the work is done under a file lock (``<database>.lock``). An experiment that exists keeps
@@ -116,9 +134,16 @@ def _get_or_create_experiment(uri: str, name: str, artifact_location: str | None
     client = MlflowClient(uri)  # a SQLite store's tables are created here, when absent
     exp = client.get_experiment_by_name(name)
     if exp is not None:
+        if exp.lifecycle_stage == "active" and TAG_EXPERIMENT_KIND not in exp.tags:
+            # made by an older steerlab (or by hand): the UI would open on GenAI onboarding
+            client.set_experiment_tag(exp.experiment_id, TAG_EXPERIMENT_KIND, EXPERIMENT_KIND)
         return exp.experiment_id
     try:
-        return client.create_experiment(name, artifact_location=artifact_location)
+        return client.create_experiment(
+            name,
+            artifact_location=artifact_location,
+            tags={TAG_EXPERIMENT_KIND: EXPERIMENT_KIND},
+        )
     except MlflowException as exc:  # created meanwhile by another client (a server store)
         if exc.error_code != "RESOURCE_ALREADY_EXISTS":
             raise

@@ -28,7 +28,7 @@ from steerlab.runs.contract import (
     TAG_BEST_SCORE,
     resolved_config,
 )
-from steerlab.runs.tracking import SteerlabMLFlowLogger
+from steerlab.runs.tracking import SteerlabMLFlowLogger, ui_address
 from steerlab.training.callbacks import BestEpoch
 from steerlab.training.module import SteeringModule
 
@@ -119,6 +119,8 @@ def write_artifacts(
     print(f"\nrun folder: {out_dir}")
     if mlflow is not None:
         print(f"MLflow: run {mlflow.run_id} ({name}) in {mlflow._tracking_uri}")
+        address = ui_address(mlflow.experiment_id, mlflow.run_id, "http://127.0.0.1:5000")
+        print(f"MLflow UI: mlflow ui --backend-store-uri {mlflow._tracking_uri}, then {address}")
 
 
 def drive_after_training(

@@ -24,11 +24,13 @@ from steerlab.runs.contract import (
     logged_params,
     mlflow_metric_name,
 )
+from steerlab.runs.datasets import log_dataset_inputs
 from steerlab.runs.resume import run_fingerprint, start_run_state, write_run_state
 from steerlab.runs.reuse import results_fingerprint
 from steerlab.runs.tracking import SteerlabMLFlowLogger
 from steerlab.training.artifacts import drive_after_training, write_artifacts
 from steerlab.training.callbacks import best_checkpoint
+from steerlab.training.logged_model import log_run_model
 from steerlab.training.setup import (
     apply_compute,
     build_datamodule,
@@ -40,6 +42,7 @@ from steerlab.training.setup import (
     find_resume,
     preprocess_raw_size,
     reusable_run,
+    split_datasets,
     training_run_tags,
     validate_config,
 )
@@ -101,6 +104,7 @@ def train(cfg: DictConfig, init_weights: str | Path | None = None) -> dict[str, 
         mlflow.log_metrics(
             {"data/dropped_frames": float(dm.cache.dropped_frames), "data/train_frames": frames}
         )
+        log_dataset_inputs(mlflow.experiment, mlflow.run_id, split_datasets(source, dm))
     try:
         trainer.fit(
             module,
@@ -116,6 +120,8 @@ def train(cfg: DictConfig, init_weights: str | Path | None = None) -> dict[str, 
             metrics.update(evaluate_best(trainer, module, dm, best.path if best else None))
         if trainer.is_global_zero:
             write_artifacts(cfg, module, dm, metrics, out_dir, name, mlflow, best)
+            if cfg.get("test", True):  # the tested weights, linked to the test metrics
+                log_run_model(cfg, module, dm, mlflow)
             if cfg.closed_loop.enabled:
                 metrics.update(drive_after_training(cfg, module, out_dir, name, mlflow))
     except BaseException:

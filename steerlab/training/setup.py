@@ -13,6 +13,7 @@ from contextlib import AbstractContextManager
 from pathlib import Path
 
 import lightning as L
+import numpy as np
 from hydra.utils import instantiate
 from lightning.pytorch.callbacks import LearningRateMonitor
 from lightning.pytorch.loggers import Logger
@@ -31,6 +32,8 @@ from steerlab.runs.contract import (
     config_run_name,
     run_tags,
 )
+from steerlab.runs.datasets import SPLITS as LOGGED_SPLITS
+from steerlab.runs.datasets import SplitCounts, SplitDataset
 from steerlab.runs.resume import ResumePoint, find_resume_point
 from steerlab.runs.reuse import finished_run_with
 from steerlab.runs.sweeps import hydra_choice, in_multirun
@@ -73,6 +76,21 @@ def find_resume(cfg: DictConfig, fingerprint: dict) -> ResumePoint | None:
 
 
 # --------------------------------------------------------------------------- data and model
+def split_datasets(source: DatasetSource, dm: SteeringDataModule) -> list[SplitDataset]:
+    """The run's splits as MLflow data set inputs (``steerlab.runs.datasets``): named by the
+    source, its root as their source, digests from the frame cache's key, counts as profile."""
+    cache, out = dm.cache, []
+    for split in LOGGED_SPLITS:
+        seqs = [cache.sequences[i] for i in dm.split_ids(split)]
+        if not seqs:
+            continue
+        labels = np.concatenate([cache.steering_deg[s.start : s.start + s.length] for s in seqs])
+        counts = SplitCounts(len(seqs), int(labels.size), int(np.isfinite(labels).sum()))
+        shape = tuple(int(d) for d in cache.frames.shape[1:])
+        out.append(SplitDataset(source.name, source.root, cache.path.name, split, counts, shape))
+    return out
+
+
 def build_source(cfg: DictConfig) -> DatasetSource:
     """The ``DatasetSource`` of ``cfg.dataset`` (its ``name`` picks the reader)."""
     return source_from_config(OmegaConf.to_container(cfg.dataset, resolve=True))

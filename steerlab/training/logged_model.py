@@ -1,0 +1,221 @@
+"""A training run's tested network as an MLflow model (``log_model: true``, the default): a
+pyfunc (``steerlab.inference.pyfunc``) with a signature, an input example, the frame
+preparation in its metadata, linked to the run and to its test metrics; ``register_as=NAME``
+also registers it as a new version of the registered model ``NAME``.
+
+    model = mlflow.pyfunc.load_model("models:/NAME/1")
+    camera = np.array([fx, fy, cx, cy, width, height])  # raw pixels; orientation nets only
+    degrees = model.predict({"frames": frames_nhwc_uint8, "camera": camera})
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import tempfile
+from dataclasses import dataclass
+from importlib.metadata import PackageNotFoundError, version
+from pathlib import Path
+from typing import Any
+
+import mlflow
+import numpy as np
+import torch
+from mlflow.models import Model, ModelSignature
+from mlflow.tracking._tracking_service.utils import _use_tracking_uri
+from mlflow.types import Schema, TensorSpec
+
+import steerlab
+from steerlab.data.camera import Crop, Intrinsics
+from steerlab.inference import pyfunc
+from steerlab.models import SteeringNet
+from steerlab.runs.checkpoints import raw_size_of, save_steering_checkpoint
+from steerlab.runs.contract import LOGGED_MODEL_NAME, TAG_LOGGED_MODEL_ID, mlflow_metric_name
+
+log = logging.getLogger("steerlab.train")
+#: the file MLflow runs to load the model (``mlflow.models.set_model``)
+MODEL_CODE = Path(pyfunc.__file__).with_name("pyfunc_model_code.py")
+
+
+@dataclass(frozen=True)
+class LoggedSteeringModel:
+    """What ``log_steering_model`` logged."""
+
+    model_id: str
+    model_uri: str  # ``models:/<model_id>``
+    registered_name: str | None = None
+    registered_version: str | None = None
+
+    @property
+    def registry_uri(self) -> str | None:
+        """``models:/NAME/VERSION`` when registered."""
+        if self.registered_name is None:
+            return None
+        return f"models:/{self.registered_name}/{self.registered_version}"
+
+
+def model_signature(net: SteeringNet, height: int, width: int) -> ModelSignature:
+    """The pyfunc's signature: ``frames`` (N, H, W, 3) uint8 and, for a network fed orientation
+    maps, ``camera`` (6,) float64; out (N,) float64 degrees."""
+    specs = [TensorSpec(np.dtype(np.uint8), (-1, height, width, 3), pyfunc.FRAMES)]
+    if net.uses_orientations:
+        specs.append(TensorSpec(np.dtype(np.float64), (len(pyfunc.CAMERA_FIELDS),), pyfunc.CAMERA))
+    out = Schema([TensorSpec(np.dtype(np.float64), (-1,), "steering_deg")])
+    return ModelSignature(inputs=Schema(specs), outputs=out)
+
+
+def model_metadata(net: SteeringNet, preprocess: dict) -> dict[str, Any]:
+    """The model's MLflow metadata: how a raw frame becomes an input, units, the network."""
+    return {
+        "steerlab_version": steerlab.__version__,
+        "input": (
+            f"{pyfunc.FRAMES}: (N, {preprocess.get('height')}, {preprocess.get('width')}, 3) "
+            "uint8 RGB, one recording's frames in time order, prepared as 'preprocess' says "
+            "(crop in raw pixels of raw_size, then resize); LSTM state carried from zero"
+            + (
+                f"; {pyfunc.CAMERA}: {', '.join(pyfunc.CAMERA_FIELDS)} of the raw camera"
+                if net.uses_orientations
+                else ""
+            )
+        ),
+        "output": "steering-wheel angle per frame, degrees",
+        "fusion": net.encoder.fusion,
+        # JSON-safe: MLflow writes the metadata into the MLmodel YAML
+        "preprocess": json.loads(json.dumps(preprocess, default=str)),
+    }
+
+
+def pip_requirements() -> list[str]:
+    """What the model needs installed (given, not inferred: inference would load the model
+    in a subprocess). steerlab itself must be importable where the model is loaded."""
+    return [
+        f"steerlab=={steerlab.__version__}",
+        f"torch=={torch.__version__.split('+')[0]}",
+        f"mlflow=={mlflow.__version__}",
+        f"numpy=={np.__version__}",
+        *(f"{d}=={version(d)}" for d in ("opencv-python-headless",) if _installed(d)),
+    ]
+
+
+def _installed(distribution: str) -> bool:
+    try:
+        version(distribution)
+    except PackageNotFoundError:
+        return False
+    return True
+
+
+def _tracking_uri(uri: str):
+    """MLflow's fluent API (``Model.log``) pointed at ``uri`` for a block, then back to what it
+    was, unset included (``mlflow.get_tracking_uri()`` would return MLflow's default, and
+    setting that back would make ``./mlruns`` the store of whatever runs next)."""
+    return _use_tracking_uri(uri)
+
+
+def log_steering_model(
+    tracking_uri: str,
+    run_id: str,
+    net: SteeringNet,
+    net_kwargs: dict,
+    preprocess: dict,
+    example_frames: np.ndarray,
+    example_camera: np.ndarray | None = None,
+    register_as: str | None = None,
+    metrics_step: int = 0,
+) -> LoggedSteeringModel:
+    """Log ``net`` (its weights as a steerlab checkpoint, its ``preprocess``) as the pyfunc
+    model of the run ``run_id``; the run's metrics logged at ``metrics_step`` (the test
+    metrics') are linked to the model. ``example_frames``: a few (N, H, W, 3) uint8 inputs
+    (and the camera) as the input example. ``register_as``: also register it under that name."""
+    h, w = int(preprocess.get("height", 66)), int(preprocess.get("width", 200))
+    example: dict[str, np.ndarray] = {pyfunc.FRAMES: np.ascontiguousarray(example_frames)}
+    if net.uses_orientations:
+        example[pyfunc.CAMERA] = np.asarray(example_camera, dtype=np.float64)
+    with tempfile.TemporaryDirectory() as tmp, _tracking_uri(tracking_uri):
+        ckpt = save_steering_checkpoint(net, net_kwargs, preprocess, Path(tmp) / "model.ckpt")
+        # made here, in the run's experiment: Model.log would make it in the fluent API's
+        # experiment (Default, artifacts under ./mlruns)
+        client = mlflow.MlflowClient(tracking_uri)
+        run = client.get_run(run_id)
+        model = client.create_logged_model(
+            run.info.experiment_id,
+            LOGGED_MODEL_NAME,
+            source_run_id=run_id,
+            params=dict(run.data.params),
+            model_type="steering",
+        )
+        # Model.log: pyfunc.log_model itself only logs into the fluent API's active run
+        info = Model.log(
+            None,
+            mlflow.pyfunc,
+            name=LOGGED_MODEL_NAME,
+            python_model=str(MODEL_CODE),  # models from code: nothing pickled
+            artifacts={"checkpoint": str(ckpt)},
+            signature=model_signature(net, h, w),
+            input_example=example,
+            metadata=model_metadata(net, preprocess),
+            pip_requirements=pip_requirements(),
+            registered_model_name=register_as,
+            run_id=run_id,
+            model_id=model.model_id,
+            step=metrics_step,
+        )
+    version = info.registered_model_version
+    if register_as:
+        log.info("registered model %s version %s (%s)", register_as, version, info.model_uri)
+    return LoggedSteeringModel(
+        info.model_id,
+        info.model_uri,
+        register_as or None,
+        None if version is None else str(version),
+    )
+
+
+def metric_step(client: Any, run_id: str, metric: str) -> int:
+    """The step at which the run logged ``metric`` last (0 if it never did)."""
+    history = client.get_metric_history(run_id, mlflow_metric_name(metric))
+    return int(history[-1].step) if history else 0
+
+
+def raw_camera(network: dict, crop: Crop, raw_size: tuple[int, int]) -> np.ndarray:
+    """The ``camera`` input (``fx, fy, cx, cy, width, height`` of the raw image) of a sequence
+    whose frame cache holds the intrinsics ``network`` of its cropped, resized frames: the
+    crop and resize undone (``Crop.apply_to`` and ``Intrinsics.resize`` inverted)."""
+    net = Intrinsics(**network)
+    width, height = raw_size
+    r0, r1, c0, c1 = crop.bounds(height, width)
+    cropped = net.resize(c1 - c0, r1 - r0)
+    fields = (cropped.fx, cropped.fy, cropped.cx + c0, cropped.cy + r0, width, height)
+    return np.asarray(fields, dtype=np.float64)
+
+
+def log_run_model(cfg, module, dm, mlflow_logger) -> LoggedSteeringModel | None:
+    """Log the run's tested network (``module.net``: the best checkpoint's weights once it
+    was tested) as its MLflow model (``log_model``; ``register_as``), its example the first
+    frames of the first test sequence; tag the run with the model id and print where it is."""
+    if not cfg.get("log_model", True) or mlflow_logger is None:
+        return None
+    cache, pre = dm.cache, dict(module.hparams.preprocess)
+    ids = dm.split_ids("test") or dm.split_ids("val") or dm.split_ids("train")
+    seq = cache.sequences[ids[0]]
+    frames = np.asarray(cache.frames[seq.start : seq.start + min(2, seq.length)])
+    camera = None
+    if module.net.uses_orientations:
+        raw = raw_size_of(pre) or tuple(seq.raw_size or (0, 0))
+        camera = raw_camera(seq.intrinsics, Crop(**(pre.get("crop") or {})), raw)
+    client = mlflow_logger.experiment
+    logged = log_steering_model(
+        mlflow_logger._tracking_uri,
+        mlflow_logger.run_id,
+        module.net,
+        dict(module.hparams.net or {}),
+        pre,
+        frames.transpose(0, 2, 3, 1),
+        camera,
+        register_as=cfg.get("register_as"),
+        metrics_step=metric_step(client, mlflow_logger.run_id, "test/acc@5"),
+    )
+    mlflow_logger.set_tags({TAG_LOGGED_MODEL_ID: logged.model_id})
+    where = logged.registry_uri or logged.model_uri
+    print(f"MLflow model: {where} (mlflow.pyfunc.load_model; docs/reviewing-results.md)")
+    return logged

@@ -1,0 +1,224 @@
+"""MLflow as its users know it, after ``python -m steerlab.train debug=smoke``: the experiment
+is marked as model training, each split is a data set input with a digest from the frame
+cache's key, and the tested network is a logged pyfunc model on the run that, registered,
+loads from ``models:/NAME/1`` and serves, predicting what ``steerlab.predict`` predicts."""
+
+from __future__ import annotations
+
+import csv
+import json
+import os
+import socket
+import subprocess
+import sys
+import time
+import urllib.request
+from contextlib import contextmanager
+
+import mlflow
+import numpy as np
+import pytest
+import yaml
+from helpers.commands import one_error_line, run_command
+
+from steerlab.data.camera import Intrinsics
+from steerlab.data.sequence import SPLITS
+from steerlab.inference.pyfunc import camera_intrinsics, prepared_frames_prediction
+from steerlab.inference.streaming import FramePrep
+from steerlab.runs.checkpoints import load_steering_checkpoint
+from steerlab.runs.contract import (
+    EXPERIMENT_KIND,
+    LOGGED_MODEL_NAME,
+    TAG_EXPERIMENT_KIND,
+    TAG_LOGGED_MODEL_ID,
+)
+from steerlab.runs.datasets import split_digest
+from steerlab.training.logged_model import raw_camera
+
+NAME = "steer_smoke"
+
+
+@contextmanager
+def tracking(uri: str):
+    """MLflow's fluent API on ``uri`` for a block (other tests keep their own)."""
+    before = mlflow.get_tracking_uri()
+    mlflow.set_tracking_uri(uri)
+    try:
+        yield
+    finally:
+        mlflow.set_tracking_uri(before)
+
+
+TOLERANCE_DEG = 1e-4
+
+
+@pytest.fixture(scope="module")
+def trained(tmp_path_factory):
+    """One smoke run fed orientation maps after conv3, registered as ``NAME``."""
+    root = tmp_path_factory.mktemp("logged_model")
+    run = run_command(
+        "train", root, "debug=smoke", "fusion=conv3", f"register_as={NAME}", timeout=600
+    )
+    assert run.returncode == 0, run.stderr[-3000:]
+    uri = f"sqlite:///{root}/outputs/mlflow.db"
+    client = mlflow.MlflowClient(uri)
+    exp = client.get_experiment_by_name("train")
+    (train_run,) = client.search_runs([exp.experiment_id])
+    return {"root": root, "uri": uri, "client": client, "exp": exp, "run": train_run, "out": run}
+
+
+def test_the_run_has_its_data_sets_its_model_and_a_training_experiment(trained):
+    client, run = trained["client"], trained["run"]
+    assert trained["exp"].tags[TAG_EXPERIMENT_KIND] == EXPERIMENT_KIND
+    inputs = {[t.value for t in d.tags][0]: d.dataset for d in run.inputs.dataset_inputs}
+    assert sorted(inputs) == sorted(SPLITS)
+    (cache,) = (trained["root"] / "outputs" / "cache").glob("[0-9a-f]*/")
+    (data,) = (trained["root"] / "outputs" / "data" / "sim").glob("*/")
+    for split, ds in inputs.items():
+        assert ds.name == "sim"
+        assert ds.digest == split_digest(cache.name, split)
+        assert json.loads(ds.source)["uri"] == str(data)
+        profile = json.loads(ds.profile)
+        n_seq = len(list((data / split).glob("seq_*")))
+        assert profile["sequences"] == n_seq >= 1
+        assert profile["frames"] == profile["labelled_frames"] == 40 * n_seq  # smoke: 40 each
+    (output,) = run.outputs.model_outputs
+    assert run.data.tags[TAG_LOGGED_MODEL_ID] == output.model_id
+    model = client.get_logged_model(output.model_id)
+    assert model.name == LOGGED_MODEL_NAME and model.source_run_id == run.info.run_id
+    assert model.experiment_id == run.info.experiment_id  # in the run's Models tab
+    assert not list(trained["root"].rglob("mlruns"))  # nothing in MLflow's default store
+    linked = {m.key: m.value for m in model.metrics}
+    assert linked["test/acc_at_5"] == pytest.approx(run.data.metrics["test/acc_at_5"])
+    assert f"MLflow model: models:/{NAME}/1" in trained["out"].stdout
+
+
+def test_model_signature_example_and_preprocessing(trained):
+    with tracking(trained["uri"]):
+        info = mlflow.models.get_model_info(f"models:/{NAME}/1")
+    inputs = {s.name: s for s in info.signature.inputs.inputs}
+    assert inputs["frames"].shape == (-1, 66, 200, 3) and inputs["frames"].type == np.uint8
+    assert inputs["camera"].shape == (6,)
+    assert info.metadata["preprocess"]["raw_size"] == [320, 160]
+    assert info.metadata["fusion"] == "conv3" and "degrees" in info.metadata["output"]
+    assert info.saved_input_example_info is not None
+
+
+def recording(trained):
+    """The smoke test sequence: its raw RGB frames' network inputs (as ``steerlab.predict``
+    prepares them), its calibration, and what ``steerlab.predict`` predicts for it."""
+    root = trained["root"]
+    (seq,) = (root / "outputs" / "data" / "sim").glob("*/test/seq_0000")
+    ckpt = trained["run"].data.tags["best_checkpoint"]
+    run = run_command(
+        "predict",
+        root / "predict",
+        f"ckpt={ckpt}",
+        f"source={seq / 'images'}",
+        f"calibration={seq / 'calibration.yaml'}",
+        "overlay=false",
+        timeout=300,
+    )
+    assert run.returncode == 0, run.stderr[-2000:]
+    (folder,) = (root / "predict" / "outputs" / "predict").glob("*/")
+    with open(folder / "predictions.csv") as f:
+        expected = np.array([float(r["steering_deg"]) for r in csv.DictReader(f)])
+    cal = yaml.safe_load((seq / "calibration.yaml").read_text())
+    camera = np.array([cal[k] for k in ("fx", "fy", "cx", "cy", "width", "height")], float)
+    net, pre = load_steering_checkpoint(ckpt)
+    from steerlab.inference.streaming import StreamingStep  # the step predict uses
+
+    step = StreamingStep(net, FramePrep.from_preprocess(pre, net))
+    import cv2  # the frames as the image folder source decodes them
+
+    images = sorted((seq / "images").iterdir())  # zero-padded frame numbers
+    frames = np.stack(
+        [
+            step.network_input(cv2.cvtColor(cv2.imread(str(p)), cv2.COLOR_BGR2RGB))[0]
+            .numpy()
+            .transpose(1, 2, 0)
+            for p in images
+        ]
+    )
+    return frames, camera, expected
+
+
+def test_registered_model_predicts_what_predict_does(trained):
+    frames, camera, expected = recording(trained)
+    assert len(frames) == len(expected) == 40
+    with tracking(trained["uri"]):
+        model = mlflow.pyfunc.load_model(f"models:/{NAME}/1")
+    got = np.asarray(model.predict({"frames": frames, "camera": camera}))
+    np.testing.assert_allclose(got, expected, atol=TOLERANCE_DEG, rtol=0)
+    trained["recording"] = (frames, camera, expected)
+
+
+def test_raw_camera_undoes_the_crop_and_resize():
+    from steerlab.data.camera import Crop
+
+    raw = Intrinsics(250.0, 240.0, 161.5, 77.0, 320, 160)
+    crop = Crop(top=60, bottom=None, left=10, right=-10)
+    network = crop.apply_to(raw).resize(200, 66)
+    back = raw_camera(network.as_dict(), crop, (320, 160))
+    np.testing.assert_allclose(back, [250.0, 240.0, 161.5, 77.0, 320, 160], atol=1e-9)
+    assert camera_intrinsics(back) == raw
+
+
+def test_bad_model_inputs_are_named(trained):
+    net, pre = load_steering_checkpoint(trained["run"].data.tags["best_checkpoint"])
+    prep = FramePrep.from_preprocess(pre, net)
+    frames = np.zeros((2, 66, 200, 3), np.uint8)
+    with pytest.raises(Exception, match=r"frames: expected \(N, 66, 200, 3\)"):
+        prepared_frames_prediction(net, prep, frames[:, :60])
+    with pytest.raises(Exception, match="expected uint8"):
+        prepared_frames_prediction(net, prep, frames.astype(np.float32))
+    with pytest.raises(Exception, match="give 'camera'"):
+        prepared_frames_prediction(net, prep, frames)
+
+
+def test_register_as_is_checked(tmp_path):
+    run = run_command("train", tmp_path, "register_as=a/b", timeout=120)
+    assert "registered model name" in one_error_line(run, "register_as='a/b'")
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+@pytest.mark.slow
+def test_served_model_answers_invocations_with_the_same_degrees(trained):
+    frames, camera, expected = trained.get("recording") or recording(trained)
+    port = _free_port()
+    env = {**os.environ, "MLFLOW_TRACKING_URI": trained["uri"]}
+    serve = subprocess.Popen(
+        [sys.executable, "-m", "mlflow", "models", "serve", "-m", f"models:/{NAME}/1",
+         "--env-manager", "local", "-h", "127.0.0.1", "-p", str(port)],
+        env=env,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+        text=True,
+    )  # fmt: skip
+    try:
+        url = f"http://127.0.0.1:{port}"
+        deadline = time.monotonic() + 120
+        while True:
+            try:
+                with urllib.request.urlopen(f"{url}/ping", timeout=2):
+                    break
+            except OSError:
+                assert serve.poll() is None, serve.stderr.read()[-2000:]
+                assert time.monotonic() < deadline, "mlflow models serve did not answer /ping"
+                time.sleep(1)
+        body = json.dumps({"inputs": {"frames": frames.tolist(), "camera": camera.tolist()}})
+        request = urllib.request.Request(
+            f"{url}/invocations", body.encode(), {"Content-Type": "application/json"}
+        )
+        with urllib.request.urlopen(request, timeout=120) as response:
+            answer = json.loads(response.read())
+    finally:
+        serve.terminate()
+        serve.wait(timeout=30)
+    got = np.asarray(answer["predictions"], dtype=float).reshape(-1)
+    np.testing.assert_allclose(got, expected, atol=TOLERANCE_DEG, rtol=0)
