@@ -47,6 +47,7 @@ OPTIONS = (
     "partial",
     "summary_run",
     "reference",
+    "seeds",
     "output",
 )
 #: what the command prints: the tables as text, or one JSON object (``comparison.as_json``)
@@ -59,8 +60,9 @@ USAGE = "python -m steerlab.report experiment=NAME [budget=NAME] [dataset=NAME] 
 def check_command_line(argv: Sequence[str]) -> list[str]:
     """The command line, checked before Hydra reads it: an unknown option, or several values
     where the report takes one, raises ``ConfigError`` (Hydra would refuse them in several
-    lines, exit 1). The one change: several data sets written ``dataset=a,b`` are passed as
-    Hydra's list ``dataset=[a,b]`` (Hydra's run mode reads a bare ``a,b`` as a sweep)."""
+    lines, exit 1). The one change: several data sets or seeds written ``dataset=a,b`` or
+    ``seeds=0,1`` are passed as Hydra's lists ``dataset=[a,b]``, ``seeds=[0,1]`` (Hydra's run
+    mode reads a bare ``a,b`` as a sweep)."""
     parser = OverridesParser.create()
     out = []
     for arg in argv:
@@ -75,8 +77,8 @@ def check_command_line(argv: Sequence[str]) -> list[str]:
         except HydraException:  # bad syntax: Hydra's own message says where
             kind = None
         sweep = kind not in (None, ValueType.ELEMENT)
-        if key == "dataset" and kind == ValueType.SIMPLE_CHOICE_SWEEP:
-            arg = f"dataset=[{value}]"
+        if key in ("dataset", "seeds") and kind == ValueType.SIMPLE_CHOICE_SWEEP:
+            arg = f"{key}=[{value}]"
         elif sweep and key == "experiment":
             check_choice(key, value, list_experiments())  # names the experiments
         elif sweep:
@@ -119,6 +121,7 @@ def main(cfg: DictConfig) -> Report:
         partial=cfg.partial,
         summary_run=cfg.summary_run,
         reference=None if cfg.reference is None else str(cfg.reference),
+        seeds=None if cfg.seeds is None else [int(s) for s in cfg.seeds],
     )
     if cfg.output == "json":
         print(json.dumps(as_json(report.comparison, report.selection.budget), allow_nan=False))

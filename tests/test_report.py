@@ -247,6 +247,20 @@ def test_table3_rows_are_fusion_points_with_their_published_values(tmp_path, mlf
     assert t.complete
 
 
+def test_seeds_option_reports_the_seeds_the_runs_have(tmp_path, mlflow_store):
+    """Runs trained with more seeds than the experiment sweeps (seed=0,...,4 on the command
+    line): seeds= makes every row expect them, and the comparison pairs all of them."""
+    uri = mlflow_store
+    fill_store(uri, "table2", {"fusion": ["none", "input"], "seed": [0, 1, 2, 3, 4]}, metrics)
+    default = make_report("table2", uri, tmp_path / "r3", summary_run=False)
+    assert [len(r.seeds) for r in default.comparison.rows] == [3, 3]  # table2 sweeps 0, 1, 2
+    assert any(p.kind == "outside-grid" for p in default.problems)
+    more = make_report("table2", uri, tmp_path / "r5", summary_run=False, seeds=[4, 3, 2, 1, 0, 0])
+    assert [r.seeds for r in more.comparison.rows] == [[0, 1, 2, 3, 4]] * 2 and more.complete
+    (versus,) = [r for r in more.comparison.rows if r.vs_reference]
+    assert versus.vs_reference["acc@5"].n == 5
+
+
 def test_several_budgets_must_be_chosen(tmp_path, mlflow_store):
     uri = mlflow_store
     grid = {"loss": LOSSES, "seed": [0]}
@@ -466,6 +480,7 @@ def test_cli_prints_the_paper_table(made, store, tmp_path, cli):
         (["experiment=table3", "tracking_uri={store}"], "no MLflow experiment 'table3'"),
         (["budget=smoke"], "experiment is required: python -m steerlab.report experiment=NAME"),
         (["experiment=table1", "partial=maybe"], "partial='maybe' is not valid"),
+        (["experiment=table1", "seeds=[0,-1]"], "expected a list of integers (an integer >= 0)"),
     ],
 )
 def test_cli_user_errors_exit_2_with_one_line(store, tmp_path, cli, args, message):

@@ -4,7 +4,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Literal
+from typing import Annotated, Literal
 
 from steerlab.cli.groups import (
     ClosedLoop,
@@ -16,6 +16,7 @@ from steerlab.cli.groups import (
     Output,
     Tags,
 )
+from steerlab.cli.typecheck import Range
 
 
 @dataclass
@@ -84,4 +85,5 @@ class ReportConfig:
     partial: bool
     summary_run: bool
     reference: str | None  # the report checks it against the experiment's rows
+    seeds: list[Annotated[int, Range(ge=0)]] | None
     output: Literal["text", "json"]

@@ -101,10 +101,12 @@ def make_report(
     partial: bool = False,
     summary_run: bool = True,
     reference: str | None = None,
+    seeds: Sequence[int] | None = None,
 ) -> Report:
     """Read the experiment's runs, write the tables, figures and HTML page into ``out``, and
     (``summary_run``) log them to the MLflow summary run; every row is compared with
-    ``reference`` (default: the grid's first row, ``comparison.compare``). Raises
+    ``reference`` (default: the grid's first row, ``comparison.compare``). ``seeds``: the
+    seeds every row should have, in place of the experiment's and budget's. Raises
     ``DataError`` when the store holds no training run of the experiment (after the
     ``budget``/``datasets`` selection)."""
     grid = expected_grid(experiment)
@@ -118,6 +120,8 @@ def make_report(
     budgets = [budget] if budget is not None else list(runs["budget"].unique())
     if len(budgets) == 1 and budgets[0] != NO_VALUE:  # the budget may set the seeds
         grid = expected_grid(experiment, budget=str(budgets[0]))
+    if seeds:
+        grid = {**grid, "seeds": sorted({int(s) for s in seeds})}
     sel = fill_reused(select(grid, runs, budget, datasets), uri)
     if sel.runs.empty:
         what = f"budget={sel.budget}" + (f", dataset={','.join(datasets)}" if datasets else "")

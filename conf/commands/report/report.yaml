@@ -1,7 +1,7 @@
 # Experiment report:
 #   python -m steerlab.report experiment=table1 [budget=NAME] [dataset=NAME|A,B]
 #                             [tracking_uri=URI] [out=DIR] [partial=true] [summary_run=false]
-#                             [reference=ROW] [output=text|json]
+#                             [reference=ROW] [output=text|json] [seeds='[0,1,...]']
 # Reads the training runs of an experiment (conf/experiment/<name>.yaml) from MLflow and writes
 # the paper's table (accuracy at 5 deg, SD) and an extended table as Markdown, LaTeX and CSV,
 # for experiments whose runs drove in closed loop (closed_loop, camera_shift) also the
@@ -30,6 +30,9 @@ partial: false       # true: incomplete cells show the mean over the finished se
 summary_run: true    # log the outputs to the MLflow summary run `report`
 reference: null      # the row every other row is compared with (paired by seed); null = the
                      # grid's first row (table1: mae, table2: none, table3: input)
+seeds: null          # the seeds every row should have, e.g. seeds='[0,1,2,3,4,5,6,7,8,9]' (runs
+                     # trained with seed=0,1,...,9 on the command line); null = the experiment's
+                     # (and its budget's) seeds
 output: text         # text: the tables | json: one JSON object (the rows, their seeds and the
                      # comparison with the reference row; docs/reviewing-results.md)
 
