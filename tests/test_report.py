@@ -257,6 +257,7 @@ def test_seeds_option_reports_the_seeds_the_runs_have(tmp_path, mlflow_store):
     assert any(p.kind == "outside-grid" for p in default.problems)
     more = make_report("table2", uri, tmp_path / "r5", summary_run=False, seeds=[4, 3, 2, 1, 0, 0])
     assert [r.seeds for r in more.comparison.rows] == [[0, 1, 2, 3, 4]] * 2 and more.complete
+    assert more.paper.title.endswith("Reported over 5 seeds (seeds=0,1,2,3,4).")
     (versus,) = [r for r in more.comparison.rows if r.vs_reference]
     assert versus.vs_reference["acc@5"].n == 5
 

@@ -121,7 +121,10 @@ def make_report(
     if len(budgets) == 1 and budgets[0] != NO_VALUE:  # the budget may set the seeds
         grid = expected_grid(experiment, budget=str(budgets[0]))
     if seeds:
-        grid = {**grid, "seeds": sorted({int(s) for s in seeds})}
+        chosen = sorted({int(s) for s in seeds})
+        listed = ",".join(str(s) for s in chosen)
+        title = f"{grid['title']} Reported over {len(chosen)} seeds (seeds={listed})."
+        grid = {**grid, "seeds": chosen, "title": title}
     sel = fill_reused(select(grid, runs, budget, datasets), uri)
     if sel.runs.empty:
         what = f"budget={sel.budget}" + (f", dataset={','.join(datasets)}" if datasets else "")
