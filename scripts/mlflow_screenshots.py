@@ -121,9 +121,7 @@ def main() -> None:
         table = ui_address(exp.experiment_id, base=base)
         charts = f"{table}&compareRunsMode=CHART"
         run, name = runs[-1], runs[0].info.run_name
-        run_page = ui_address(exp.experiment_id, run.info.run_id, base=base).replace(
-            f"runs/{run.info.run_id}?", f"runs/{run.info.run_id}/model-metrics?"
-        )
+        run_page = ui_address(exp.experiment_id, run.info.run_id, base, "model-metrics")
         screenshots(
             browser,
             [

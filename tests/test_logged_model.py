@@ -8,18 +8,16 @@ from __future__ import annotations
 import csv
 import json
 import os
-import socket
-import subprocess
 import sys
-import time
 import urllib.request
-from contextlib import contextmanager
 
 import mlflow
 import numpy as np
 import pytest
 import yaml
 from helpers.commands import one_error_line, run_command
+from helpers.local_server import free_port, local_server
+from mlflow.tracking._tracking_service.utils import _use_tracking_uri
 
 from steerlab.data.camera import Intrinsics
 from steerlab.data.sequence import SPLITS
@@ -36,20 +34,9 @@ from steerlab.runs.datasets import split_digest
 from steerlab.training.logged_model import raw_camera
 
 NAME = "steer_smoke"
-
-
-@contextmanager
-def tracking(uri: str):
-    """MLflow's fluent API on ``uri`` for a block (other tests keep their own)."""
-    before = mlflow.get_tracking_uri()
-    mlflow.set_tracking_uri(uri)
-    try:
-        yield
-    finally:
-        mlflow.set_tracking_uri(before)
-
-
 TOLERANCE_DEG = 1e-4
+#: seconds for ``mlflow models serve`` to answer /ping
+SERVE_START_TIMEOUT_S = 120
 
 
 @pytest.fixture(scope="module")
@@ -94,7 +81,7 @@ def test_the_run_has_its_data_sets_its_model_and_a_training_experiment(trained):
 
 
 def test_model_signature_example_and_preprocessing(trained):
-    with tracking(trained["uri"]):
+    with _use_tracking_uri(trained["uri"]):  # MLflow's fluent API, then back
         info = mlflow.models.get_model_info(f"models:/{NAME}/1")
     inputs = {s.name: s for s in info.signature.inputs.inputs}
     assert inputs["frames"].shape == (-1, 66, 200, 3) and inputs["frames"].type == np.uint8
@@ -146,7 +133,7 @@ def recording(trained):
 def test_registered_model_predicts_what_predict_does(trained):
     frames, camera, expected = recording(trained)
     assert len(frames) == len(expected) == 40
-    with tracking(trained["uri"]):
+    with _use_tracking_uri(trained["uri"]):  # MLflow's fluent API, then back
         model = mlflow.pyfunc.load_model(f"models:/{NAME}/1")
     got = np.asarray(model.predict({"frames": frames, "camera": camera}))
     np.testing.assert_allclose(got, expected, atol=TOLERANCE_DEG, rtol=0)
@@ -181,44 +168,24 @@ def test_register_as_is_checked(tmp_path):
     assert "registered model name" in one_error_line(run, "register_as='a/b'")
 
 
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
 @pytest.mark.slow
 def test_served_model_answers_invocations_with_the_same_degrees(trained):
     frames, camera, expected = trained.get("recording") or recording(trained)
-    port = _free_port()
+    url = f"http://127.0.0.1:{free_port()}"
     env = {**os.environ, "MLFLOW_TRACKING_URI": trained["uri"]}
-    serve = subprocess.Popen(
+    with local_server(
         [sys.executable, "-m", "mlflow", "models", "serve", "-m", f"models:/{NAME}/1",
-         "--env-manager", "local", "-h", "127.0.0.1", "-p", str(port)],
+         "--env-manager", "local", "-h", "127.0.0.1", "-p", url.rsplit(":", 1)[1]],
+        f"{url}/ping",
+        trained["root"] / "serve.log",
+        SERVE_START_TIMEOUT_S,
         env=env,
-        stdout=subprocess.DEVNULL,
-        stderr=subprocess.PIPE,
-        text=True,
-    )  # fmt: skip
-    try:
-        url = f"http://127.0.0.1:{port}"
-        deadline = time.monotonic() + 120
-        while True:
-            try:
-                with urllib.request.urlopen(f"{url}/ping", timeout=2):
-                    break
-            except OSError:
-                assert serve.poll() is None, serve.stderr.read()[-2000:]
-                assert time.monotonic() < deadline, "mlflow models serve did not answer /ping"
-                time.sleep(1)
+    ):  # fmt: skip
         body = json.dumps({"inputs": {"frames": frames.tolist(), "camera": camera.tolist()}})
         request = urllib.request.Request(
             f"{url}/invocations", body.encode(), {"Content-Type": "application/json"}
         )
         with urllib.request.urlopen(request, timeout=120) as response:
             answer = json.loads(response.read())
-    finally:
-        serve.terminate()
-        serve.wait(timeout=30)
     got = np.asarray(answer["predictions"], dtype=float).reshape(-1)
     np.testing.assert_allclose(got, expected, atol=TOLERANCE_DEG, rtol=0)

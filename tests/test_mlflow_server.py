@@ -5,10 +5,7 @@ from __future__ import annotations
 import json
 import os
 import shutil
-import socket
-import subprocess
 import sys
-import time
 import urllib.error
 import urllib.parse
 import urllib.request
@@ -16,6 +13,7 @@ from pathlib import Path
 
 import mlflow
 import pytest
+from helpers.local_server import free_port, local_server
 
 SERVER_SCRIPT = Path(__file__).resolve().parents[1] / "scripts" / "mlflow_server.sh"
 #: seconds to wait for /health: the server took 18 s to start here (2 busy CPU cores)
@@ -41,12 +39,6 @@ def _fill_store(db: Path) -> dict[str, tuple]:
         client.set_terminated(run.info.run_id)
         runs[run.info.run_id] = (loss, fusion, seed, acc, sd)
     return runs
-
-
-def _free_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 def _mlflow_command() -> list[str]:
@@ -76,56 +68,19 @@ def server(tmp_path_factory):
     tmp_path = tmp_path_factory.mktemp("mlflow_server")
     db = tmp_path / "mlflow.db"
     runs = _fill_store(db)
-    port = _free_port()
+    port = free_port()
     base = f"http://127.0.0.1:{port}"
-    log = (tmp_path / "server.log").open("w")
     env = {k: v for k, v in os.environ.items() if k != "MLFLOW_TRACKING_URI"}
     env.update(MLFLOW=_mlflow_command()[0], PORT=str(port), WORKERS="1")  # HOST: the default
-    proc = subprocess.Popen(
+    with local_server(
         [str(SERVER_SCRIPT), f"sqlite:///{db}", str(tmp_path / "arts")],
-        cwd=tmp_path,
+        f"{base}/health",
+        tmp_path / "server.log",
+        START_TIMEOUT_S,
         env=env,
-        stdout=log,
-        stderr=subprocess.STDOUT,
-        start_new_session=True,  # its workers are stopped with it
-    )
-    try:
-        deadline = time.monotonic() + START_TIMEOUT_S
-        while True:
-            if proc.poll() is not None:
-                pytest.fail(f"mlflow server exited ({proc.returncode}):\n{_tail(tmp_path)}")
-            try:
-                if _get(f"{base}/health", timeout=2)[0] == 200:
-                    print(
-                        f"mlflow server up in {START_TIMEOUT_S - deadline + time.monotonic():.1f} s"
-                    )
-                    break
-            except (urllib.error.URLError, ConnectionError, TimeoutError):
-                pass
-            if time.monotonic() > deadline:
-                pytest.fail(f"mlflow server not up after {START_TIMEOUT_S} s:\n{_tail(tmp_path)}")
-            time.sleep(0.25)
+        cwd=tmp_path,
+    ):
         yield base, runs, tmp_path / "arts"
-    finally:
-        _stop(proc)
-        log.close()
-
-
-def _tail(tmp_path: Path) -> str:
-    return (tmp_path / "server.log").read_text()[-3000:]
-
-
-def _stop(proc: subprocess.Popen) -> None:
-    if proc.poll() is not None:
-        return
-    try:
-        os.killpg(proc.pid, 15)  # the server's own process group (start_new_session)
-        proc.wait(20)
-    except subprocess.TimeoutExpired:
-        os.killpg(proc.pid, 9)
-        proc.wait(20)
-    except ProcessLookupError:
-        pass
 
 
 @pytest.mark.slow

@@ -4,15 +4,12 @@ steerlab run, the experiment's address that steerlab prints loaded in headless C
 
 from __future__ import annotations
 
-import os
 import shutil
-import socket
 import subprocess
 import sys
-import time
-import urllib.request
 
 import pytest
+from helpers.local_server import free_port, local_server
 from mlflow import MlflowClient
 
 from steerlab.runs.contract import EXPERIMENT_KIND, TAG_EXPERIMENT_KIND
@@ -23,12 +20,6 @@ GENAI_ONBOARDING = "Send your first trace"
 RUN_NAME = "sim-steeringloss2-conv3-s7"
 #: seconds for ``mlflow ui`` to answer /health (about 20 s on 2 busy cores)
 START_TIMEOUT_S = 180
-
-
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 def _rendered(url: str) -> str:
@@ -53,28 +44,15 @@ def ui(tmp_path):
         run.log_metrics({"test/acc@5": 0.8, "test/sd": 9.5})
         run.log_params({"loss": "steeringloss2", "fusion": "conv3"})
     exp_id = MlflowClient(uri).get_run(run.run_id).info.experiment_id
-    port = _free_port()
-    log = (tmp_path / "ui.log").open("w")
-    proc = subprocess.Popen(
+    base = f"http://127.0.0.1:{free_port()}"
+    with local_server(
         [sys.executable, "-m", "mlflow", "ui", "--backend-store-uri", uri,
-         "-h", "127.0.0.1", "-p", str(port)],
-        stdout=log, stderr=subprocess.STDOUT, start_new_session=True,
-    )  # fmt: skip
-    base = f"http://127.0.0.1:{port}"
-    try:
-        deadline = time.monotonic() + START_TIMEOUT_S
-        while True:
-            try:
-                with urllib.request.urlopen(f"{base}/health", timeout=2):
-                    break
-            except OSError:
-                if proc.poll() is not None or time.monotonic() > deadline:
-                    pytest.fail("mlflow ui not up:\n" + (tmp_path / "ui.log").read_text()[-3000:])
-                time.sleep(1)
+         "-h", "127.0.0.1", "-p", base.rsplit(":", 1)[1]],
+        f"{base}/health",
+        tmp_path / "ui.log",
+        START_TIMEOUT_S,
+    ):  # fmt: skip
         yield base, exp_id, run.run_id, uri
-    finally:
-        os.killpg(proc.pid, 15)
-        proc.wait(timeout=30)
 
 
 @pytest.mark.skipif(BROWSER is None, reason="needs Debian's chromium (.ci/run installs it)")

@@ -66,10 +66,13 @@ def resolve_tracking_uri(uri: str | None = None) -> str:
 UI_WORKFLOW = "workflowType=machine_learning"
 
 
-def ui_address(experiment_id: str, run_id: str | None = None, base: str = "") -> str:
-    """The MLflow UI address of an experiment's runs table (or of one run) in the model
-    training view: ``<base>/#/experiments/<id>/runs?workflowType=machine_learning``."""
-    page = f"runs/{run_id}" if run_id else "runs"
+def ui_address(
+    experiment_id: str, run_id: str | None = None, base: str = "", tab: str | None = None
+) -> str:
+    """The MLflow UI address of an experiment's runs table (or of one run, or of one of the
+    run's tabs, e.g. ``model-metrics``) in the model training view:
+    ``<base>/#/experiments/<id>/runs[/<run id>[/<tab>]]?workflowType=machine_learning``."""
+    page = "/".join(p for p in ("runs", run_id, tab if run_id else None) if p)
     return f"{base.rstrip('/')}/#/experiments/{experiment_id}/{page}?{UI_WORKFLOW}"
 
 

@@ -93,23 +93,15 @@ def pip_requirements() -> list[str]:
         f"torch=={torch.__version__.split('+')[0]}",
         f"mlflow=={mlflow.__version__}",
         f"numpy=={np.__version__}",
-        *(f"{d}=={version(d)}" for d in ("opencv-python-headless",) if _installed(d)),
+        *_opencv_pin(),
     ]
 
 
-def _installed(distribution: str) -> bool:
+def _opencv_pin() -> list[str]:
     try:
-        version(distribution)
-    except PackageNotFoundError:
-        return False
-    return True
-
-
-def _tracking_uri(uri: str):
-    """MLflow's fluent API (``Model.log``) pointed at ``uri`` for a block, then back to what it
-    was, unset included (``mlflow.get_tracking_uri()`` would return MLflow's default, and
-    setting that back would make ``./mlruns`` the store of whatever runs next)."""
-    return _use_tracking_uri(uri)
+        return [f"opencv-python-headless=={version('opencv-python-headless')}"]
+    except PackageNotFoundError:  # another OpenCV build: not pinned
+        return []
 
 
 def log_steering_model(
@@ -131,7 +123,10 @@ def log_steering_model(
     example: dict[str, np.ndarray] = {pyfunc.FRAMES: np.ascontiguousarray(example_frames)}
     if net.uses_orientations:
         example[pyfunc.CAMERA] = np.asarray(example_camera, dtype=np.float64)
-    with tempfile.TemporaryDirectory() as tmp, _tracking_uri(tracking_uri):
+    # MLflow's fluent API (Model.log) pointed at the run's store for the block, then back to
+    # what it was, unset included (setting back mlflow.get_tracking_uri() would make MLflow's
+    # default store, ./mlruns, that of whatever runs next)
+    with tempfile.TemporaryDirectory() as tmp, _use_tracking_uri(tracking_uri):
         ckpt = save_steering_checkpoint(net, net_kwargs, preprocess, Path(tmp) / "model.ckpt")
         # made here, in the run's experiment: Model.log would make it in the fluent API's
         # experiment (Default, artifacts under ./mlruns)
