@@ -56,7 +56,7 @@ compute:
 # run folder (or a checkpoint in it). steerlab/runs/resume.py
 resume: false
 
-# true: a job whose results fingerprint (steerlab/runs/reuse.py) a FINISHED run in the MLflow
+# true: a job whose results fingerprint (steerlab/runs/fingerprints.py) a FINISHED run in the MLflow
 # store already has is not trained again (the paper-table experiments set it: Table 2's RGB
 # row is Table 1's SteeringLoss2 row); the report finds that run by the same fingerprint
 reuse: false

@@ -24,8 +24,8 @@ from lightning.fabric.utilities.exceptions import MisconfigurationException
 from omegaconf import DictConfig
 
 from steerlab.cli.scaffold import command
+from steerlab.display.text_table import text_table
 from steerlab.evaluation.driving import REPORT_KEYS, json_ready
-from steerlab.evaluation.text_table import text_table
 from steerlab.imitation.loop import run_dagger
 
 

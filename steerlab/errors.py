@@ -88,7 +88,7 @@ def config_scope(
             net = SteeringNet(**cfg.model.net, fusion=cfg.fusion.at, input_height=cfg.data.height)
         # steerlab: error: model.net.lstm_hidden=-1 must be >= 1
 
-    Used where objects are built from config nodes (the commands, ``training.setup``)."""
+    Used where objects are built from config nodes (the commands, ``training.builders``)."""
     with key_scope({"": node, **(parts or {}), **params}):
         yield
 

@@ -25,7 +25,7 @@ from pathlib import Path
 import hydra
 from omegaconf import DictConfig, OmegaConf
 
-from steerlab.cli.conf_dir import group_options
+from steerlab import group_options
 from steerlab.cli.scaffold import command
 from steerlab.data.inspection import (
     format_json,
@@ -34,8 +34,8 @@ from steerlab.data.inspection import (
     summarise,
     write_histogram,
 )
-from steerlab.data.sources import source_from_config
 from steerlab.errors import check_choice, config_scope
+from steerlab.registry.sources import source_from_config
 
 
 def check_group_overrides(argv: Sequence[str], groups: tuple[str, ...] = ("dataset",)) -> list[str]:

@@ -4,7 +4,7 @@ network's steering over a recording.
 The streaming model (``SteeringNet.step``, the LSTM state carried from frame to frame; the one
 streaming step, ``steerlab.inference.streaming``) runs over every frame of a video (anything
 OpenCV reads: MP4, AVI, ...) or of a folder of ``.jpg``/``.jpeg``/``.png`` images
-(``steerlab.inference.frames``). Each frame is prepared as the frame cache prepares training
+(``steerlab.inference.frame_sources``). Each frame is prepared as the frame cache prepares training
 frames (the checkpoint's crop, resize and interpolation), as decoded: no JPEG round trip. A
 network fed orientation maps gets the calibrated camera's maps for the crop used (undistorted
 rays when the calibration has distortion coefficients).
@@ -33,7 +33,7 @@ from omegaconf import DictConfig, OmegaConf
 
 from steerlab.cli.scaffold import command
 from steerlab.errors import ConfigError
-from steerlab.inference.frames import open_source
+from steerlab.inference.frame_sources import open_source
 from steerlab.inference.framing import parse_crop
 from steerlab.inference.predictor import Predictor, PredictResult, predict_to_folder
 from steerlab.training.compute import set_threads

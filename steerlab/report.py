@@ -28,7 +28,7 @@ from hydra.errors import HydraException
 from hydra.utils import to_absolute_path
 from omegaconf import DictConfig, ListConfig, OmegaConf
 
-from steerlab.cli.conf_dir import CONF_DIR, group_options
+from steerlab import CONF_DIR, group_options
 from steerlab.cli.scaffold import command
 from steerlab.errors import ConfigError, check_choice
 from steerlab.reporting.comparison import as_json

@@ -19,8 +19,8 @@ from steerlab.errors import as_user_error
 from steerlab.runs.resume import RunAlreadyFinished
 from steerlab.runs.sweeps import record_failed_job
 from steerlab.search import SWEEPER_PLUGIN
+from steerlab.training.builders import failed_job_tags
 from steerlab.training.run import train
-from steerlab.training.setup import failed_job_tags
 
 log = logging.getLogger("steerlab.train")
 

@@ -14,6 +14,7 @@ import torch
 from steerlab.data.cache import crop_resize_bgr, network_frame
 from steerlab.data.camera import Crop
 from steerlab.data.sequence import Sequence
+from steerlab.display.video import DriveVideo, mp4_frame_count
 from steerlab.errors import ConfigError
 from steerlab.evaluation.closed_loop import (
     EpisodeResult,
@@ -26,7 +27,6 @@ from steerlab.evaluation.closed_loop import (
     drive_world,
     summarise,
 )
-from steerlab.evaluation.video import DriveVideo, mp4_frame_count
 from steerlab.models import SteeringNet
 from steerlab.runs.checkpoints import load_steering_checkpoint
 from steerlab.sim import Road, SimConfig, SimWorld, sequence_seed

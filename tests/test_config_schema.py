@@ -15,13 +15,22 @@ from helpers.commands import one_error_line
 from helpers.configs import as_run, composed_config
 from omegaconf import OmegaConf
 
-from steerlab import calibrate, dagger, drive, export, inspect, predict, report, train
+from steerlab import (
+    calibrate,
+    dagger,
+    drive,
+    export,
+    group_options,
+    inspect,
+    predict,
+    report,
+    train,
+)
 from steerlab.cli import schema
-from steerlab.cli.conf_dir import group_options
 from steerlab.cli.scaffold import command
-from steerlab.data.sources import source_from_config
 from steerlab.errors import ConfigError, config_scope, key_scope
 from steerlab.models import PilotNetEncoder, SteeringNet
+from steerlab.registry.sources import source_from_config
 
 COMMANDS = {
     m.main.config_name: m.main for m in (train, inspect, drive, predict, export, calibrate, dagger)

@@ -13,13 +13,13 @@ import pytest
 from helpers.tiny_nets import sim_trained_preprocess, tiny_net
 from mlflow import MlflowClient
 
-from steerlab.data.sources import SimSource
 from steerlab.errors import ConfigError
 from steerlab.evaluation.closed_loop import InterventionRule, drive_seed
 from steerlab.imitation import loop
 from steerlab.imitation.collect import DriveSpec, _pieces, beta_at, collect_drives, dagger_seed
 from steerlab.imitation.loop import DaggerOptions
 from steerlab.sim import SimConfig
+from steerlab.sim.source import SimSource
 from steerlab.sim.world import SimWorld, sequence_seed
 
 

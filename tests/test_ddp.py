@@ -13,11 +13,11 @@ import torch
 from hydra import compose, initialize_config_dir
 from hydra.core.global_hydra import GlobalHydra
 
-from steerlab.cli.conf_dir import CONF_DIR
+from steerlab import CONF_DIR
 from steerlab.data.datamodule import PADDING, ShardedEvalSampler, interleave_shards
 from steerlab.runs.contract import mlflow_metric_name
+from steerlab.training.builders import build_datamodule, build_source
 from steerlab.training.module import SteeringModule
-from steerlab.training.setup import build_datamodule, build_source
 
 
 class _Items(torch.utils.data.Dataset):

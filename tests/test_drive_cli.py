@@ -9,7 +9,7 @@ from pathlib import Path
 import pytest
 from helpers.commands import one_error_line, run_command
 
-from steerlab.evaluation.video import mp4_frame_count
+from steerlab.display.video import mp4_frame_count
 
 SCHEMA_KEYS = {
     "km",

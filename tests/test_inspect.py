@@ -253,7 +253,7 @@ def test_cli_unknown_dataset_and_bad_option_are_one_line_errors(cli):
 
 
 def test_known_dataset_names_come_from_the_config_folder():
-    from steerlab.cli.conf_dir import CONF_DIR
+    from steerlab import CONF_DIR
     from steerlab.inspect import check_group_overrides
 
     for name in (p.stem for p in (CONF_DIR / "dataset").glob("*.yaml")):

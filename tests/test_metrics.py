@@ -7,17 +7,17 @@ import pytest
 import torch
 
 from steerlab.evaluation.driving import drive_metrics
+from steerlab.metrics.steering import (
+    BucketAccuracy,
+    PredictionStd,
+    ToleranceAccuracy,
+    steering_metrics,
+)
 from steerlab.runs.contract import (
     DriveMetric,
     drive_metric_name,
     mlflow_metric_name,
     parse_drive_metric_name,
-)
-from steerlab.training.metrics import (
-    BucketAccuracy,
-    PredictionStd,
-    ToleranceAccuracy,
-    steering_metrics,
 )
 
 

@@ -23,10 +23,10 @@ from steerlab.data.camera import (
     normalise_orientation_maps,
     orientation_maps,
 )
+from steerlab.display.video import mp4_frame_count
 from steerlab.errors import ConfigError, DataError
 from steerlab.evaluation.closed_loop import drive_seed, drive_world
-from steerlab.evaluation.video import mp4_frame_count
-from steerlab.inference.frames import image_files, iter_video, open_source
+from steerlab.inference.frame_sources import image_files, iter_video, open_source
 from steerlab.inference.framing import parse_crop
 from steerlab.inference.predictor import CSV_HEADER, Predictor, predict_to_folder
 from steerlab.sim import SimConfig, recommended_crop

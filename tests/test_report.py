@@ -29,7 +29,7 @@ from steerlab.report import main as report_command
 from steerlab.reporting.grid import expected_grid
 from steerlab.reporting.html import external_references
 from steerlab.reporting.make import Report, make_report
-from steerlab.reporting.runs import load_runs
+from steerlab.reporting.mlflow_runs import load_runs
 from steerlab.reporting.selection import Problem, run_status
 from steerlab.reporting.summary import log_summary_run
 from steerlab.reporting.tables import extended_table, paper_table

@@ -29,7 +29,7 @@ from steerlab.reporting.closed_loop_table import closed_loop_table, has_drive_me
 from steerlab.reporting.grid import expected_grid
 from steerlab.reporting.html import external_references
 from steerlab.reporting.make import Report, make_report, summary_text
-from steerlab.reporting.runs import load_runs
+from steerlab.reporting.mlflow_runs import load_runs
 from steerlab.reporting.selection import select
 from steerlab.reporting.tables import ReportTable, paper_table
 

@@ -26,11 +26,11 @@ from helpers.configs import as_run, composed_config
 from helpers.report_store import drive_metrics, fill_dagger, fill_store, grid_of, new_store
 from omegaconf import OmegaConf
 
+from steerlab import CONF_DIR, group_options
 from steerlab.cli import schema
-from steerlab.cli.conf_dir import CONF_DIR, group_options
 from steerlab.reporting.closed_loop_table import closed_loop_table
 from steerlab.reporting.make import make_report, summary_text
-from steerlab.reporting.runs import WALL_TIME, load_runs
+from steerlab.reporting.mlflow_runs import WALL_TIME, load_runs
 from steerlab.reporting.selection import select
 from steerlab.reporting.tables import paper_table
 from steerlab.runs.contract import GRID_TAGS, NO_VALUE, run_tags

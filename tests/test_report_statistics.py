@@ -22,7 +22,7 @@ from mlflow import MlflowClient
 from steerlab.errors import ConfigError
 from steerlab.reporting.comparison import as_json, compare
 from steerlab.reporting.make import make_report
-from steerlab.reporting.runs import load_runs, read_predictions
+from steerlab.reporting.mlflow_runs import load_runs, read_predictions
 from steerlab.reporting.selection import select
 from steerlab.reporting.statistics import (
     SequenceSums,

@@ -1,6 +1,7 @@
-"""Runs reused across experiments (``steerlab.runs.reuse``, ``steerlab.reporting.reused``): the
-results fingerprint of the paper tables' shared rows, a ``reuse=true`` job that does not train,
-and the report that finds the reused run by its fingerprint."""
+"""Runs reused across experiments (``steerlab.runs.fingerprints``,
+``steerlab.reporting.borrowed``): the results fingerprint of the paper tables' shared rows, a
+``reuse=true`` job that does not train, and the report that finds the reused run by its
+fingerprint."""
 
 from __future__ import annotations
 
@@ -10,9 +11,9 @@ import pytest
 from hydra import compose, initialize_config_dir
 from mlflow import MlflowClient
 
-from steerlab.cli.conf_dir import CONF_DIR
+from steerlab import CONF_DIR
 from steerlab.runs.contract import TAG_CONFIG_FINGERPRINT
-from steerlab.runs.reuse import results_config, results_fingerprint
+from steerlab.runs.fingerprints import results_config, results_fingerprint
 
 
 @pytest.fixture

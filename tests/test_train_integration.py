@@ -12,7 +12,7 @@ import torch
 from helpers.configs import as_run, compose_config, composed_config
 from omegaconf import open_dict
 
-from steerlab.cli.conf_dir import CONF_DIR
+from steerlab import CONF_DIR
 from steerlab.errors import ConfigError
 from steerlab.training.compute import resolve_precision
 from steerlab.training.run import train

@@ -87,8 +87,7 @@ def test_the_installed_wheel_runs_the_commands_from_anywhere(tmp_path):
         [
             python,
             "-c",
-            "import steerlab, steerlab.cli.conf_dir as c; print(steerlab.__file__); "
-            "print(c.CONF_DIR)",
+            "import steerlab as c; print(c.__file__); print(c.CONF_DIR)",
         ],
         work,
         env,

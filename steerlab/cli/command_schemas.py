@@ -6,7 +6,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Annotated, Literal
 
-from steerlab.cli.groups import (
+from steerlab.cli.group_schemas import (
     ClosedLoop,
     Crop,
     Dataset,

@@ -28,8 +28,8 @@ import hydra
 from hydra.core.plugins import Plugins
 from omegaconf import DictConfig
 
+from steerlab import CONF_DIR
 from steerlab.cli import schema
-from steerlab.cli.conf_dir import CONF_DIR
 from steerlab.errors import exit_on_user_error
 
 

@@ -18,7 +18,7 @@ from lightning.fabric.plugins.precision.precision import _PRECISION_INPUT
 from lightning.pytorch.accelerators import AcceleratorRegistry
 from lightning.pytorch.strategies import StrategyRegistry
 
-from steerlab.cli.groups import (
+from steerlab.cli.group_schemas import (
     AtLeastOne,
     ClosedLoop,
     Count,

@@ -207,7 +207,7 @@ def steering_by_split(scan: DatasetScan) -> dict[str, np.ndarray]:
 def write_histogram(scan: DatasetScan, out: str | Path, title: str = "") -> Path | None:
     """The per-split steering histogram as a PNG at ``out``; None (nothing written) if no labels."""
     # matplotlib: imported only when a histogram is written
-    from steerlab.evaluation.plots import plot_steering_distribution
+    from steerlab.display.plots import plot_steering_distribution
 
     splits = steering_by_split(scan)
     if not splits:

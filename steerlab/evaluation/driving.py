@@ -30,6 +30,9 @@ import time
 from pathlib import Path
 from typing import Any
 
+from steerlab.display.plots import plot_trajectory
+from steerlab.display.text_table import text_table
+from steerlab.display.video import DriveVideo
 from steerlab.errors import ConfigError, check_choice
 from steerlab.evaluation.closed_loop import (
     METRIC_KEYS,
@@ -43,9 +46,6 @@ from steerlab.evaluation.closed_loop import (
     drive_world,
     summarise,
 )
-from steerlab.evaluation.plots import plot_trajectory
-from steerlab.evaluation.text_table import text_table
-from steerlab.evaluation.video import DriveVideo
 from steerlab.runs.contract import (
     DRIVE_OVERALL,
     INHERITED_TAGS,

@@ -8,8 +8,8 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from steerlab.evaluation.text_table import text_table
-from steerlab.training.metrics import steering_metrics
+from steerlab.display.text_table import text_table
+from steerlab.metrics.steering import steering_metrics
 
 SUMMARY_METRICS = ("acc@5", "sd", "mae", "rmse", "acc@5_y0-5", "acc@5_y5-20", "acc@5_y20-inf")
 

@@ -27,9 +27,9 @@ from pathlib import Path
 
 from omegaconf import DictConfig, OmegaConf, open_dict
 
+from steerlab.display.plots import plot_learning_curve
 from steerlab.errors import ConfigError, check_choice, config_scope
 from steerlab.evaluation.closed_loop import InterventionRule
-from steerlab.evaluation.plots import plot_learning_curve
 from steerlab.imitation.collect import DriveSpec, beta_at, collect_drives
 from steerlab.imitation.state import DaggerState, Iteration, find_resumable, new_state
 from steerlab.runs.checkpoints import load_steering_checkpoint

@@ -1,5 +1,5 @@
 """A trained network's steering over a recording: the streaming step
-(``inference.streaming``) over frames of a source (``inference.frames``), the crop and size
+(``inference.streaming``) over frames of a source (``inference.frame_sources``), the crop and size
 rules of ``inference.framing``.
 
     predictor = Predictor.from_checkpoint("best.ckpt", calibration="camera.yaml")
@@ -28,10 +28,10 @@ import numpy as np
 
 from steerlab.data.calibration import read_calibration
 from steerlab.data.camera import Crop, Intrinsics
+from steerlab.display.plots import plot_steering_over_time
+from steerlab.display.video import SteeringOverlayVideo
 from steerlab.errors import ConfigError, DataError
-from steerlab.evaluation.plots import plot_steering_over_time
-from steerlab.evaluation.video import SteeringOverlayVideo
-from steerlab.inference.frames import Frame, FrameSource
+from steerlab.inference.frame_sources import Frame, FrameSource
 from steerlab.inference.framing import plan_framing
 from steerlab.inference.streaming import FramePrep, StreamingStep
 from steerlab.models import SteeringNet

@@ -4,7 +4,7 @@ LSTM state carried from frame to frame. Closed-loop driving (``evaluation.closed
 (``inference.export`` traces ``step_module``, the module this step runs) all use it.
 
 **Colour convention**: the step takes frames as **RGB** ``(H, W, 3)`` uint8, the way the
-simulator renders them and the frame sources (``inference.frames``) hand them over; OpenCV's
+simulator renders them and the frame sources (``inference.frame_sources``) hand them over; OpenCV's
 BGR is converted at those edges, never inside a caller. The network input is what the frame
 cache stores: ``(3, H, W)`` uint8 RGB.
 

@@ -74,7 +74,7 @@ from steerlab.reporting.formats import to_csv, to_latex, to_markdown
 from steerlab.reporting.grid import expected_grid, list_experiments
 from steerlab.reporting.html import external_references, html_dom_ids, html_report
 from steerlab.reporting.make import Report, make_report, summary_text
-from steerlab.reporting.runs import load_runs, read_predictions
+from steerlab.reporting.mlflow_runs import load_runs, read_predictions
 from steerlab.reporting.selection import Problem, Selection, run_status, select
 from steerlab.reporting.summary import log_summary_run
 from steerlab.reporting.tables import ReportTable, extended_table, paper_table

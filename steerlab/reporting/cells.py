@@ -9,7 +9,7 @@ from dataclasses import dataclass
 import numpy as np
 import pandas as pd
 
-from steerlab.reporting.runs import WALL_TIME
+from steerlab.reporting.mlflow_runs import WALL_TIME
 from steerlab.reporting.selection import Selection
 from steerlab.runs.contract import mlflow_metric_name, parse_drive_metric_name
 

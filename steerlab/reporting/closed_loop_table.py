@@ -13,8 +13,8 @@ import pandas as pd
 
 from steerlab.reporting.cells import Cell, grid_cell, stats_cell, values
 from steerlab.reporting.grid import row_header
+from steerlab.reporting.mlflow_runs import WALL_TIME
 from steerlab.reporting.paper import dataset_label
-from steerlab.reporting.runs import WALL_TIME
 from steerlab.reporting.selection import Selection, select
 from steerlab.reporting.tables import Column, ReportTable, Row, slug
 from steerlab.runs.contract import (

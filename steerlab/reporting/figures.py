@@ -8,10 +8,10 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from steerlab.evaluation.plots import plot_prediction_trace, plot_steering_distribution
+from steerlab.display.plots import plot_prediction_trace, plot_steering_distribution
 from steerlab.reporting.grid import run_title
+from steerlab.reporting.mlflow_runs import read_predictions
 from steerlab.reporting.paper import dataset_label
-from steerlab.reporting.runs import read_predictions
 from steerlab.reporting.selection import Problem, Selection
 
 

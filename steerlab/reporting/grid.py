@@ -27,7 +27,7 @@ from hydra.core.override_parser.overrides_parser import OverridesParser
 from hydra.errors import HydraException
 from omegaconf import DictConfig, OmegaConf
 
-from steerlab.cli.conf_dir import CONF_DIR
+from steerlab import CONF_DIR
 from steerlab.errors import ConfigError, check_choice
 from steerlab.runs.contract import (
     DAGGER_PREFIX,
@@ -241,7 +241,7 @@ def row_fingerprints(
 ) -> dict[tuple[str, str], DictConfig]:
     """The composed training config of each ``(row, dataset)`` in ``wanted`` as the sweep's
     job composes it (``experiment=<name>``, the row's overrides, ``budget=`` unless None or
-    ``-``, ``dataset=``), for ``steerlab.runs.reuse.results_fingerprint`` (set its ``seed``
+    ``-``, ``dataset=``), for ``steerlab.runs.fingerprints.results_fingerprint`` (set its ``seed``
     first). A row without overrides (a DAgger row) or a data set that is no ``conf/dataset``
     option is left out."""
     path = Path(conf_dir) / "experiment" / f"{grid['experiment']}.yaml"

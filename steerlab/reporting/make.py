@@ -10,6 +10,7 @@ from datetime import UTC, datetime
 from pathlib import Path
 
 from steerlab.errors import DataError
+from steerlab.reporting.borrowed import fill_reused
 from steerlab.reporting.closed_loop_table import build_closed_loop_table
 from steerlab.reporting.comparison import (
     Comparison,
@@ -21,8 +22,7 @@ from steerlab.reporting.figures import distribution_figure, trace_figure
 from steerlab.reporting.formats import to_csv, to_latex, to_markdown
 from steerlab.reporting.grid import expected_grid
 from steerlab.reporting.html import html_dom_ids, html_report
-from steerlab.reporting.reused import fill_reused
-from steerlab.reporting.runs import load_runs, read_predictions, store_uri
+from steerlab.reporting.mlflow_runs import load_runs, read_predictions, store_uri
 from steerlab.reporting.selection import Problem, Selection, select
 from steerlab.reporting.summary import SUMMARY_RUN_NAME, log_summary_run
 from steerlab.reporting.tables import ReportTable, build_extended_table, build_paper_table

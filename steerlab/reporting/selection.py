@@ -47,7 +47,7 @@ class Problem:
 
     ``kind``: ``missing`` | ``failed`` | ``unfinished`` (these make a report incomplete) |
     ``outside-grid`` | ``duplicate`` | ``no-predictions`` | ``reused`` (an expected run taken
-    from another experiment with the same results fingerprint, ``reporting.reused``) (notes).
+    from another experiment with the same results fingerprint, ``reporting.borrowed``) (notes).
     """
 
     kind: str

@@ -8,7 +8,7 @@ from __future__ import annotations
 from collections.abc import Iterable
 from pathlib import Path
 
-from steerlab.reporting.runs import SUMMARY_TAG, search_runs, store_uri
+from steerlab.reporting.mlflow_runs import SUMMARY_TAG, search_runs, store_uri
 from steerlab.reporting.tables import ReportTable
 from steerlab.runs.tracking import tracked_run
 

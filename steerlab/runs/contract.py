@@ -62,7 +62,7 @@ TAG_ERROR = "error"  # why a run failed (``steerlab.runs.sweeps``)
 TAG_COMMAND = "command"  # the command of a run logged outside Lightning (``drive``)
 TAG_CHECKPOINT = "checkpoint"  # the checkpoint a ``drive`` run drove
 TAG_TRAIN_RUN_ID = "train_run_id"  # the training run that wrote that checkpoint
-#: the hash of the config keys that decide a run's results (``steerlab.runs.reuse``)
+#: the hash of the config keys that decide a run's results (``steerlab.runs.fingerprints``)
 TAG_CONFIG_FINGERPRINT = "config_fingerprint"
 #: the tags a ``drive`` run copies from the training run of its checkpoint
 INHERITED_TAGS = ("loss", "fusion", "seed", "experiment", "budget", "variant")

@@ -11,8 +11,8 @@ import numpy as np
 from omegaconf import DictConfig, OmegaConf
 
 from steerlab.data.datamodule import SteeringDataModule
+from steerlab.display.plots import plot_prediction_trace, plot_steering_distribution
 from steerlab.evaluation.driving import drive_metrics, format_text, run_closed_loop
-from steerlab.evaluation.plots import plot_prediction_trace, plot_steering_distribution
 from steerlab.evaluation.predictions import (
     compute_metrics,
     results_table,

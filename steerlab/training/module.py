@@ -13,10 +13,10 @@ from torchmetrics import MeanMetric
 
 from steerlab.data.datamodule import PADDING, interleave_shards
 from steerlab.errors import ConfigError, TrainingDivergedError, key_scope
+from steerlab.metrics.steering import steering_metrics
 from steerlab.models import SteeringNet
 from steerlab.training.callbacks import last_checkpoint_path
 from steerlab.training.losses import build_loss
-from steerlab.training.metrics import steering_metrics
 
 STAGES = ("train", "val", "test")
 #: devices with a fused Adam kernel (torch >= 2.4)

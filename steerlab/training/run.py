@@ -25,13 +25,11 @@ from steerlab.runs.contract import (
     mlflow_metric_name,
 )
 from steerlab.runs.datasets import log_dataset_inputs
+from steerlab.runs.fingerprints import results_fingerprint
 from steerlab.runs.resume import run_fingerprint, start_run_state, write_run_state
-from steerlab.runs.reuse import results_fingerprint
 from steerlab.runs.tracking import SteerlabMLFlowLogger
 from steerlab.training.artifacts import drive_after_training, write_artifacts
-from steerlab.training.callbacks import best_checkpoint
-from steerlab.training.logged_model import log_run_model
-from steerlab.training.setup import (
+from steerlab.training.builders import (
     apply_compute,
     build_datamodule,
     build_loggers,
@@ -46,6 +44,8 @@ from steerlab.training.setup import (
     training_run_tags,
     validate_config,
 )
+from steerlab.training.callbacks import best_checkpoint
+from steerlab.training.logged_model import log_run_model
 
 log = logging.getLogger("steerlab.train")
 # Lightning's own use of a deprecated torch API; nothing a steerlab user can act on.
@@ -60,7 +60,7 @@ def train(cfg: DictConfig, init_weights: str | Path | None = None) -> dict[str, 
     the schedule start afresh."""
     t0 = time.perf_counter()
     validate_config(cfg)
-    results = results_fingerprint(cfg)  # of the config as composed (steerlab.runs.reuse)
+    results = results_fingerprint(cfg)  # of the config as composed (steerlab.runs.fingerprints)
     reused = reusable_run(cfg, results)
     if reused is not None:
         return reused_metrics(cfg, reused)

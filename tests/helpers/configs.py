@@ -11,7 +11,7 @@ from hydra import compose, initialize_config_dir
 from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig, open_dict
 
-from steerlab.cli.conf_dir import CONF_DIR
+from steerlab import CONF_DIR
 
 
 def compose_config(

@@ -1,6 +1,6 @@
 """Expected runs that another experiment already trained: a grid run its own MLflow experiment
 lacks is filled with the FINISHED run of the same store whose results fingerprint
-(``steerlab.runs.reuse``) equals that of the run the sweep would have trained: Table 2's RGB
+(``steerlab.runs.fingerprints``) equals that of the run the sweep would have trained: Table 2's RGB
 row is Table 1's SteeringLoss2 row, Table 3's input row is Table 2's orientation row
 (``steerlab.train`` with ``reuse=true`` skips them for that reason)."""
 
@@ -10,10 +10,10 @@ import pandas as pd
 from mlflow import MlflowClient
 
 from steerlab.reporting.grid import row_fingerprints, run_title
-from steerlab.reporting.runs import load_runs
+from steerlab.reporting.mlflow_runs import load_runs
 from steerlab.reporting.selection import Problem, Selection
 from steerlab.runs.contract import TAG_CONFIG_FINGERPRINT
-from steerlab.runs.reuse import finished_run_with, results_fingerprint
+from steerlab.runs.fingerprints import finished_run_with, results_fingerprint
 
 
 def fill_reused(sel: Selection, tracking_uri: str) -> Selection:

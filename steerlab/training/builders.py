@@ -21,9 +21,10 @@ from mlflow import MlflowClient
 from omegaconf import DictConfig, OmegaConf
 
 from steerlab.data.datamodule import SteeringDataModule
-from steerlab.data.sources import DatasetSource, source_from_config
+from steerlab.data.sources import DatasetSource
 from steerlab.errors import ConfigError, check_choice, config_scope
 from steerlab.models import FUSIONS
+from steerlab.registry.sources import source_from_config
 from steerlab.runs.checkpoints import checked_checkpoint_io, preprocess_from_config
 from steerlab.runs.contract import (
     CHOICE_TAGS,
@@ -34,8 +35,8 @@ from steerlab.runs.contract import (
 )
 from steerlab.runs.datasets import SPLITS as LOGGED_SPLITS
 from steerlab.runs.datasets import SplitCounts, SplitDataset
+from steerlab.runs.fingerprints import finished_run_with
 from steerlab.runs.resume import ResumePoint, find_resume_point
-from steerlab.runs.reuse import finished_run_with
 from steerlab.runs.sweeps import hydra_choice, in_multirun
 from steerlab.runs.tracking import resolve_tracking_uri, run_exists
 from steerlab.training.compute import resolve_precision, set_threads
@@ -209,7 +210,7 @@ def training_run_tags(
     cfg: DictConfig, dataset: str, dataset_root, fingerprint: str | None = None
 ) -> dict[str, object]:
     """The MLflow tags that place a run in an experiment's grid (``steerlab.report``), and
-    its results ``fingerprint`` where given (``steerlab.runs.reuse.results_fingerprint`` of the
+    its results ``fingerprint`` where given (``runs.fingerprints.results_fingerprint`` of the
     config as composed, before ``apply_compute`` resolves ``trainer.precision: auto``)."""
     tags = run_tags(cfg, dataset, dataset_root, {g: hydra_choice(g) for g in CHOICE_TAGS})
     if fingerprint is not None:
@@ -219,7 +220,7 @@ def training_run_tags(
 
 def reusable_run(cfg: DictConfig, fingerprint: str):
     """With ``reuse=true`` (and no resume), the FINISHED run of the config's MLflow store that
-    has the results ``fingerprint`` (``steerlab.runs.reuse``), else None."""
+    has the results ``fingerprint`` (``steerlab.runs.fingerprints``), else None."""
     lcfg = (cfg.get("logger") or {}).get("mlflow")
     if not cfg.get("reuse") or cfg.get("resume") or lcfg is None:
         return None

@@ -108,7 +108,7 @@ class UdacitySimDataset(UdacityDataset):
     chunk_frames: int | None
 
 
-#: ``dataset``, told apart by ``dataset.name`` (in the order of ``data.sources.SOURCES``)
+#: ``dataset``, told apart by ``dataset.name`` (in the order of ``registry.sources.SOURCES``)
 Dataset = (
     SimDataset | FolderDataset | LiviDataset | PandoraDataset | UdacityDataset | UdacitySimDataset
 )

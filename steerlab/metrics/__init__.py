@@ -1,0 +1,2 @@
+"""The steering metrics (torchmetrics, degrees in), below both training and evaluation:
+``steering``."""

@@ -1,0 +1,87 @@
+"""The built-in simulator as a data set source (``dataset=sim``): generated once into a folder
+keyed by its configuration, then read as a folder in steerlab's format."""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from pathlib import Path
+
+from steerlab.data.camera import Crop
+from steerlab.data.problems import DatasetScan
+from steerlab.data.readers.folder import CALIBRATION_FILE, FRAMES_FILE, read_sequence, sequence_dirs
+from steerlab.data.sources import FolderSource
+from steerlab.errors import ConfigError, DataError
+from steerlab.sim.config import DEFAULT_CROP, SIM_VERSION, SimConfig
+from steerlab.sim.generate import generate_dataset
+
+
+class SimSource(FolderSource):
+    """The built-in driving simulator, generated once into ``<root>/<config hash>/``.
+
+    ``sim`` holds ``steerlab.sim.SimConfig`` fields; ``crop`` defaults to the simulator's
+    ``DEFAULT_CROP`` (for its default 320x160 raw images). ``extra_train``: folders of further
+    training sequences in the folder format (``<folder>/<sequence>/frames.csv``), added to the
+    generated train split (DAgger's aggregated drives, ``steerlab.imitation``); they are part
+    of the frame cache's key.
+    """
+
+    name = "sim"
+
+    def __init__(
+        self,
+        root: str | Path,
+        crop: dict | Crop | None = None,
+        sim: dict | None = None,
+        on_bad_frame: str = "error",
+        extra_train: list | tuple | None = None,
+    ) -> None:
+        if extra_train is not None and not isinstance(extra_train, (list, tuple)):
+            raise ConfigError(
+                f"extra_train={extra_train!r}: expected a list of folders", "extra_train"
+            )
+        self.extra_train = [Path(str(f)).expanduser().resolve() for f in extra_train or ()]
+        try:
+            self.config = SimConfig.from_dict(dict(sim or {}))
+        except ConfigError as exc:
+            raise ConfigError(f"sim: {exc}", "sim") from None
+        identity = self.config.to_dict()
+        identity.pop("workers")  # how many processes generate it does not change the data
+        identity["sim_version"] = SIM_VERSION  # a new generator makes new data
+        blob = json.dumps(identity, sort_keys=True).encode()
+        self.base = Path(root).expanduser().resolve()
+        super().__init__(
+            self.base / hashlib.sha256(blob).hexdigest()[:12],
+            on_bad_frame,
+            crop=DEFAULT_CROP if crop is None else crop,
+        )
+
+    def prepare(self) -> None:
+        if (self.root / "dataset.yaml").is_file():
+            return
+        try:
+            self.base.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise ConfigError(f"root={self.base}: cannot create it ({exc})", "root") from None
+        try:
+            generate_dataset(self.config, self.root, progress=self.progress)
+        except (OSError, DataError):
+            if not (self.root / "dataset.yaml").is_file():  # not a concurrent job that won
+                raise
+
+    def scan(self) -> DatasetScan:
+        scan = super().scan()
+        for folder in self.extra_train:
+            if not folder.is_dir():
+                raise ConfigError(f"extra_train: {folder} is not a folder", "extra_train")
+            for d in sequence_dirs(folder, scan.problems, f"{folder.name}/"):
+                scan.files += [d / FRAMES_FILE, d / CALIBRATION_FILE]
+                name = f"extra/{folder.name}/{d.name}"
+                seq = read_sequence(d, "train", name, self._options["crop"], scan.problems)
+                if seq is not None:
+                    scan.splits["train"].append(seq)
+        return scan
+
+    def options(self) -> dict:
+        extra = {"extra_train": [str(f) for f in self.extra_train]} if self.extra_train else {}
+        return {**super().options(), **extra}
