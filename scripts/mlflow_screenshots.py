@@ -1,9 +1,11 @@
 """The MLflow UI pictures of docs/reviewing-results.md, made from scratch:
 
     python scripts/mlflow_screenshots.py [--out docs/images] [--work DIR] [--seeds 0]
+                                         [--budget standard]
 
-1. trains Table 1 at ``budget=smoke`` (3 epochs, one run per loss and seed) into a new store
-   under ``--work`` (a temporary folder by default);
+1. trains Table 1 at ``budget=standard`` (6 epochs of the standard data set, one run per loss
+   and seed: the runs a user compares) into a new store under ``--work`` (a temporary folder
+   by default);
 2. starts ``mlflow ui`` on it (127.0.0.1, a free port);
 3. loads three pages in headless Chromium (Debian's ``chromium``, driven by Playwright:
    ``pip install -e ".[docs]"``; no browser download) and saves them as PNG:
@@ -12,7 +14,8 @@
    ``mlflow_run_metrics.png`` (one run's loss curves).
 
 The addresses are steerlab's own (``steerlab.runs.tracking.ui_address``): the model-training
-view of MLflow 3's UI. About 5 minutes on 2 idle CPU cores.
+view of MLflow 3's UI. About 8 minutes on 2 idle CPU cores (``--budget smoke``: 1 minute, flat
+curves, for checking the script only).
 """
 
 from __future__ import annotations
@@ -38,13 +41,13 @@ VIEWPORT = {"width": 1500, "height": 1000}
 SETTLE_MS = 5000
 
 
-def train(work: Path, seeds: str) -> str:
-    """Table 1 at budget=smoke (3 epochs) into ``work``; the store's URI."""
+def train(work: Path, seeds: str, budget: str) -> str:
+    """Table 1 at ``budget`` into ``work``; the store's URI."""
     env = {k: v for k, v in os.environ.items() if k != "MLFLOW_TRACKING_URI"}
     env["STEERLAB_ROOT"] = str(work)
     cmd = [
         sys.executable, "-m", "steerlab.train", "-m", f"experiment={EXPERIMENT}",
-        "budget=smoke", "trainer.max_epochs=3", f"seed={seeds}", "closed_loop.enabled=false",
+        f"budget={budget}", f"seed={seeds}", "closed_loop.enabled=false",
     ]  # fmt: skip
     print("training:", " ".join(cmd[1:]), flush=True)
     subprocess.run(cmd, cwd=work, env=env, check=True, stdout=subprocess.DEVNULL)
@@ -105,13 +108,14 @@ def main() -> None:
     parser.add_argument("--out", type=Path, default=ROOT / "docs" / "images")
     parser.add_argument("--work", type=Path, default=None, help="default: a temporary folder")
     parser.add_argument("--seeds", default="0", help="seeds of the sweep, e.g. 0,1")
+    parser.add_argument("--budget", default="standard", help="the sweep's budget= option")
     args = parser.parse_args()
     browser = shutil.which("chromium") or shutil.which("chromium-browser")
     if browser is None:
         raise SystemExit("needs Debian's chromium (apt-get install chromium)")
     work = args.work or Path(tempfile.mkdtemp(prefix="steerlab_screens_"))
     work.mkdir(parents=True, exist_ok=True)
-    uri = train(work, args.seeds)
+    uri = train(work, args.seeds, args.budget)
     client = MlflowClient(uri)
     exp = client.get_experiment_by_name(EXPERIMENT)
     runs = client.search_runs([exp.experiment_id], order_by=["attributes.run_name ASC"])

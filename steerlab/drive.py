@@ -44,9 +44,9 @@ def drive(cfg: DictConfig) -> dict:
     check_choice("output", cfg.output, OUTPUTS)
     ckpt = Path(str(cfg.ckpt)).expanduser()
     cl = OmegaConf.to_container(cfg.closed_loop, resolve=True)
-    net, preprocess = load_steering_checkpoint(ckpt, device=str(cl.get("device", "cpu")))
+    net, contract = load_steering_checkpoint(ckpt, device=str(cl.get("device", "cpu")))
     out_dir = Path(cfg.paths.output_dir)
-    report = run_closed_loop(net, preprocess, cl, out_dir)
+    report = run_closed_loop(net, contract, cl, out_dir)
     if cfg.get("mlflow", True):
         uri = cfg.paths.mlflow_uri
         rid = log_drive_run(
@@ -55,7 +55,7 @@ def drive(cfg: DictConfig) -> dict:
             cfg.paths.mlflow_artifacts,
             report,
             ckpt,
-            preprocess,
+            contract,
             closed_loop=cl,
             tags=cfg.get("tags"),
         )

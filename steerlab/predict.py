@@ -10,13 +10,14 @@ network fed orientation maps gets the calibrated camera's maps for the crop used
 rays when the calibration has distortion coefficients).
 
 Sizes (``steerlab.inference.framing``): the checkpoint's crop is in raw pixels of its training
-frames (``preprocess.raw_size``); the calibration describes the camera that recorded the
-source, whose frames must have its size. A source of another size than the training frames is
-refused, both sizes named, unless ``crop={top,bottom,left,right}`` gives the crop for this
-camera in its raw pixels, or ``rescale=true`` resizes the frames (and the calibration) to the
-training size (same aspect ratio within 1%). ``crop`` and ``rescale`` exclude each other. An
-older checkpoint without ``raw_size`` (and not trained on the simulator) is used unchecked,
-with a warning; ``rescale=true`` then resizes to the calibration's size.
+frames (its frame contract's ``raw_size``); the calibration describes the camera that recorded
+the source, whose frames must have its size. A source of another size than the training frames
+is refused, both sizes named, unless ``crop={top,bottom,left,right}`` gives the crop for this
+camera in its raw pixels (counted from 0 at the top-left, inside the frame, keeping pixels), or
+``rescale=true`` resizes the frames (and the calibration) to the training size (same aspect
+ratio within 1%). ``crop`` and ``rescale`` exclude each other. An older checkpoint without
+``raw_size`` (and not trained on the simulator) is used with its size unchecked, with a
+warning; ``rescale=true`` then resizes to the calibration's size.
 
 Writes ``predictions.csv`` (``frame,timestamp,steering_deg``), ``overlay.mp4`` and
 ``steering.png`` into the run folder (``steerlab.inference.predictor``) and prints the
@@ -32,9 +33,9 @@ import torch
 from omegaconf import DictConfig, OmegaConf
 
 from steerlab.cli.scaffold import command
+from steerlab.data.frame_contract import parse_crop
 from steerlab.errors import ConfigError
 from steerlab.inference.frame_sources import open_source
-from steerlab.inference.framing import parse_crop
 from steerlab.inference.predictor import Predictor, PredictResult, predict_to_folder
 from steerlab.training.compute import set_threads
 
@@ -77,7 +78,7 @@ def run_predict(cfg: DictConfig) -> PredictResult:
     threads = _option(cfg, "threads", int, "an integer >= 1 or null (one per core)")
     fps = _option(cfg, "fps", float, "frames per second of an image folder, > 0")
     max_frames = _option(cfg, "max_frames", int, "an integer >= 1 or null (all frames)")
-    crop = parse_crop(cfg.get("crop"))
+    crop = parse_crop(cfg.get("crop"), "crop", from_end=False)
     set_threads(threads, option="threads")
     source = open_source(source_path, 10.0 if fps is None else fps, max_frames)
     predictor = Predictor.from_checkpoint(

@@ -4,7 +4,8 @@
 Returns the validation metric named by ``optimized_metric`` (for sweepers). In a multirun
 (``-m``) a job that fails, its config refused by the schema included, is recorded
 (``steerlab.runs.sweeps``) and the sweep goes on. ``-m hparams_search=<name>`` searches
-hyperparameters with Optuna (``steerlab.search``): each trial is such a job.
+hyperparameters with Optuna (``steerlab.search``): each trial is such a job, and the space is
+checked against the schema before the study opens (``steerlab.cli.sweep_check``).
 """
 
 from __future__ import annotations

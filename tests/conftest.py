@@ -22,6 +22,9 @@ from helpers.report_store import new_store
 from helpers.tiny_nets import TinyCheckpoints
 from omegaconf import DictConfig, open_dict
 
+from steerlab.data.datamodule import SteeringDataModule
+from steerlab.data.sources import FolderSource
+
 # Lightning is imported here, while the root logger has no handlers (pytest adds its capture
 # handlers for each test): then, as in a command's own process, it gives its loggers console
 # handlers of their own and stops them propagating, so an in-process command run (``cli``)
@@ -83,6 +86,22 @@ def train_cfg(train_cfg_global, tmp_path, monkeypatch) -> DictConfig:
 def folder_dataset(tmp_path: Path) -> Path:
     """A folder-format recording of ``helpers.folder_data.LENGTHS`` frames (the test's own)."""
     return make_folder_dataset(tmp_path / "rec", LENGTHS)
+
+
+@pytest.fixture
+def folder_datamodule(folder_dataset: Path, tmp_path: Path) -> Callable[..., SteeringDataModule]:
+    """``folder_datamodule(**options)``: a ``SteeringDataModule`` of ``folder_dataset`` with
+    20x40 frames, its cache in ``tmp_path/cache``, no loader processes and no progress bar,
+    prepared and set up for ``fit``; ``options`` are its other arguments (or replace these)."""
+
+    def make(**options) -> SteeringDataModule:
+        settings = {"height": 20, "width": 40, "num_workers": 0, "progress": False, **options}
+        dm = SteeringDataModule(FolderSource(folder_dataset), tmp_path / "cache", **settings)
+        dm.prepare_data()
+        dm.setup("fit")
+        return dm
+
+    return make
 
 
 @pytest.fixture(scope="session")

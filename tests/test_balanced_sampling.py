@@ -160,20 +160,8 @@ def test_lightning_splits_the_draws_between_processes(tmp_path):
 
 
 # --------------------------------------------------------------------------- the data module
-def _datamodule(folder_dataset, tmp_path, **kw) -> SteeringDataModule:
-    dm = SteeringDataModule(
-        FolderSource(folder_dataset),
-        tmp_path / "cache",
-        height=20,
-        width=40,
-        seq_len=4,
-        batch_size=3,
-        progress=False,
-        **kw,
-    )
-    dm.prepare_data()
-    dm.setup("fit")
-    return dm
+#: the loader of the data module tests (``folder_datamodule``)
+LOADER = {"seq_len": SEQ_LEN, "batch_size": 3}
 
 
 def _order(loader: DataLoader, epochs: int = 2) -> list[tuple[int, int]]:
@@ -185,8 +173,8 @@ def _order(loader: DataLoader, epochs: int = 2) -> list[tuple[int, int]]:
     ]
 
 
-def test_unbalanced_loader_draws_as_before(folder_dataset, tmp_path):
-    dm = _datamodule(folder_dataset, tmp_path, sampling={"balanced": False, "power": 0.5})
+def test_unbalanced_loader_draws_as_before(folder_datamodule):
+    dm = folder_datamodule(**LOADER, sampling={"balanced": False, "power": 0.5})
     assert dm.sampling == ClipSampling(balanced=False, power=0.5)
     torch.manual_seed(0)
     now = _order(dm.train_dataloader())
@@ -195,11 +183,11 @@ def test_unbalanced_loader_draws_as_before(folder_dataset, tmp_path):
     before = DataLoader(ds, batch_size=3, shuffle=True, drop_last=True, num_workers=0)
     assert now == _order(before)
     torch.manual_seed(0)
-    assert _order(_datamodule(folder_dataset, tmp_path).train_dataloader()) == now  # default
+    assert _order(folder_datamodule(**LOADER).train_dataloader()) == now  # default
 
 
-def test_balanced_loader_uses_the_weights_and_logs_the_turn_share(folder_dataset, tmp_path, caplog):
-    dm = _datamodule(folder_dataset, tmp_path, sampling={"balanced": True, "bin_deg": 10.0})
+def test_balanced_loader_uses_the_weights_and_logs_the_turn_share(folder_datamodule, caplog):
+    dm = folder_datamodule(**LOADER, sampling={"balanced": True, "bin_deg": 10.0})
     with caplog.at_level("INFO", logger="steerlab.data"):
         torch.manual_seed(0)
         loader = dm.train_dataloader()
@@ -213,9 +201,7 @@ def test_balanced_loader_uses_the_weights_and_logs_the_turn_share(folder_dataset
         f"{100 * balanced:.1f}% of the draws (uniform: {100 * uniform:.1f}%)"
     )
     # loader processes draw the same clips (the sampler runs in the training process)
-    dm_jitterless = _datamodule(
-        folder_dataset, tmp_path, clip_jitter=False, sampling={"balanced": True}
-    )
+    dm_jitterless = folder_datamodule(**LOADER, clip_jitter=False, sampling={"balanced": True})
     torch.manual_seed(0)
     in_process = _order(dm_jitterless.train_dataloader())
     dm_jitterless.num_workers = 1
@@ -248,7 +234,7 @@ def test_bad_value_on_the_command_line_is_one_line(cli):
     assert proc.returncode == 2 and "Traceback" not in proc.stderr
     # the datamodule is built once the run is seeded: Lightning says so first
     (line,) = [x for x in proc.stderr.splitlines() if x.startswith("steerlab: error:")]
-    assert line == "steerlab: error: data.sampling.power=-1 must be a number >= 0"
+    assert line == "steerlab: error: data.sampling.power=-1 is not valid: expected a number >= 0"
 
 
 @pytest.mark.slow

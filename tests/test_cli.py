@@ -70,11 +70,11 @@ def test_multirun_sweeps_losses_and_fusions(tmp_path, sim_root):
 
 # --------------------------------------------------------------------------- refusals, in process
 def test_unknown_group_option_lists_the_valid_ones(cli):
-    proc = cli("train", "loss=huber")  # Hydra's own refusal: exit code 1
-    assert proc.returncode == 1 and "Traceback" not in proc.stderr
-    assert "loss/huber" in proc.stderr
-    for option in ("mae", "mse", "steeringloss", "steeringloss2"):
-        assert option in proc.stderr
+    line = one_error_line(cli("train", "loss=huber"), "loss='huber'")  # before Hydra composes
+    assert line == (
+        "steerlab: error: loss='huber' is not valid; choose one of: "
+        "mae, mse, steeringloss, steeringloss2"
+    )
 
 
 def test_bad_value_is_one_line_naming_the_option(cli):
@@ -86,18 +86,17 @@ def test_bad_value_is_one_line_naming_the_option(cli):
 
 
 def test_misspelt_key_is_refused(cli):
-    proc = cli("train", "loss.alpah=2")
-    assert proc.returncode != 0 and "Traceback" not in proc.stderr
-    assert "alpah" in proc.stderr
+    line = one_error_line(cli("train", "loss.alpah=2"), "loss.alpah", "did you mean loss.alpha?")
+    assert "+loss.alpah=2 would not be valid either" in line
 
 
 def test_bad_simulator_value_is_named(cli):
-    proc = cli("train", "debug=smoke", "+dataset.sim.n_trian=3")
-    assert proc.returncode == 2 and "Traceback" not in proc.stderr
-    # the run is seeded before the simulator's options are read: Lightning says so first
-    (line,) = [x for x in proc.stderr.splitlines() if x.startswith("steerlab: error:")]
-    assert line.startswith("steerlab: error: dataset.sim: unknown SimConfig option(s) n_trian;")
-    assert "; valid: " in line and "n_train" in line
+    # a key the schema's SimConfig lacks: refused by the config check, before the run starts
+    line = one_error_line(cli("train", "debug=smoke", "+dataset.sim.n_trian=3"))
+    assert line.startswith(
+        "steerlab: error: dataset.sim.n_trian: no such key (did you mean dataset.sim.n_train?); "
+        "valid keys of dataset.sim: scenario, seed, n_train,"
+    )
 
 
 def _bad_livi(root: Path) -> Path:

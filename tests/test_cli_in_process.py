@@ -1,8 +1,8 @@
 """The in-process runner (``helpers.commands.run_main``) the fast command-line tests use gives
 what the real command line gives: the same exit code, stdout and stderr as ``python -m
-steerlab.<command>`` in a subprocess, for a refusal of each command (a Hydra composition error
-included) and Hydra's ``--cfg job``; and the test process is in the same state after a call as
-before."""
+steerlab.<command>`` in a subprocess, for a refusal of each command (a Hydra composition error,
+made one line, included) and Hydra's ``--cfg job``; and the test process is in the same state
+after a call as before."""
 
 from __future__ import annotations
 
@@ -18,11 +18,12 @@ from hydra.core.global_hydra import GlobalHydra
 from hydra.core.hydra_config import HydraConfig
 
 CASES = [
-    ("train", ["loss=huber"]),  # Hydra's own refusal: its message, exit code 1
+    ("train", ["loss=huber"]),  # a group option there is no file of: before Hydra composes
+    ("train", ["data.sampling.powr=2"]),  # Hydra's composition error, as one line
     ("train", ["debug=smoke", "fusion.at=conv9"]),
     ("train", ["trainer.max_epochs=abc"]),  # refused before the default run's data
     ("train", ["-m", "debug=smoke", "paths.root_dir={tmp}/not_a_folder"]),
-    ("train", ["debug=smoke", "+dataset.sim.n_trian=3"]),  # Lightning logs the seed first
+    ("train", ["debug=smoke", "+dataset.sim.n_trian=3"]),  # the schema's unknown key
     ("train", ["-m", "debug=smoke", "model.optimizer.lr=0,abc"]),  # failed jobs in MLflow
     ("inspect", ["dataset=nosuch"]),
     ("calibrate", ["out=cal.yaml"]),

@@ -13,6 +13,7 @@ import torch
 
 from steerlab.data.cache import crop_resize_bgr, network_frame
 from steerlab.data.camera import Crop
+from steerlab.data.frame_contract import FrameContract
 from steerlab.data.sequence import Sequence
 from steerlab.display.video import DriveVideo, mp4_frame_count
 from steerlab.errors import ConfigError
@@ -170,8 +171,8 @@ def _tiny_net(fusion="input"):
 def test_model_policy_input_is_the_training_frame():
     world = drive_world(SimConfig(), drive_seed(0, "rural", 0), 100.0)
     crop = {"top": 56, "bottom": 128, "left": 0, "right": 320}
-    pre = {"crop": crop, "height": 66, "width": 200, "jpeg_quality": 0}
-    policy = ModelPolicy(_tiny_net(), pre)
+    contract = FrameContract(Crop(**crop), 66, 200, raw_size=(320, 160))
+    policy = ModelPolicy(_tiny_net(), contract, jpeg_quality=0)
     policy.reset(world)
     img = world.observe()
     seq = Sequence(
@@ -193,9 +194,7 @@ def test_model_policy_jpeg_round_trip_is_the_training_frames():
     did (BGR, OpenCV's encoder), then the cache's crop and resize."""
     world = drive_world(SimConfig(), drive_seed(0, "rural", 0), 100.0)
     crop = {"top": 56, "bottom": 128}
-    policy = ModelPolicy(
-        _tiny_net(), {"crop": crop, "height": 66, "width": 200, "jpeg_quality": 80}
-    )
+    policy = ModelPolicy(_tiny_net(), FrameContract(Crop(**crop), 66, 200), jpeg_quality=80)
     policy.reset(world)
     img = world.observe()
     _, buf = cv2.imencode(
@@ -211,9 +210,9 @@ def test_model_policy_jpeg_round_trip_is_the_training_frames():
 @pytest.mark.parametrize("context", [None, 4])
 def test_model_policy_matches_causal_sequence_prediction(context):
     world = drive_world(SimConfig(), drive_seed(0, "rural", 1), 100.0)
-    pre = {"crop": {"top": 56, "bottom": 128}, "height": 66, "width": 200, "jpeg_quality": 0}
+    contract = FrameContract(Crop(top=56, bottom=128), 66, 200, raw_size=(320, 160))
     net = _tiny_net("conv3")
-    policy = ModelPolicy(net, pre, context=context)
+    policy = ModelPolicy(net, contract, context=context, jpeg_quality=0)
     policy.reset(world)
     images = []
     preds = []
@@ -240,12 +239,45 @@ def _save_checkpoint(path, net, preprocess):
 
 def test_checkpoint_round_trip(tmp_path):
     net = _tiny_net()
-    pre = {"dataset": "sim", "crop": {"top": 56}, "height": 66, "width": 200}
-    _save_checkpoint(tmp_path / "a.ckpt", net, pre)
+    sim = {"width": 320, "height": 160, "scenario": "rural"}
+    contract = FrameContract(Crop(top=56), 66, 200, (320, 160), dataset="sim", sim=sim)
+    _save_checkpoint(tmp_path / "a.ckpt", net, contract.to_dict())
     loaded, got = load_steering_checkpoint(tmp_path / "a.ckpt")
-    assert got == pre
+    assert isinstance(got, FrameContract) and got == contract
+    assert got.crop == Crop(top=56, bottom=160, left=0, right=320)  # absolute pixels of 320x160
     for k, v in net.state_dict().items():
         assert torch.equal(v, loaded.state_dict()[k])
+
+
+def test_an_older_checkpoints_preprocess_gets_the_defaults(tmp_path):
+    """A checkpoint written before ``raw_size`` and ``color`` were stored: the simulator
+    config's size when it has one, else unknown (the crop kept as given)."""
+    pre = {"dataset": "sim", "crop": {"top": 56}, "height": 66, "width": 200}
+    _save_checkpoint(tmp_path / "a.ckpt", _tiny_net(), pre)
+    _, got = load_steering_checkpoint(tmp_path / "a.ckpt")
+    assert got == FrameContract(Crop(top=56), 66, 200, None, dataset="sim")
+    _save_checkpoint(
+        tmp_path / "b.ckpt", _tiny_net(), {**pre, "sim": {"width": 320, "height": 160}}
+    )
+    assert load_steering_checkpoint(tmp_path / "b.ckpt")[1].raw_size == (320, 160)
+
+
+@pytest.mark.parametrize(
+    "pre, message",
+    [
+        (None, "records no frame contract"),
+        ({"crop": {"top": 56}, "jpeg": 3}, r"preprocess has unknown keys \['jpeg'\]"),
+        (
+            {"crop": {"top": 200}, "raw_size": [320, 160]},
+            "preprocess.crop=.* does not fit a 320x160",
+        ),
+        ({"height": 60, "width": 200}, "network input is 200x60 but the network takes 200x66"),
+    ],
+)
+def test_a_checkpoint_without_a_valid_contract_is_named(tmp_path, pre, message):
+    _save_checkpoint(tmp_path / "a.ckpt", _tiny_net(), pre)
+    with pytest.raises(ConfigError, match=f"^ckpt=.*a.ckpt: .*{message}"):
+        load_steering_checkpoint(tmp_path / "a.ckpt")
 
 
 class _Payload:

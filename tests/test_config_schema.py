@@ -145,8 +145,8 @@ def test_interpolations_nulls_and_added_keys(tmp_path):
         "data.eval_context=null",
         "trainer.max_epochs=null",
         "+tags.owner=me",
-        "+trainer.max_steps=5",
-        "+dataset.sim.n_trian=3",  # not the schema's: SimConfig names it
+        "+trainer.max_steps=5",  # a parameter of the trainer's _target_ (Lightning's Trainer)
+        "+callbacks.mine={_target_:x.Y}",  # callbacks take more entries
         "trainer.devices=[0,1]",
         "trainer.devices='0,1'",
         "trainer.precision=16",
@@ -178,12 +178,73 @@ def test_interpolations_nulls_and_added_keys(tmp_path):
         ("model.scheduler.every_frames=0", "model.scheduler.every_frames=0 is not valid"),
         ("dataset.name=nope", "dataset.name='nope' is not valid; choose one of: sim, folder"),
         ("run_name=7", "run_name=7 is not valid: expected a string or null"),
+        # ranges a search may sweep (the library classes check them again when built)
+        ("data.batch_size=0", "data.batch_size=0 is not valid: expected an integer >= 1"),
+        ("loss.beta=0", "loss.beta=0 is not valid: expected a number > 0"),
+        (
+            "model.net.dropout=1.0",
+            "model.net.dropout=1.0 is not valid: expected a number in [0, 1)",
+        ),
+        ("data.sampling.power=-1", "data.sampling.power=-1 is not valid: expected a number >= 0"),
     ],
 )
 def test_refusals_name_the_key_the_value_and_what_is_expected(override, message):
     err = refused("train", [override])
     assert str(err).startswith(message) and "\n" not in str(err)
     assert err.keys == (override.split("=")[0],)
+
+
+@pytest.mark.parametrize(
+    "override, message",
+    [
+        (
+            "+data.sampling.powr=2",
+            "data.sampling.powr: no such key (did you mean data.sampling.power?); valid keys of "
+            "data.sampling: balanced, bin_deg, power",
+        ),
+        ("+trainer.max_step=5", "trainer.max_step: no such key (did you mean trainer.max_steps?)"),
+        (
+            "+dataset.sim.n_trian=3",
+            "dataset.sim.n_trian: no such key (did you mean dataset.sim.n_t",
+        ),
+        ("+loss.delta=1", "loss.delta: no such key (did you mean loss.beta?); valid keys of loss:"),
+        ("+callbacks.lr_monitor.every=1", "callbacks.lr_monitor.every: no such key;"),
+    ],
+)
+def test_a_key_added_that_the_schema_lacks_is_refused(override, message):
+    err = refused("train", [override])
+    assert str(err).startswith(message) and "\n" not in str(err)
+    assert err.keys == (override[1:].split("=")[0],)
+
+
+@pytest.mark.parametrize(
+    "config_name, overrides, message",
+    [
+        ("train", ["register_as=m1", "log_model=false"], "but log_model=false logs none"),
+        ("train", ["register_as=m1", "test=false"], "but test=false logs none"),
+        ("train", ["register_as=m1", "logger=none"], "without the MLflow logger"),
+        ("dagger", ["register_as=m1", "log_model=false"], "but log_model=false logs none"),
+        ("train", ["trainer.min_epochs=3", "trainer.max_epochs=2"], "is more than trainer.max_"),
+        (
+            "train",
+            ["closed_loop.enabled=true", "closed_loop.video=urban"],
+            "closed_loop.video='urb",
+        ),
+        ("drive", ["closed_loop.scenarios=[rural]"], "closed_loop.video='obstacles' is not one of"),
+    ],
+)
+def test_contradictory_options_are_refused(config_name, overrides, message):
+    assert message in str(refused(config_name, [*overrides, "closed_loop.scenarios=[rural]"]))
+
+
+def test_options_that_only_look_contradictory_pass(tmp_path):
+    fine = [
+        ["register_as=m1"],  # log_model=true, test=true, logger=mlflow: the defaults
+        ["closed_loop.scenarios=[rural]"],  # closed_loop.enabled=false: the video is not made
+        ["trainer.min_epochs=1", "trainer.max_epochs=0"],  # 0: no training at all
+    ]
+    for overrides in fine:
+        schema.check(composed("train", overrides, tmp_path), "train")
 
 
 def test_other_commands_refuse_their_badly_typed_values():

@@ -10,9 +10,7 @@ import torch
 from steerlab.data import cache as cache_mod
 from steerlab.data.cache import build_frame_cache
 from steerlab.data.camera import Crop, network_orientation_maps, normalise_orientation_maps
-from steerlab.data.datamodule import SteeringDataModule
 from steerlab.data.readers.folder import read_folder_dataset
-from steerlab.data.sources import FolderSource
 
 
 def test_folder_round_trip(folder_dataset):
@@ -87,23 +85,8 @@ def test_interrupted_cache_build_leaves_nothing_trusted(folder_dataset, tmp_path
     assert len(cache.frames) == 55
 
 
-def _datamodule(folder_dataset, tmp_path, **kw):
-    dm = SteeringDataModule(
-        FolderSource(folder_dataset),
-        tmp_path / "cache",
-        height=20,
-        width=40,
-        num_workers=0,
-        progress=False,
-        **kw,
-    )
-    dm.prepare_data()
-    dm.setup("fit")
-    return dm
-
-
-def test_training_clips_stay_inside_one_sequence(folder_dataset, tmp_path):
-    dm = _datamodule(folder_dataset, tmp_path, seq_len=8, batch_size=3)
+def test_training_clips_stay_inside_one_sequence(folder_datamodule):
+    dm = folder_datamodule(seq_len=8, batch_size=3)
     torch.manual_seed(0)
     for _ in range(3):
         for batch in dm.train_dataloader():
@@ -118,8 +101,8 @@ def test_training_clips_stay_inside_one_sequence(folder_dataset, tmp_path):
     np.testing.assert_allclose(dm.maps[0], maps)
 
 
-def test_evaluation_gives_every_frame_once(folder_dataset, tmp_path):
-    dm = _datamodule(folder_dataset, tmp_path, seq_len=4, eval_context=4, eval_chunk=6)
+def test_evaluation_gives_every_frame_once(folder_datamodule):
+    dm = folder_datamodule(seq_len=4, eval_context=4, eval_chunk=6)
     seen = []
     for item in dm.eval_dataloader("train"):
         w = item["warmup"]
@@ -130,10 +113,10 @@ def test_evaluation_gives_every_frame_once(folder_dataset, tmp_path):
     assert sorted(seen) == want
 
 
-def test_mirrored_clips_carry_negated_labels_and_mirrored_maps(folder_dataset, tmp_path):
+def test_mirrored_clips_carry_negated_labels_and_mirrored_maps(folder_datamodule):
     from steerlab.data.augment import mirror_orientation_maps
 
-    dm = _datamodule(folder_dataset, tmp_path, seq_len=8, augment={"flip_prob": 1.0})
+    dm = folder_datamodule(seq_len=8, augment={"flip_prob": 1.0})
     item = dm.train_dataloader().dataset[0]
     sid, start = item["seq"], item["start"]
     assert item["flipped"]
@@ -144,4 +127,4 @@ def test_mirrored_clips_carry_negated_labels_and_mirrored_maps(folder_dataset, t
     want = normalise_orientation_maps(mirror_orientation_maps(dm.cache.maps_rad[sid]), "scale")
     np.testing.assert_allclose(item["maps"].numpy(), want)
     with pytest.raises(Exception, match="valid: flip_prob, brightness"):
-        _datamodule(folder_dataset, tmp_path, augment={"flip": 1.0})
+        folder_datamodule(augment={"flip": 1.0})

@@ -9,14 +9,16 @@ import pytest
 import torch
 from helpers.commands import run_command
 
+from steerlab.data.camera import Crop
+from steerlab.data.frame_contract import FrameContract
 from steerlab.errors import ConfigError
 from steerlab.evaluation.closed_loop import drive_seed, drive_world
 from steerlab.inference.export import export_checkpoint, max_errors, runners
-from steerlab.inference.streaming import FramePrep, StreamingStep
+from steerlab.inference.streaming import StreamingStep
 from steerlab.sim import SimConfig
 
 pytest.importorskip("onnxruntime")
-PRE = {"crop": {"top": 56, "bottom": 128}, "height": 66, "width": 200, "jpeg_quality": 0}
+PRE = FrameContract(Crop(top=56, bottom=128), 66, 200, raw_size=(320, 160))
 TOL_DEG = 1e-4
 
 
@@ -42,7 +44,7 @@ def simulator_frames(net, drive):
     """The ``drive``'s frames and the camera's maps, prepared by the streaming step (the
     exported models' inputs)."""
     images, intrinsics = drive
-    stream = StreamingStep(net, FramePrep.from_preprocess(PRE, net))
+    stream = StreamingStep(net, PRE)
     stream.set_camera(intrinsics)
     frames = [stream.network_input(img)[0] for img in images]
     maps = stream.maps
@@ -55,7 +57,8 @@ def test_export_writes_both_models_in_both_formats_and_reports_errors(exported):
         assert (out / name).is_file(), name
     on_disk = json.loads((out / "export.json").read_text())
     assert on_disk["fusion"] == net.fusion
-    assert on_disk["preprocess"]["crop"] == PRE["crop"]
+    assert on_disk["preprocess"] == PRE.to_dict()  # the contract, unchanged
+    assert on_disk["preprocess"]["crop"] == {"top": 56, "bottom": 128, "left": 0, "right": 320}
     assert ("maps" in on_disk["step_inputs"]) == net.uses_orientations
     for fmt in ("onnx", "torchscript"):
         errors = on_disk["files"][fmt]["max_error_deg"]

@@ -240,21 +240,30 @@ def no_runs(uri: str) -> None:
         ("++hydra.sweeper.n_trails=3", ["n_trails", "n_trials"]),
         ("hydra.sweeper.sampler._target_=optuna.Nope", ["hydra.sweeper.sampler", "optuna.Nope"]),
         ("++hydra.sweeper.params.loss.delta='interval(0,1)'", ["loss.delta"]),
+        # the space against the schema: no trial, no study file
+        ("model.optimizer.lr=interval(-1.0,0.1)", ["model.optimizer.lr=-1.0", "> 0"]),
+        ("+data.sampling.powr=choice(1,2)", ["data.sampling.powr: no such key", "power"]),
+        ("data.batch_size=choice(4,0)", ["data.batch_size=0", ">= 1"]),
+        ("data.batch_size=interval(2,8.5)", ["data.batch_size=2.0", "an integer"]),
+        ("loss=choice(steeringloss2,mae)", ["loss.alpha: no such key", "name, unit"]),
+        ("+dataset.sim.fps=choice(0.5,200.0)", ["dataset.sim.fps=0.5", "[1.0, 100.0]"]),
     ],
 )
 def test_a_bad_search_option_is_one_line_before_any_run(override, names, cli, tmp_path):
     uri = new_store(tmp_path / "outputs" / "mlflow.db")
     one_error_line(cli("train", "-m", SEARCH, "debug=smoke", override), *names)
     no_runs(uri)
-    if "params" not in override:
-        assert not (tmp_path / "outputs" / "optuna.db").exists()
+    assert not (tmp_path / "outputs" / "optuna.db").exists()
+    assert not (tmp_path / "outputs" / "data").exists()
 
 
 def test_a_failed_trial_is_a_failed_run_and_not_a_complete_trial(cli, tmp_path):
     uri = new_store(tmp_path / "outputs" / "mlflow.db")
-    # lr <= 0: each trial's job is refused by the config check (no training), a FAILED run
-    lr, trials = "model.optimizer.lr=choice(0,-1)", "hydra.sweeper.n_trials=2"
-    proc = cli("train", "-m", SEARCH, "debug=smoke", lr, trials)
+    # sequences shorter than a clip: every value is valid on its own (the space passes the
+    # check before the study), but no trial's generated data has a training clip, so each
+    # trial's job fails once its data is read: a FAILED run
+    short, trials = "dataset.sim.frames_per_sequence=choice(4,5)", "hydra.sweeper.n_trials=2"
+    proc = cli("train", "-m", SEARCH, "debug=smoke", short, trials)
     assert proc.returncode == 2, proc.stderr[-3000:]
     assert "steerlab: error: 2 of 2 sweep jobs failed" in proc.stderr
     assert "0 of 2 trials complete, 2 failed" in proc.stdout

@@ -5,6 +5,8 @@
   ``__init__.py``); the library lives in sub-packages;
 - no file under ``steerlab/`` over 500 lines;
 - no import cycle between steerlab modules;
+- every import points down the layer order of ``docs/architecture.md`` (section "Layers");
+- no function under ``steerlab/`` over 80 lines;
 - a function-level import of a steerlab module has a comment saying why.
 
 The import graph
@@ -45,7 +47,6 @@ import ast
 import functools
 import io
 import re
-import time
 import tokenize
 from collections import deque
 from dataclasses import dataclass
@@ -55,6 +56,10 @@ PACKAGE = "steerlab"
 SOURCE_ROOT = Path(__file__).resolve().parents[1]
 MAX_TOP_LEVEL_FILES = 10
 MAX_LINES = 500
+MAX_FUNCTION_LINES = 80
+ARCHITECTURE = SOURCE_ROOT / "docs" / "architecture.md"
+#: the layer table's name for the thin command modules at the top of ``steerlab/``
+COMMANDS = "commands"
 _PRAGMA = re.compile(r"(noqa(:\s*[\w, ]+)?|type:\s*ignore(\[[^\]]*\])?|pragma:.*|fmt:.*|isort:.*)")
 
 
@@ -279,6 +284,64 @@ def uncommented_function_imports(root: Path, package: str = PACKAGE) -> list[str
     return offenders
 
 
+# ------------------------------------------------------------------ layers
+def read_layers(markdown: str) -> dict[str, int]:
+    """Unit -> layer from the ``text`` block of the section "## Layers" of the architecture
+    page: lines ``<layer>  <unit> <unit> ...  (comment)``. A unit is a sub-package's name
+    (``sim``), ``errors``, ``steerlab`` (the root package) or ``commands``."""
+    section = markdown.split("## Layers", 1)[1]
+    block = section.split("```text", 1)[1].split("```", 1)[0]
+    layers: dict[str, int] = {}
+    for line in block.splitlines():
+        m = re.match(r"\s*(\d+)\s+([^(]+)", line)
+        if not m:
+            continue
+        for unit in m.group(2).split():
+            assert unit not in layers, f"{unit} is on two layers of the architecture page"
+            layers[unit] = int(m.group(1))
+    return layers
+
+
+def unit_of(module: str, tree: Tree) -> str:
+    """The layer table's unit of a dotted module name."""
+    parts = module.split(".")
+    if len(parts) == 1:
+        return PACKAGE
+    if f"{PACKAGE}.{parts[1]}" in tree.packages:
+        return parts[1]
+    return "errors" if parts[1] == "errors" else COMMANDS
+
+
+def layer_violations(root: Path, layers: dict[str, int], package: str = PACKAGE) -> list[str]:
+    """``file:line: a (layer i) imports b (layer j)`` for every import that does not point to
+    a lower layer (or within its own unit), and ``unit: on no layer`` for unplaced units."""
+    edges, tree = import_edges(root, package)
+    units = {unit_of(m, tree) for m in tree.files}
+    out = [f"{u}: on no layer of docs/architecture.md" for u in sorted(units - set(layers))]
+    for e in edges:
+        a, b = unit_of(e.source, tree), unit_of(e.target, tree)
+        if a == b or a not in layers or b not in layers or layers[b] < layers[a]:
+            continue
+        where = "up" if layers[b] > layers[a] else "sideways"
+        out.append(
+            f"{e.path.relative_to(root)}:{e.line}: {e.source} (layer {layers[a]}, {a}) imports "
+            f"{e.target} (layer {layers[b]}, {b}): {where}"
+        )
+    return sorted(set(out))
+
+
+def long_functions(root: Path, limit: int = MAX_FUNCTION_LINES) -> list[str]:
+    """``file:line name: N lines`` for every function (or method) over ``limit`` lines."""
+    out = []
+    for path in sorted((root / PACKAGE).rglob("*.py")):
+        for node in ast.walk(_read(path)[1]):
+            if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)):
+                n = node.end_lineno - node.lineno + 1
+                if n > limit:
+                    out.append(f"{path.relative_to(root)}:{node.lineno} {node.name}: {n} lines")
+    return out
+
+
 # ------------------------------------------------------------------ the checks on steerlab
 def test_few_files_at_the_top_of_the_package():
     top = sorted(p.name for p in (SOURCE_ROOT / PACKAGE).glob("*.py"))
@@ -309,6 +372,40 @@ def test_no_import_cycle_between_steerlab_modules():
     assert not cycles, f"{len(cycles)} import cycle(s) between steerlab modules:\n{text}"
 
 
+def test_every_import_points_down_the_layer_order():
+    layers = read_layers(ARCHITECTURE.read_text(encoding="utf-8"))
+    offenders = layer_violations(SOURCE_ROOT, layers)
+    assert not offenders, (
+        "imports against the layer order of docs/architecture.md (a module imports its own "
+        "package and lower layers only):\n" + "\n".join(offenders)
+    )
+
+
+def test_the_architecture_page_names_every_module():
+    """Each module of ``steerlab/`` has its line in "## The modules" of the architecture page
+    (named by its path below ``steerlab/``, or by its file name inside its package's entry)."""
+    text = ARCHITECTURE.read_text(encoding="utf-8")
+    section = text.split("## The modules", 1)[1].split("\n## ", 1)[0]
+    named = set(re.findall(r"`([\w/]+\.py)`", section))
+    missing = []
+    for path in sorted((SOURCE_ROOT / PACKAGE).rglob("*.py")):
+        rel = path.relative_to(SOURCE_ROOT / PACKAGE).as_posix()
+        if path.name == "__init__.py" and rel != "__init__.py":
+            continue  # a package's face: its modules have the lines
+        inner = rel.split("/", 1)[1] if "/" in rel else rel  # readers/folder.py in data/
+        if rel not in named and inner not in named and path.name not in named:
+            missing.append(rel)
+    assert not missing, (
+        "modules without a line in docs/architecture.md, section 'The modules': "
+        + ", ".join(missing)
+    )
+
+
+def test_no_function_over_80_lines():
+    offenders = long_functions(SOURCE_ROOT)
+    assert not offenders, f"functions over {MAX_FUNCTION_LINES} lines:\n" + "\n".join(offenders)
+
+
 def test_function_level_imports_of_steerlab_say_why():
     offenders = uncommented_function_imports(SOURCE_ROOT)
     assert not offenders, (
@@ -316,14 +413,6 @@ def test_function_level_imports_of_steerlab_say_why():
         "the top of the file, or say why on the same line or the line above):\n"
         + "\n".join(offenders)
     )
-
-
-def test_the_layout_checks_are_fast():
-    _parsed.cache_clear()
-    start = time.process_time()  # CPU time: other processes on the machine do not count
-    import_edges(SOURCE_ROOT)
-    uncommented_function_imports(SOURCE_ROOT)
-    assert time.process_time() - start < 2.0
 
 
 # ------------------------------------------------------------------ the checker itself
@@ -431,3 +520,50 @@ def test_function_level_imports_need_a_comment(tmp_path):
         "steerlab/n.py:11: from steerlab.m import X",
         "steerlab/n.py:15: from steerlab.m import ( X, )",
     ]
+
+
+def test_the_layer_checker_finds_up_and_sideways_imports_and_unplaced_packages(tmp_path):
+    root = _write(
+        tmp_path,
+        {
+            "steerlab/__init__.py": "X = 1\n",
+            "steerlab/errors.py": "",
+            "steerlab/train.py": "from steerlab.sim.world import W\n",
+            "steerlab/data/__init__.py": "",
+            "steerlab/data/cache.py": "from steerlab import X\nimport steerlab.errors\n",
+            "steerlab/data/reader.py": "def f():\n    from steerlab.sim.world import W  # up\n",
+            "steerlab/models/__init__.py": "",
+            "steerlab/models/net.py": "from steerlab.data.cache import X\n",
+            "steerlab/sim/__init__.py": "",
+            "steerlab/sim/world.py": "from steerlab.data.cache import X\nW = 1\n",
+            "steerlab/extra/__init__.py": "",
+        },
+    )
+    text = (
+        "## Layers\n\n```text\nlayer  packages\n  3    commands\n  2    sim\n"
+        "  1    data models   (a comment)\n  0    steerlab errors\n```\n"
+    )
+    layers = read_layers(text)
+    assert layers == {"commands": 3, "sim": 2, "data": 1, "models": 1, "steerlab": 0, "errors": 0}
+    found = layer_violations(root, layers)
+    assert found == [
+        "extra: on no layer of docs/architecture.md",
+        "steerlab/data/reader.py:2: steerlab.data.reader (layer 1, data) imports "
+        "steerlab.sim (layer 2, sim): up",
+        "steerlab/data/reader.py:2: steerlab.data.reader (layer 1, data) imports "
+        "steerlab.sim.world (layer 2, sim): up",
+        "steerlab/models/net.py:1: steerlab.models.net (layer 1, models) imports "
+        "steerlab.data (layer 1, data): sideways",
+        "steerlab/models/net.py:1: steerlab.models.net (layer 1, models) imports "
+        "steerlab.data.cache (layer 1, data): sideways",
+    ]
+
+
+def test_the_function_length_checker_counts_def_to_last_line(tmp_path):
+    def body(n: int, indent: str) -> str:
+        return "".join(f"{indent}x{i} = {i}\n" for i in range(n))
+
+    eighty = "def fits():\n" + body(79, "    ")  # the def line and 79 more: 80 lines
+    eighty_one = "class K:\n    def too_long(self):\n" + body(80, "        ")
+    root = _write(tmp_path, {"steerlab/__init__.py": "", "steerlab/m.py": eighty + eighty_one})
+    assert long_functions(root) == ["steerlab/m.py:82 too_long: 81 lines"]

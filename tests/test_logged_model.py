@@ -1,7 +1,8 @@
 """MLflow as its users know it, after ``python -m steerlab.train debug=smoke``: the experiment
 is marked as model training, each split is a data set input with a digest from the frame
 cache's key, and the tested network is a logged pyfunc model on the run that, registered,
-loads from ``models:/NAME/1`` and serves, predicting what ``steerlab.predict`` predicts."""
+loads from ``models:/NAME/1`` and serves: given the raw camera frames of a recording, it
+predicts what ``steerlab.predict`` predicts for that recording."""
 
 from __future__ import annotations
 
@@ -20,9 +21,17 @@ from helpers.local_server import free_port, local_server
 from mlflow.tracking._tracking_service.utils import _use_tracking_uri
 
 from steerlab.data.camera import Intrinsics
+from steerlab.data.frame_contract import FrameContract
 from steerlab.data.sequence import SPLITS
-from steerlab.inference.pyfunc import camera_intrinsics, prepared_frames_prediction
-from steerlab.inference.streaming import FramePrep
+from steerlab.errors import DataError
+from steerlab.inference.frame_sources import open_source
+from steerlab.inference.pyfunc import (
+    camera_array,
+    camera_intrinsics,
+    prepared_frames_prediction,
+    raw_frames_prediction,
+)
+from steerlab.inference.streaming import StreamingStep
 from steerlab.runs.checkpoints import load_steering_checkpoint
 from steerlab.runs.contract import (
     EXPERIMENT_KIND,
@@ -31,7 +40,6 @@ from steerlab.runs.contract import (
     TAG_LOGGED_MODEL_ID,
 )
 from steerlab.runs.datasets import split_digest
-from steerlab.training.logged_model import raw_camera
 
 NAME = "steer_smoke"
 TOLERANCE_DEG = 1e-4
@@ -81,19 +89,31 @@ def test_the_run_has_its_data_sets_its_model_and_a_training_experiment(trained):
 
 
 def test_model_signature_example_and_preprocessing(trained):
+    """The signature and the input example show the raw form: camera frames at the training
+    frames' size; the metadata holds the checkpoint's frame contract."""
+    uri = f"models:/{NAME}/1"
     with _use_tracking_uri(trained["uri"]):  # MLflow's fluent API, then back
-        info = mlflow.models.get_model_info(f"models:/{NAME}/1")
+        info = mlflow.models.get_model_info(uri)
+        local = mlflow.artifacts.download_artifacts(uri, dst_path=str(trained["root"] / "m"))
     inputs = {s.name: s for s in info.signature.inputs.inputs}
-    assert inputs["frames"].shape == (-1, 66, 200, 3) and inputs["frames"].type == np.uint8
+    assert sorted(inputs) == ["camera", "frames"]
+    assert inputs["frames"].shape == (-1, 160, 320, 3) and inputs["frames"].type == np.uint8
     assert inputs["camera"].shape == (6,)
-    assert info.metadata["preprocess"]["raw_size"] == [320, 160]
+    stored = info.metadata["preprocess"]
+    _, contract = load_steering_checkpoint(trained["run"].data.tags["best_checkpoint"])
+    assert stored == json.loads(json.dumps(contract.to_dict()))  # the checkpoint's, unchanged
+    assert stored["raw_size"] == [320, 160] and stored["color"] == "RGB"
+    assert stored["crop"] == {"top": 56, "bottom": 128, "left": 0, "right": 320}
     assert info.metadata["fusion"] == "conv3" and "degrees" in info.metadata["output"]
-    assert info.saved_input_example_info is not None
+    assert "raw camera frames" in info.metadata["input"]
+    example = mlflow.models.Model.load(local).load_input_example(local)
+    assert example["frames"].shape == (2, 160, 320, 3) and example["frames"].dtype == np.uint8
+    assert example["camera"].shape == (6,) and example["camera"][4:].tolist() == [320, 160]
 
 
 def recording(trained):
-    """The smoke test sequence: its raw RGB frames' network inputs (as ``steerlab.predict``
-    prepares them), its calibration, and what ``steerlab.predict`` predicts for it."""
+    """The smoke test sequence: its raw RGB frames as ``steerlab.predict`` reads them (the
+    image folder source), its calibration, and what ``steerlab.predict`` predicts for it."""
     root = trained["root"]
     (seq,) = (root / "outputs" / "data" / "sim").glob("*/test/seq_0000")
     ckpt = trained["run"].data.tags["best_checkpoint"]
@@ -112,27 +132,13 @@ def recording(trained):
         expected = np.array([float(r["steering_deg"]) for r in csv.DictReader(f)])
     cal = yaml.safe_load((seq / "calibration.yaml").read_text())
     camera = np.array([cal[k] for k in ("fx", "fy", "cx", "cy", "width", "height")], float)
-    net, pre = load_steering_checkpoint(ckpt)
-    from steerlab.inference.streaming import StreamingStep  # the step predict uses
-
-    step = StreamingStep(net, FramePrep.from_preprocess(pre, net))
-    import cv2  # the frames as the image folder source decodes them
-
-    images = sorted((seq / "images").iterdir())  # zero-padded frame numbers
-    frames = np.stack(
-        [
-            step.network_input(cv2.cvtColor(cv2.imread(str(p)), cv2.COLOR_BGR2RGB))[0]
-            .numpy()
-            .transpose(1, 2, 0)
-            for p in images
-        ]
-    )
+    frames = np.stack([rgb for _, _, rgb in open_source(seq / "images")])
     return frames, camera, expected
 
 
-def test_registered_model_predicts_what_predict_does(trained):
+def test_registered_model_takes_raw_frames_and_predicts_what_predict_does(trained):
     frames, camera, expected = recording(trained)
-    assert len(frames) == len(expected) == 40
+    assert len(frames) == len(expected) == 40 and frames.shape[1:] == (160, 320, 3)
     with _use_tracking_uri(trained["uri"]):  # MLflow's fluent API, then back
         model = mlflow.pyfunc.load_model(f"models:/{NAME}/1")
     got = np.asarray(model.predict({"frames": frames, "camera": camera}))
@@ -140,27 +146,34 @@ def test_registered_model_predicts_what_predict_does(trained):
     trained["recording"] = (frames, camera, expected)
 
 
-def test_raw_camera_undoes_the_crop_and_resize():
-    from steerlab.data.camera import Crop
+def test_prepared_frames_give_the_same_degrees_from_python(trained):
+    """The already-prepared form (the network's own input), from Python: the same degrees."""
+    frames, camera, expected = trained.get("recording") or recording(trained)
+    net, contract = load_steering_checkpoint(trained["run"].data.tags["best_checkpoint"])
+    step = StreamingStep(net, contract)
+    prepared = np.stack([step.network_input(f)[0].numpy().transpose(1, 2, 0) for f in frames])
+    got = prepared_frames_prediction(net, contract, prepared, camera)
+    np.testing.assert_allclose(got, expected, atol=TOLERANCE_DEG, rtol=0)
 
+
+def test_camera_array_and_intrinsics_round_trip():
     raw = Intrinsics(250.0, 240.0, 161.5, 77.0, 320, 160)
-    crop = Crop(top=60, bottom=None, left=10, right=-10)
-    network = crop.apply_to(raw).resize(200, 66)
-    back = raw_camera(network.as_dict(), crop, (320, 160))
-    np.testing.assert_allclose(back, [250.0, 240.0, 161.5, 77.0, 320, 160], atol=1e-9)
-    assert camera_intrinsics(back) == raw
+    assert camera_intrinsics(camera_array(raw)) == raw
 
 
 def test_bad_model_inputs_are_named(trained):
-    net, pre = load_steering_checkpoint(trained["run"].data.tags["best_checkpoint"])
-    prep = FramePrep.from_preprocess(pre, net)
-    frames = np.zeros((2, 66, 200, 3), np.uint8)
-    with pytest.raises(Exception, match=r"frames: expected \(N, 66, 200, 3\)"):
-        prepared_frames_prediction(net, prep, frames[:, :60])
-    with pytest.raises(Exception, match="expected uint8"):
-        prepared_frames_prediction(net, prep, frames.astype(np.float32))
-    with pytest.raises(Exception, match="give 'camera'"):
-        prepared_frames_prediction(net, prep, frames)
+    net, contract = load_steering_checkpoint(trained["run"].data.tags["best_checkpoint"])
+    raw = np.zeros((2, 160, 320, 3), np.uint8)
+    with pytest.raises(DataError, match=r"frames: expected \(N, 160, 320, 3\) uint8 RGB raw"):
+        raw_frames_prediction(net, contract, raw[:, :60])
+    with pytest.raises(DataError, match="expected uint8"):
+        raw_frames_prediction(net, contract, raw.astype(np.float32))
+    with pytest.raises(DataError, match="give 'camera'"):
+        raw_frames_prediction(net, contract, raw)
+    prepared = np.zeros((2, 66, 200, 3), np.uint8)
+    with pytest.raises(DataError, match=r"frames: expected \(N, 66, 200, 3\)"):
+        prepared_frames_prediction(net, contract, prepared[:, :60])
+    assert isinstance(contract, FrameContract)
 
 
 def test_register_as_is_checked(tmp_path):
@@ -169,8 +182,11 @@ def test_register_as_is_checked(tmp_path):
 
 
 @pytest.mark.slow
-def test_served_model_answers_invocations_with_the_same_degrees(trained):
+def test_served_model_given_raw_frames_returns_what_predict_returns(trained):
+    """``mlflow models serve`` on the logged model, given the raw frames of a recording (as
+    the camera records them), returns what ``steerlab.predict`` returns for it (1e-4 deg)."""
     frames, camera, expected = trained.get("recording") or recording(trained)
+    assert frames.shape == (40, 160, 320, 3)  # raw: neither cropped nor resized
     url = f"http://127.0.0.1:{free_port()}"
     env = {**os.environ, "MLFLOW_TRACKING_URI": trained["uri"]}
     with local_server(

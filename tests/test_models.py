@@ -4,7 +4,13 @@ import pytest
 import torch
 
 from steerlab.errors import ConfigError
-from steerlab.models import FUSIONS, PilotNetEncoder, SteeringNet, conv_output_sizes
+from steerlab.models import (
+    FUSIONS,
+    EncoderConfig,
+    PilotNetEncoder,
+    SteeringNet,
+    conv_output_sizes,
+)
 
 
 def frames(*shape):
@@ -71,6 +77,21 @@ def test_bad_options_name_the_choices():
         PilotNetEncoder(fusion="conv6")
     with pytest.raises(ConfigError, match="^activation='gelu'.*relu, elu"):
         PilotNetEncoder(activation="gelu")
+
+
+def test_encoder_options_as_a_config_or_as_keywords_build_the_same_weights():
+    options = {"fusion": "conv2", "batch_norm": True, "fc_dim": 64, "dropout": 0.1}
+    config = EncoderConfig(**options)
+    nets = []
+    for args, kwargs in (((config,), {}), ((), options), ((EncoderConfig(fc_dim=8),), options)):
+        torch.manual_seed(3)
+        nets.append(SteeringNet(*args, lstm_hidden=8, **kwargs))
+    assert all(n.encoder.config == config for n in nets)  # keywords replace the config's values
+    weights = [n.state_dict() for n in nets]
+    assert weights[0].keys() == weights[1].keys() == weights[2].keys()
+    assert all(torch.equal(weights[0][k], w[k]) for w in weights[1:] for k in weights[0])
+    with pytest.raises(TypeError):
+        SteeringNet(lstm_hiden=8)  # a misspelt option is no encoder option either
 
 
 @pytest.fixture(scope="module")

@@ -23,11 +23,11 @@ from steerlab.data.camera import (
     normalise_orientation_maps,
     orientation_maps,
 )
+from steerlab.data.frame_contract import parse_crop
 from steerlab.display.video import mp4_frame_count
 from steerlab.errors import ConfigError, DataError
 from steerlab.evaluation.closed_loop import drive_seed, drive_world
 from steerlab.inference.frame_sources import image_files, iter_video, open_source
-from steerlab.inference.framing import parse_crop
 from steerlab.inference.predictor import CSV_HEADER, Predictor, predict_to_folder
 from steerlab.sim import SimConfig, recommended_crop
 
@@ -92,7 +92,7 @@ def decoded_video(path):
 
 def manual_steps(net, bgr_frames, intrinsics, distortion=None, crop=CROP):
     """``net.step`` over frames cropped/resized like the frame cache, the state carried."""
-    crop = Crop(**crop)
+    crop = crop if isinstance(crop, Crop) else Crop(**crop)
     maps = None
     if net.uses_orientations:
         rad = network_orientation_maps(intrinsics, crop, 66, 200, distortion)
@@ -318,7 +318,8 @@ def test_a_320x160_checkpoint_refuses_a_1280x720_source_naming_both_sizes(
     with pytest.raises(ConfigError, match=r"cal.yaml is for 1280x720 frames but .* 320x160 frames"):
         Predictor.from_checkpoint(ckpt["sim320_conv3"], root / "cal.yaml")
     # an older simulator checkpoint without raw_size: the size of its simulator config
-    old_sim = {key: value for key, value in SIM320.items() if key != "raw_size"}
+    old_sim = {key: value for key, value in SIM320.to_dict().items() if key != "raw_size"}
+    old_sim.pop("color")  # nor the colour order
     refused = Predictor.from_checkpoint(tiny_checkpoints.get("none", old_sim)[0], None)
     with pytest.raises(ConfigError, match="is 1280x720 but .* is for 320x160 frames"):
         refused(recording["frames"][0])
@@ -346,7 +347,7 @@ def test_crop_option_gives_the_new_cameras_crop_and_its_maps(recording, crop):
     want = network_orientation_maps(recording["intrinsics"], Crop(**crop), 66, 200)
     np.testing.assert_allclose(predictor.maps_rad, want, atol=1e-7)
     # the maps follow the crop: the training crop's maps on this camera are others
-    trained = network_orientation_maps(recording["intrinsics"], Crop(**SIM320["crop"]), 66, 200)
+    trained = network_orientation_maps(recording["intrinsics"], SIM320.crop, 66, 200)
     assert np.abs(predictor.maps_rad - trained).max() > 1e-2
 
 
@@ -363,7 +364,7 @@ def test_rescale_to_the_training_size_of_the_same_aspect_ratio(recording, tmp_pa
     got = [p for p in predictor.run([(i, i / 10, f) for i, f in enumerate(frames)])]
     assert got[0].image.shape == (160, 320, 3) and predictor.crop_box == (56, 128, 0, 320)
     small = [cv2.resize(f, (320, 160), interpolation=cv2.INTER_AREA)[..., ::-1] for f in frames]
-    ref = manual_steps(net, small, cam.resize(320, 160), crop=SIM320["crop"])
+    ref = manual_steps(net, small, cam.resize(320, 160), crop=SIM320.crop)
     assert np.abs(np.array([p.steering_deg for p in got]) - ref).max() < TOL_DEG
     # 16:9 is not 2:1: refused, for the calibration and for the frames of an RGB network
     with pytest.raises(ConfigError, match=r"1280x720 \(aspect 1.778\) but .* 320x160 \(aspect"):
@@ -378,18 +379,50 @@ def test_rescale_to_the_training_size_of_the_same_aspect_ratio(recording, tmp_pa
 def test_crop_option_values_are_checked(recording):
     assert parse_crop(None) is None
     assert parse_crop({"top": 10, "bottom": None}) == Crop(top=10)
-    with pytest.raises(ConfigError, match="crop: unknown key 'rows'"):
+    with pytest.raises(ConfigError, match=r"crop has unknown keys \['rows'\]"):
         parse_crop({"rows": 3})
     with pytest.raises(ConfigError, match="crop.top='a' is not valid"):
         parse_crop({"top": "a"})
     with pytest.raises(ConfigError, match="crop=56 is not valid"):
         parse_crop(56)
-    with pytest.raises(ConfigError, match="crop: the crop does not fit calibration="):
+    with pytest.raises(ConfigError, match=r"^crop.top=-100 is negative: crop is in the source's"):
+        parse_crop({"top": -100, "bottom": 128}, from_end=False)
+    with pytest.raises(
+        ConfigError,
+        match=r"^crop=\{top:800,.*\} does not fit a 1280x720 frame: top=800 is outside its rows "
+        r"0..720 \(the frames of calibration=.*cal.yaml\)$",
+    ):
         Predictor.from_checkpoint(
             recording["ckpt"]["conv3"],
             recording["root"] / "cal.yaml",
             crop=Crop(top=800),
         )
+
+
+@pytest.mark.parametrize(
+    "crop, why",
+    [
+        (Crop(top=-100, bottom=128), "top=-100 is negative"),
+        (Crop(top=56, right=9999), "right=9999 is outside its cols 0..1280"),
+        (Crop(top=600, bottom=900), "bottom=900 is outside its rows 0..720"),
+        (Crop(top=300, bottom=300), r"it keeps no pixels \(rows 300:300, cols 0:1280\)"),
+    ],
+)
+def test_a_crop_outside_the_frame_or_empty_is_refused_naming_crop(recording, crop, why):
+    """The issue's cases: a negative value is no Python slice, a bound past the edge is no
+    clamp, an empty crop stops: one line naming ``crop`` and the frame size."""
+    root, ckpt = recording["root"], recording["ckpt"]
+    with pytest.raises(ConfigError, match=f"^crop=.* does not fit a 1280x720 frame: {why}") as err:
+        Predictor.from_checkpoint(ckpt["sim320_conv3"], root / "cal.yaml", crop=crop)
+    assert "\n" not in str(err.value) and err.value.keys == ("crop",)
+    if crop.top is not None and crop.top < 0:  # without a calibration: refused at once
+        with pytest.raises(ConfigError, match=r"^crop.top=-100 is negative"):
+            Predictor.from_checkpoint(ckpt["sim320_none"], None, crop=crop)
+        return
+    # an RGB network without a calibration: refused on the source's first frame
+    predictor = Predictor.from_checkpoint(ckpt["sim320_none"], None, crop=crop)
+    with pytest.raises(ConfigError, match=f"does not fit a 1280x720 frame: {why}.*source=hd"):
+        list(predictor.run([(0, 0.0, recording["frames"][0])], source="hd"))
 
 
 @pytest.mark.slow

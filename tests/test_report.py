@@ -9,6 +9,7 @@ exactly 2.0 %, and the SD column is 6 + i +- 1.00 deg.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import re
@@ -26,7 +27,7 @@ from PIL import Image
 from steerlab.errors import ConfigError, DataError
 from steerlab.report import REPORT_CONF_DIR, check_command_line, dataset_names
 from steerlab.report import main as report_command
-from steerlab.reporting.grid import expected_grid
+from steerlab.reporting.grid import ExpectedGrid, expected_grid
 from steerlab.reporting.html import external_references
 from steerlab.reporting.make import Report, make_report
 from steerlab.reporting.mlflow_runs import load_runs
@@ -121,22 +122,25 @@ def made(store, tmp_path_factory) -> Report:
 def test_expected_grid_comes_from_the_experiment_configs():
     # grid_of: expected_grid's own result, composed once for the session's tests
     g = grid_of("table1")
-    assert (g["row_key"], g["rows"], g["seeds"]) == ("loss", LOSSES, [0, 1, 2])
-    assert g["fixed"] == {"fusion": "none", "variant": "baseline"}
-    assert g["mlflow_experiment"] == "table1"
-    assert [g["labels"][r] for r in LOSSES] == ["MAE", "MSE", "SteeringLoss", "SteeringLoss2"]
+    assert isinstance(g, ExpectedGrid)
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        g.seeds = [7]
+    assert (g.row_key, g.rows, g.seeds) == ("loss", LOSSES, [0, 1, 2])
+    assert g.fixed == {"fusion": "none", "variant": "baseline"}
+    assert g.mlflow_experiment == "table1"
+    assert [g.labels[r] for r in LOSSES] == ["MAE", "MSE", "SteeringLoss", "SteeringLoss2"]
     g2 = expected_grid("table2")
-    assert g2["rows"] == ["none", "input"]
-    assert g2["fixed"] == {"loss": "steeringloss2", "variant": "baseline"}
-    assert [g2["labels"][r] for r in g2["rows"]] == ["RGB", "RGB + orientations"]
+    assert g2.rows == ["none", "input"]
+    assert g2.fixed == {"loss": "steeringloss2", "variant": "baseline"}
+    assert [g2.labels[r] for r in g2.rows] == ["RGB", "RGB + orientations"]
     g3 = grid_of("table3")
-    assert g3["rows"] == ["input", "conv1", "conv2", "conv3", "conv4", "conv5"]
+    assert g3.rows == ["input", "conv1", "conv2", "conv3", "conv4", "conv5"]
     with pytest.raises(ConfigError, match="table9.*table1, table2, table3"):
         expected_grid("table9")
     # a budget may sweep more seeds (budget=decisive: five); the rows stay the experiment's
     g5 = expected_grid("table2", budget="decisive")
-    assert (g5["rows"], g5["seeds"]) == (g2["rows"], [0, 1, 2, 3, 4])
-    assert g2["row_overrides"] == {"none": ["fusion=none"], "input": ["fusion=input"]}
+    assert (g5.rows, g5.seeds) == (g2.rows, [0, 1, 2, 3, 4])
+    assert g2.row_overrides == {"none": ["fusion=none"], "input": ["fusion=input"]}
 
 
 def test_metric_names_are_steerlabs_mlflow_names():

@@ -136,26 +136,26 @@ def made(store, tmp_path_factory) -> Report:
 def test_grid_of_two_swept_groups_fusion_outer_loss_inner():
     # grid_of: expected_grid's own result, composed once for the session's tests
     g = grid_of("closed_loop")
-    assert g["row_keys"] == ["fusion", "loss"] and g["row_key"] == "fusion+loss"
-    assert g["rows"] == ROWS
-    assert [g["labels"][r] for r in ROWS] == LABELS
-    assert g["row_tags"]["input+mae"] == {"fusion": "input", "loss": "mae"}
+    assert g.row_keys == ["fusion", "loss"] and g.row_key == "fusion+loss"
+    assert g.rows == ROWS
+    assert [g.labels[r] for r in ROWS] == LABELS
+    assert g.row_tags["input+mae"] == {"fusion": "input", "loss": "mae"}
     # the groups it does not sweep: variant (today's default)
-    assert g["fixed"] == {"variant": "baseline"} and g["seeds"] == [0, 1, 2]
-    assert g["datasets"] is None and g["dagger_rows"] == []
-    assert g["mlflow_experiment"] == "closed_loop"
+    assert g.fixed == {"variant": "baseline"} and g.seeds == [0, 1, 2]
+    assert g.datasets is None and g.dagger_rows == []
+    assert g.mlflow_experiment == "closed_loop"
 
     c = expected_grid("camera_shift")
-    assert (c["row_key"], c["rows"]) == ("fusion", ["none", "input", "conv4"])
-    assert c["fixed"] == {"loss": "steeringloss2", "variant": "baseline"}
-    assert [c["labels"][r] for r in c["rows"]] == [
+    assert (c.row_key, c.rows) == ("fusion", ["none", "input", "conv4"])
+    assert c.fixed == {"loss": "steeringloss2", "variant": "baseline"}
+    assert [c.labels[r] for r in c.rows] == [
         "RGB",
         "orientations at input",
         "orientations after conv4",
     ]
     # the paper's tables keep their one key and labels
     t1 = grid_of("table1")
-    assert t1["row_keys"] == ["loss"] and t1["rows"][0] == "mae" and t1["labels"]["mae"] == "MAE"
+    assert t1.row_keys == ["loss"] and t1.rows[0] == "mae" and t1.labels["mae"] == "MAE"
 
 
 def test_runs_match_a_row_on_both_tags(store):

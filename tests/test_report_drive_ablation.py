@@ -209,17 +209,17 @@ def test_the_experiment_drives_every_scenario_without_video():
 # --------------------------------------------------------------------------- the grid
 def test_grid_rows_are_the_variants_then_dagger_iterations():
     g = grid_of("drive_ablation")
-    assert g["row_keys"] == ["variant"] and g["rows"] == [*VARIANTS, *DAGGER_ROWS]
-    assert [g["labels"][r] for r in g["rows"]] == LABELS
-    assert g["dagger_rows"] == DAGGER_ROWS  # dagger.iterations of conf/dagger.yaml: 3
-    assert g["row_tags"]["balanced"] == {"variant": "balanced"}
-    assert g["row_tags"]["dagger2"] == {"variant": "orientations", "dagger_iteration": "2"}
+    assert g.row_keys == ["variant"] and g.rows == [*VARIANTS, *DAGGER_ROWS]
+    assert [g.labels[r] for r in g.rows] == LABELS
+    assert g.dagger_rows == DAGGER_ROWS  # dagger.iterations of conf/dagger.yaml: 3
+    assert g.row_tags["balanced"] == {"variant": "balanced"}
+    assert g.row_tags["dagger2"] == {"variant": "orientations", "dagger_iteration": "2"}
     # the orientations variant sets fusion.at: only the loss is every row's
-    assert g["fixed"] == {"loss": "steeringloss2"}
-    assert g["row_fixed"]["balanced"] == {"loss": "steeringloss2", "fusion": "none"}
-    assert g["row_fixed"]["dagger1"] == {"loss": "steeringloss2", "fusion": "input"}
-    assert g["seeds"] == [0, 1, 2] and g["mlflow_experiment"] == "drive_ablation"
-    assert g["title"].startswith("Models that drive: baseline, + more data")
+    assert g.fixed == {"loss": "steeringloss2"}
+    assert g.row_fixed["balanced"] == {"loss": "steeringloss2", "fusion": "none"}
+    assert g.row_fixed["dagger1"] == {"loss": "steeringloss2", "fusion": "input"}
+    assert g.seeds == [0, 1, 2] and g.mlflow_experiment == "drive_ablation"
+    assert g.title.startswith("Models that drive: baseline, + more data")
 
 
 # --------------------------------------------------------------------------- selection

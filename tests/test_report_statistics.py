@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import json
 import math
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -146,7 +147,7 @@ def table2_store(tmp_path_factory) -> tuple[str, Path]:
 def test_paired_t_interval_of_a_made_up_store(table2_store):
     uri, _ = table2_store
     runs = load_runs(uri, "table2")
-    sel = select({**grid_of("table2"), "seeds": [0, 1, 2, 3]}, runs)
+    sel = select(replace(grid_of("table2"), seeds=[0, 1, 2, 3]), runs)
     comp = compare(sel)  # no predictions: no bootstrap
     ref, row = comp.rows
     assert (comp.reference, ref.vs_reference) == ("none", None)

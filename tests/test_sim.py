@@ -32,6 +32,7 @@ from steerlab.sim import (
 )
 from steerlab.sim import generate as gen_module
 from steerlab.sim.road import ASPHALT_HALF_WIDTH_M, SHARP_RADIUS_M
+from steerlab.sim.world import STATE_COLUMNS
 
 TINY = dict(n_train=2, n_val=1, n_test=1, frames_per_sequence=12)
 
@@ -298,6 +299,26 @@ def test_step_api_closed_loop_with_expert():
 def test_config_rejects_bad_values(kwargs, option):
     with pytest.raises(ConfigError, match=option):
         SimConfig(**kwargs)
+
+
+def test_config_normalises_values_and_names_the_first_bad_one():
+    cfg = SimConfig(width=64.0, hfov_deg_range=[40, 60], speed_mps_range=(5, 9), fps=20)
+    assert (cfg.width, cfg.hfov_deg_range, cfg.speed_mps_range) == (64, (40.0, 60.0), (5.0, 9.0))
+    assert type(cfg.width) is int and type(cfg.fps) is float and cfg.test_hfov_deg_range is None
+    with pytest.raises(ConfigError, match="pitch_deg_range=None"):  # only some ranges are optional
+        SimConfig(pitch_deg_range=None)
+    # the checks run field group by field group: the seed before the camera, the camera first
+    with pytest.raises(ConfigError, match="^SimConfig.seed="):
+        SimConfig(seed=-1, width=10, workers=0)
+    with pytest.raises(ConfigError, match="^SimConfig.test_hfov_deg_range="):
+        SimConfig(seed=-1, test_hfov_deg_range=(1, 2))
+
+
+def test_state_columns_are_the_frames_csv_columns():
+    state = SimWorld(SimConfig(), seed=1).state
+    assert tuple(state.columns()) == STATE_COLUMNS
+    _, cols, _ = simulate_sequence(SimConfig(frames_per_sequence=2), 1)
+    assert tuple(cols)[-len(STATE_COLUMNS) :] == STATE_COLUMNS
 
 
 def test_config_round_trip_and_crop():

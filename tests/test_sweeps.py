@@ -72,8 +72,10 @@ def _compose(*overrides: str):
 def test_callback_prepares_the_store_the_jobs_use(tmp_path, monkeypatch):
     monkeypatch.delenv("MLFLOW_TRACKING_URI", raising=False)
     cfg = _compose(f"paths.root_dir={tmp_path}", "experiment=table1")
-    callbacks = {c._target_ for c in cfg.hydra.callbacks.values()}
-    assert callbacks == {
+    callbacks = [c._target_ for c in cfg.hydra.callbacks.values()]
+    assert callbacks[0] == "steerlab.cli.sweep_check.CheckSweep"  # before the store is made
+    assert set(callbacks) == {
+        "steerlab.cli.sweep_check.CheckSweep",
         "steerlab.runs.tracking.PrepareMLflowStore",
         "steerlab.runs.tracking.StandardStartMethod",
         "steerlab.runs.sweeps.SweepSummary",

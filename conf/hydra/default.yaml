@@ -9,6 +9,8 @@ job:
 # Multiruns: the MLflow store (schema, experiment) is prepared once before parallel jobs start;
 # jobs in joblib workers get the standard multiprocessing start method (steerlab/runs/tracking.py).
 callbacks:
+  check_sweep:            # a multirun that cannot run (a job that does not compose, a search space the schema refuses): one message, exit 2, before anything is made (steerlab/cli/sweep_check.py)
+    _target_: steerlab.cli.sweep_check.CheckSweep
   check_run_folder:       # a run folder that cannot be written: one message, exit 2 (steerlab/runs/folders.py)
     _target_: steerlab.runs.folders.CheckRunFolder
   prepare_mlflow_store:

@@ -4,7 +4,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Annotated, Literal
+from typing import Annotated, Any, Literal
 
 from steerlab.cli.group_schemas import (
     ClosedLoop,
@@ -18,6 +18,10 @@ from steerlab.cli.group_schemas import (
 )
 from steerlab.cli.typecheck import Range
 
+#: a node ``debug=smoke`` (``conf/debug/smoke.yaml``, the training command's too) sets where the
+#: command reads none of it
+Unused = dict[str, Any]
+
 
 @dataclass
 class DriveConfig:
@@ -27,6 +31,10 @@ class DriveConfig:
     mlflow: bool
     tags: Tags
     closed_loop: ClosedLoop
+    dataset: Unused  # debug=smoke's; the drive reads closed_loop alone
+    data: Unused
+    trainer: Unused
+    callbacks: Unused
 
 
 @dataclass

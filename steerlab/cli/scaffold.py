@@ -1,6 +1,8 @@
-"""One shape for every command's ``main``: Hydra composes the command's config from
-``CONF_DIR``, the composed config is checked (``steerlab.cli.schema``), the command's
-``run(cfg)`` does the work, and an error the user can act on leaves as one
+"""One shape for every command's ``main``: the command line is checked (``steerlab.cli.argv``:
+Hydra's flags, every config group's chosen option, the optional groups included), Hydra
+composes the command's config from ``CONF_DIR`` (its composition errors are made one line,
+``steerlab.cli.composition``), the composed config is checked (``steerlab.cli.schema``), the
+command's ``run(cfg)`` does the work, and an error the user can act on leaves as one
 ``steerlab: error:`` line with exit code 2 (``errors.exit_on_user_error``).
 
     @command("drive")
@@ -9,7 +11,9 @@
 ``main()`` is then the console script and ``python -m`` entry point; ``main.run(cfg)`` calls
 the command on a config composed elsewhere (tests, notebooks) without Hydra's run.
 
-In a multirun every job's config is checked the same way. A command that records failed jobs
+In a multirun every job's config is checked the same way; before any job runs, the multirun's
+first Hydra callback has composed every job (and checked a search space against the schema:
+``steerlab.cli.sweep_check``). A command that records failed jobs
 and lets the sweep go on passes ``job_failed``: in a multirun, an exception of a job (of the
 check or of ``run``) goes to ``job_failed(cfg, exc)``, whose return value is the job's (it
 re-raises what must stop the sweep); without it the first refused job ends the sweep, exit 2.
@@ -30,6 +34,8 @@ from omegaconf import DictConfig
 
 from steerlab import CONF_DIR
 from steerlab.cli import schema
+from steerlab.cli.argv import check_command_line
+from steerlab.cli.composition import hydra_errors_as_user_errors
 from steerlab.errors import exit_on_user_error
 
 
@@ -76,10 +82,14 @@ def command(
         @functools.wraps(run)
         def main() -> Any:
             register_plugins(plugins)
-            if rewrite_argv is not None:
-                with exit_on_user_error(*user_errors):
-                    sys.argv = [sys.argv[0], *rewrite_argv(sys.argv[1:])]
-            return task()
+            with exit_on_user_error(*user_errors):
+                argv = sys.argv[1:]
+                if rewrite_argv is not None:
+                    argv = rewrite_argv(argv)
+                check_command_line(argv, config_name, Path(config_dir or CONF_DIR))
+                sys.argv = [sys.argv[0], *argv]
+            with hydra_errors_as_user_errors(config_name):
+                return task()
 
         main.run = run  # type: ignore[attr-defined]
         main.config_name = config_name  # type: ignore[attr-defined]

@@ -1,26 +1,33 @@
-"""Typed checks of composed configs: a wrongly typed or out-of-range value stops with one line
-naming the key, the value and what is expected, before any data is generated or MLflow run is
-opened (the scaffold calls ``check`` before the command runs, in every job of a multirun)::
+"""Typed checks of composed configs: a wrongly typed or out-of-range value, a key the config
+does not have or options that contradict each other stop with one line naming the key, the
+value and what is expected, before any data is generated or MLflow run is opened (the
+scaffold calls ``check`` before the command runs, in every job of a multirun)::
 
     steerlab: error: trainer.max_epochs='abc' is not valid: expected an integer >= -1 or null
 
 Each command's config is a dataclass (``SCHEMAS``): ``train_schema.TrainConfig``, the others
-in ``command_schemas``, the groups several commands share in ``groups``; the annotations and
-how they are checked are ``typecheck``'s. Every value a user can type has a type there (a
+in ``command_schemas``, the groups several commands share in ``group_schemas``; the
+annotations are ``typecheck``'s, pydantic checks them (``validation``), and the options that
+contradict each other are ``contradictions``'. Every value a user can type has a type there (a
 choice is a ``Literal``: its message is ``check_choice``'s). A range is declared where no
 library class checks it before the work starts (the learning rate, the schedule, Lightning's
-options, the closed loop after training); the ranges the classes check when they are built
-(the network's, the losses', the data module's, the simulator's) stay theirs, named by key
-through ``steerlab.errors.config_scope``. ``paths`` (any folder or URI) is not checked.
+options, the closed loop after training) and for every number a search may sweep (the data
+module's, the network's, the losses': ``steerlab.cli.search_check`` checks a search space
+against them before its study opens); the simulator's ranges stay ``SimConfig``'s, named by
+key through ``steerlab.errors.config_scope``. ``paths`` (any folder or URI) and ``hydra``
+(Hydra's own) are not checked.
 """
 
 from __future__ import annotations
 
 import importlib
+from typing import Any
 
 from omegaconf import DictConfig
 
-from steerlab.cli.typecheck import check_node
+from steerlab.cli.contradictions import check_contradictions
+from steerlab.cli.typecheck import plain
+from steerlab.cli.validation import check_node
 
 #: config name -> ``module:class`` of its schema (imported when that command runs: the
 #: training schema imports torch and Lightning for their option lists)
@@ -34,6 +41,8 @@ SCHEMAS = {
     "calibrate": "steerlab.cli.command_schemas:CalibrateConfig",
     "report": "steerlab.cli.command_schemas:ReportConfig",
 }
+#: top-level nodes no schema checks
+UNCHECKED = ("paths", "hydra")
 
 
 def schema_of(config_name: str) -> type | None:
@@ -45,8 +54,18 @@ def schema_of(config_name: str) -> type | None:
     return getattr(importlib.import_module(module), name)
 
 
+def checked_data(cfg: DictConfig) -> dict[str, Any]:
+    """``cfg`` as the plain Python its schema checks (``typecheck.plain``, less
+    ``UNCHECKED``)."""
+    return plain(cfg, skip=UNCHECKED)
+
+
 def check(cfg: DictConfig, config_name: str) -> None:
-    """Raise ``ConfigError`` for the first value of ``cfg`` that its schema refuses."""
+    """Raise ``ConfigError`` for the first value of ``cfg`` that its schema refuses, then for
+    options that contradict each other."""
     schema = schema_of(config_name)
-    if schema is not None:
-        check_node(cfg, schema)
+    if schema is None:
+        return
+    data = checked_data(cfg)
+    check_node(data, schema)
+    check_contradictions(data, config_name)

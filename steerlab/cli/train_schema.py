@@ -1,10 +1,12 @@
 """The typed training config (``conf/train.yaml`` and its groups): ``TrainConfig``.
 
 Ranges are declared for values the library reads late or not at all (the optimiser and the
-schedule at the first training step, Lightning's trainer options after the data is prepared);
-where a library class checks a range when it is built, before any data is read (the network,
-the losses, the data module, the simulator config), the schema checks the type and leaves the
-range to the class (its message names the key through ``steerlab.errors.config_scope``).
+schedule at the first training step, Lightning's trainer options after the data is prepared)
+and for the numbers a search may sweep (the data module's, the network's, the losses'): a
+search space is checked against them before its study opens (``steerlab.cli.search_check``).
+The classes check those again when they are built (for callers without the schema: a
+notebook). The simulator config's ranges stay ``SimConfig``'s (its message names the key
+through ``steerlab.errors.config_scope``).
 """
 
 from __future__ import annotations
@@ -30,7 +32,7 @@ from steerlab.cli.group_schemas import (
     Positive,
     Tags,
 )
-from steerlab.cli.typecheck import Check, Range
+from steerlab.cli.typecheck import Check, OpenNode, Range, TargetNode
 from steerlab.data.camera import ORIENTATION_NORMS
 from steerlab.models.pilotnet import ACTIVATIONS, FUSIONS, INITS
 from steerlab.models.steering_net import FEATURE_NORMS
@@ -81,27 +83,27 @@ RegisteredModelName = Annotated[
 # --------------------------------------------------------------------------- data
 @dataclass
 class Augment:
-    flip_prob: float  # in [0, 1]: ClipAugment checks it
-    brightness: float  # in [0, 1): ClipAugment checks it
+    flip_prob: Annotated[float, Range(ge=0, le=1)]  # as ClipAugment's check
+    brightness: Annotated[float, Range(ge=0, lt=1)]
 
 
 @dataclass
 class Sampling:
     balanced: bool
-    bin_deg: float  # > 0: ClipSampling checks it
-    power: float  # >= 0: ClipSampling
+    bin_deg: Positive  # as ClipSampling's checks
+    power: NonNegative
 
 
 @dataclass
 class Data(NetworkInput):
-    seq_len: int  # >= 1: SteeringDataModule checks it
+    seq_len: AtLeastOne  # as SteeringDataModule's checks
     clip_stride: AtLeastOne | None
     clip_jitter: bool
-    batch_size: int  # >= 1: SteeringDataModule
-    num_workers: int  # >= 0: SteeringDataModule
+    batch_size: AtLeastOne
+    num_workers: Count
     interpolation: Interpolation
     eval_context: AtLeastOne | None
-    eval_chunk: int  # >= 1: SteeringDataModule
+    eval_chunk: AtLeastOne
     augment: Augment
     sampling: Sampling
 
@@ -109,7 +111,7 @@ class Data(NetworkInput):
 @dataclass
 class Compute:
     channels_last: bool
-    threads: int | None  # >= 1: training.compute.set_threads
+    threads: AtLeastOne | None  # as training.compute.set_threads' check
 
 
 @dataclass
@@ -121,16 +123,16 @@ class Fusion:
 # --------------------------------------------------------------------------- model and loss
 @dataclass
 class Net:
-    """``model.net``: ``SteeringNet``'s options (it checks their ranges)."""
+    """``model.net``: ``SteeringNet``'s options (the ranges as its checks)."""
 
     batch_norm: bool
     activation: Literal[tuple(ACTIVATIONS)]
     fc_dim: Count | None
-    dropout: float
+    dropout: Annotated[float, Range(ge=0, lt=1)]
     init: Literal[INITS]
-    lstm_hidden: int
-    lstm_layers: int
-    output_scale_deg: float
+    lstm_hidden: AtLeastOne
+    lstm_layers: AtLeastOne
+    output_scale_deg: Positive
     feature_norm: Literal[FEATURE_NORMS]
 
 
@@ -172,18 +174,18 @@ class SteeringLoss:
     """Its weights' ranges are ``training.losses``' checks, as for ``SteeringLoss2``."""
 
     name: Literal["steeringloss"]
-    alpha: float
-    gamma: float
-    delta: float
+    alpha: NonNegative
+    gamma: NonNegative
+    delta: NonNegative
     unit: Unit
 
 
 @dataclass
 class SteeringLoss2:
     name: Literal["steeringloss2"]
-    alpha: float
-    gamma: float
-    beta: float
+    alpha: NonNegative
+    gamma: NonNegative
+    beta: Positive  # the smooth L1 quadratic zone
     unit: Unit
 
 
@@ -193,7 +195,7 @@ Loss = MAELoss | MSELoss | SteeringLoss | SteeringLoss2
 
 # --------------------------------------------------------------------------- Lightning
 @dataclass
-class Trainer:
+class Trainer(TargetNode):
     """``trainer``: the Lightning ``Trainer`` options of ``conf/trainer/``."""
 
     default_root_dir: FilePath | None
@@ -216,7 +218,7 @@ class Trainer:
 
 
 @dataclass
-class MLflowLogger:
+class MLflowLogger(TargetNode):
     experiment_name: str
     tracking_uri: str | None
     artifact_location: FilePath | None
@@ -226,47 +228,48 @@ class MLflowLogger:
 
 
 @dataclass
-class CSVLogger:
+class CSVLogger(TargetNode):
     save_dir: FilePath
     name: str | None
 
 
 @dataclass
-class Loggers:
+class Loggers(OpenNode):
     mlflow: MLflowLogger
     csv: CSVLogger
 
 
 @dataclass
-class BestCheckpoint:
+class BestCheckpoint(TargetNode):
     dirpath: FilePath
     monitor: str
     mode: Literal["min", "max"]
 
 
 @dataclass
-class LastCheckpoint:
+class LastCheckpoint(TargetNode):
     dirpath: FilePath
 
 
 @dataclass
-class LearningRateMonitor:
+class LearningRateMonitor(TargetNode):
     logging_interval: Literal["step", "epoch"] | None
 
 
 @dataclass
-class ProgressBar:
+class ProgressBar(TargetNode):
     refresh_rate: Count
 
 
 @dataclass
-class WeightAveraging:
+class WeightAveraging(TargetNode):
     decay: Annotated[float, Range(gt=0, lt=1)] | None
 
 
 @dataclass
-class Callbacks:
-    """``callbacks`` (``conf/callbacks/default.yaml``: ``training.callbacks``, Lightning's)."""
+class Callbacks(OpenNode):
+    """``callbacks`` (``conf/callbacks/default.yaml``: ``training.callbacks``, Lightning's); more
+    may be added (``+callbacks.NAME={_target_: ...}``): every entry is instantiated."""
 
     model_checkpoint: BestCheckpoint
     last_checkpoint: LastCheckpoint

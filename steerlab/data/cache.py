@@ -235,17 +235,7 @@ def _write_cache(
         out / "frames.npy", mode="w+", dtype=np.uint8, shape=(total, 3, height, width)
     )
     _reserve_disk_space(out / "frames.npy")
-    steering = np.full(total, np.nan, dtype=np.float32)
-    stamps = np.zeros(total, dtype=np.float64)
-    starts, jobs, start = [], [], 0
-    for seq in sequences:
-        n = len(seq)
-        if seq.steering_deg is not None:
-            steering[start : start + n] = seq.steering_deg
-        stamps[start : start + n] = seq.timestamps_s
-        starts.append(start)
-        jobs += [(start + j, seq, j) for j in range(n)]
-        start += n
+    steering, stamps, starts, jobs = _labels_and_jobs(sequences, total)
     flagged = flagged_frames(scan.problems)
 
     def work(job: tuple[int, Sequence, int]) -> Problem | None:
@@ -266,8 +256,40 @@ def _write_cache(
         dataset, scan.root, sequences, problems, on_bad_frame, required_splits
     )
     frames.flush()
+    entries, maps = _segment_entries(sequences, segments, starts, height, width)
+    dropped = total - sum(s.stop - s.start for s in segments)
+    maps_arr = np.stack(maps) if maps else np.zeros((0, 2, height, width), np.float32)
+    np.savez(out / "labels.npz", steering_deg=steering, timestamps_s=stamps, maps_rad=maps_arr)
+    index = {
+        "version": CACHE_VERSION,
+        "sequences": entries,
+        "dropped_frames": dropped,
+        "skipped": [str(p) for p in dict.fromkeys(problems)],
+    }
+    (out / "index.json").write_text(json.dumps(index))
 
-    entries, maps, dropped = [], [], total - sum(s.stop - s.start for s in segments)
+
+def _labels_and_jobs(sequences: list[Sequence], total: int):
+    """Per frame slot: the steering labels (NaN where unlabelled) and timestamps; each
+    sequence's first slot; the decoding jobs ``(slot, sequence, frame)``."""
+    steering = np.full(total, np.nan, dtype=np.float32)
+    stamps = np.zeros(total, dtype=np.float64)
+    starts, jobs, start = [], [], 0
+    for seq in sequences:
+        n = len(seq)
+        if seq.steering_deg is not None:
+            steering[start : start + n] = seq.steering_deg
+        stamps[start : start + n] = seq.timestamps_s
+        starts.append(start)
+        jobs += [(start + j, seq, j) for j in range(n)]
+        start += n
+    return steering, stamps, starts, jobs
+
+
+def _segment_entries(sequences, segments, starts, height: int, width: int):
+    """The index entries (``SequenceEntry`` as dicts) of the kept segments and their
+    orientation maps (radians; computed once per reader sequence)."""
+    entries, maps = [], []
     seq_maps: dict[int, np.ndarray] = {}
     for seg in segments:
         seq = sequences[seg.index]
@@ -289,12 +311,4 @@ def _write_cache(
         )
         entries.append(entry.__dict__)
         maps.append(seq_maps[seg.index])
-    maps_arr = np.stack(maps) if maps else np.zeros((0, 2, height, width), np.float32)
-    np.savez(out / "labels.npz", steering_deg=steering, timestamps_s=stamps, maps_rad=maps_arr)
-    index = {
-        "version": CACHE_VERSION,
-        "sequences": entries,
-        "dropped_frames": dropped,
-        "skipped": [str(p) for p in dict.fromkeys(problems)],
-    }
-    (out / "index.json").write_text(json.dumps(index))
+    return entries, maps

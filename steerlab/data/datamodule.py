@@ -6,6 +6,7 @@ from __future__ import annotations
 import logging
 from pathlib import Path
 
+import cv2
 import lightning as L
 import numpy as np
 import torch
@@ -13,7 +14,8 @@ from torch.utils.data import DataLoader, Dataset, DistributedSampler
 
 from steerlab.data.augment import ClipAugment, mirror_orientation_maps
 from steerlab.data.cache import INTERPOLATIONS, FrameCache, build_frame_cache
-from steerlab.data.camera import ORIENTATION_NORMS, normalise_orientation_maps
+from steerlab.data.camera import ORIENTATION_NORMS, Intrinsics
+from steerlab.data.frame_contract import FrameContract
 from steerlab.data.sampling import (
     TURN_DEG,
     ClipSampling,
@@ -171,6 +173,11 @@ class SteeringDataModule(L.LightningDataModule):
     resize) once, normalised with ``orientation_norm`` (see ``normalise_orientation_maps``), and
     travel with every clip as one (2, H, W) map per clip, not per frame.
 
+    ``contract`` (after ``setup``): the ``FrameContract`` of the data, built here where the raw
+    frames' size is known (the source's crop, ``height`` x ``width``, ``interpolation``,
+    ``orientation_norm``; ``sim_config``: the simulator config that rendered the frames, for
+    ``dataset=sim``); the checkpoint stores it and every later use takes it unchanged.
+
     ``sampling`` (``steerlab.data.sampling.ClipSampling``): with ``balanced`` training clips are
     drawn with replacement, weighted by their steering magnitude; else shuffled, each once.
 
@@ -197,6 +204,7 @@ class SteeringDataModule(L.LightningDataModule):
         augment: dict | ClipAugment | None = None,
         sampling: dict | ClipSampling | None = None,
         progress: bool = True,
+        sim_config: dict | None = None,
     ) -> None:
         super().__init__()
         check_choice("orientation_norm", orientation_norm, ORIENTATION_NORMS)
@@ -228,6 +236,18 @@ class SteeringDataModule(L.LightningDataModule):
                 sampling = ClipSampling(**(sampling or {}))
         self.sampling = sampling
         self.progress = progress
+        # the contract's fields known now (checked here, named data.*); the crop and the raw
+        # size come with the data (setup)
+        self._contract = FrameContract(
+            height=height,
+            width=width,
+            interpolation=interpolation,
+            orientation_norm=orientation_norm,
+            dataset=source.name,
+            sim=sim_config,
+        )
+        self.contract: FrameContract | None = None
+        self.scan = None
         self.cache: FrameCache | None = None
 
     # ------------------------------------------------------------------ building
@@ -235,6 +255,10 @@ class SteeringDataModule(L.LightningDataModule):
         with key_scope("source"):
             self.source.prepare()
             scan = self.source.scan()
+            # the crop checked against the raw frames before any is decoded
+            if scan.sequences:
+                self.contract = self._contract.for_sequences(scan.sequences)
+        self.scan = scan
         cache = build_frame_cache(
             scan,
             self.source.identity(scan),
@@ -268,20 +292,32 @@ class SteeringDataModule(L.LightningDataModule):
             return
         self.cache = self._build()
         self._report_dropped(self.cache)
-        norm = self.orientation_norm
-        self.maps = np.stack([normalise_orientation_maps(m, norm) for m in self.cache.maps_rad])
+        normalise = self.contract.normalise_maps
+        self.maps = np.stack([normalise(m) for m in self.cache.maps_rad])
         self.mirrored_maps = None  # only needed when clips are mirrored
         if self.augment.flip_prob > 0:
             self.mirrored_maps = np.stack(
-                [
-                    normalise_orientation_maps(mirror_orientation_maps(m), norm)
-                    for m in self.cache.maps_rad
-                ]
+                [normalise(mirror_orientation_maps(m)) for m in self.cache.maps_rad]
             )
         if not self.cache.split("train"):
             raise DataError(f"{self.source.root}: the data set has no training sequences")
 
     # ------------------------------------------------------------------ access
+    def raw_example(self, frames: int = 2) -> tuple[np.ndarray, Intrinsics]:
+        """The first ``frames`` raw frames ((n, H, W, 3) uint8 RGB, as a camera records them) of
+        the first test sequence (else val, else train) and its camera (raw intrinsics)."""
+        assert self.scan is not None, "call setup() first"
+        for split in ("test", "val", "train"):
+            seqs = [s for s in self.scan.splits.get(split, []) if len(s)]
+            if seqs:
+                break
+        seq = seqs[0]
+        images = [cv2.imread(str(p), cv2.IMREAD_COLOR) for p in seq.image_paths[:frames]]
+        if any(img is None for img in images):
+            raise DataError(f"{seq.image_paths[0]}: the example frames could not be read")
+        rgb = np.stack([cv2.cvtColor(img, cv2.COLOR_BGR2RGB) for img in images])
+        return rgb, seq.intrinsics
+
     def split_ids(self, split: str) -> list[int]:
         assert self.cache is not None, "call setup() first"
         return self.cache.split(split)

@@ -16,6 +16,7 @@ from collections.abc import Callable
 from pathlib import Path
 
 from steerlab.data.camera import Crop
+from steerlab.data.frame_contract import parse_crop
 from steerlab.data.problems import DatasetScan, check_bad_frame_policy
 from steerlab.data.readers.folder import (
     read_folder_dataset,
@@ -28,18 +29,6 @@ from steerlab.errors import ConfigError, check_keys
 
 #: bump when a reader's output for the same files changes (invalidates frame caches)
 READER_VERSION = 2
-
-
-def _crop(crop: dict | Crop | None) -> Crop:
-    if crop is None:
-        return Crop()
-    if isinstance(crop, Crop):
-        return crop
-    check_keys("crop", crop, ("top", "bottom", "left", "right"))
-    try:
-        return Crop(**{k: (None if v is None else int(v)) for k, v in crop.items()})
-    except (TypeError, ValueError):
-        raise ConfigError(f"crop={crop}: values must be integers or null", "crop") from None
 
 
 def fingerprint(scan: DatasetScan) -> str:
@@ -97,7 +86,7 @@ class ReaderSource(DatasetSource):
         valid = [p for p in inspect.signature(type(self).reader).parameters if p != "root"]
         check_keys("options", options, ["root", "on_bad_frame", *valid])
         if "crop" in options:
-            options["crop"] = _crop(options["crop"])
+            options["crop"] = parse_crop(options["crop"]) or Crop()
         for key in ("split_ratios", "cameras"):
             if isinstance(options.get(key), list):
                 options[key] = tuple(options[key])

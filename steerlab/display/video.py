@@ -156,26 +156,42 @@ class SteeringOverlayVideo(_Mp4File):
         y0 = max(0, h - band)
         np.right_shift(frame[y0:], 1, out=frame[y0:])  # darken the panel
         value = float(steering_deg)
-        clipped = float(np.clip(value, -GAUGE_RANGE_DEG, GAUGE_RANGE_DEG))
-        # the wheel: rim and a spoke turned by the steering-wheel angle (negative = left)
         r = int(round(38 * k))
         cx, cy = int(round(20 * k)) + r, y0 + band // 2
+        self._wheel(frame, value, (cx, cy), r, lw)
+        x0, x1 = cx + r + int(round(30 * k)), w - int(round(20 * k))
+        self._gauge(frame, value, x0, x1, y0 + int(round(30 * k)))
+        font = cv2.FONT_HERSHEY_SIMPLEX
+        ty = y0 + int(round(78 * k))
+        white, grey = (255, 255, 255), (210, 210, 210)
+        cv2.putText(
+            frame, f"steering {value:+7.2f} deg", (x0, ty), font, 0.9 * k, white, lw, cv2.LINE_AA
+        )
+        what = f"t {timestamp_s:8.2f} s   frame {index}"
+        tx = (x0 + x1) // 2 + int(round(40 * k))
+        cv2.putText(frame, what, (tx, ty), font, 0.6 * k, grey, 1, cv2.LINE_AA)
+        self._writer.write(frame)
+        self.frames += 1
+
+    @staticmethod
+    def _wheel(frame: np.ndarray, value: float, centre: tuple[int, int], r: int, lw: int) -> None:
+        """The steering wheel: a rim of radius ``r`` and its spokes turned by ``value`` degrees
+        (negative = left)."""
+        cx, cy = centre
+        green = (60, 220, 60)
         cv2.circle(frame, (cx, cy), r, (235, 235, 235), lw, cv2.LINE_AA)
         a = np.radians(value)
         for sign in (-1, 1):
             dx, dy = sign * r * np.cos(a), sign * r * np.sin(a)
-            cv2.line(frame, (cx, cy), (int(cx + dx), int(cy + dy)), (60, 220, 60), lw, cv2.LINE_AA)
-        cv2.line(
-            frame,
-            (cx, cy),
-            (int(cx + r * np.sin(a)), int(cy - r * np.cos(a))),
-            (60, 220, 60),
-            lw,
-            cv2.LINE_AA,
-        )
-        # the gauge
-        x0, x1 = cx + r + int(round(30 * k)), w - int(round(20 * k))
-        gy = y0 + int(round(30 * k))
+            cv2.line(frame, (cx, cy), (int(cx + dx), int(cy + dy)), green, lw, cv2.LINE_AA)
+        tip = (int(cx + r * np.sin(a)), int(cy - r * np.cos(a)))
+        cv2.line(frame, (cx, cy), tip, green, lw, cv2.LINE_AA)
+
+    def _gauge(self, frame: np.ndarray, value: float, x0: int, x1: int, gy: int) -> None:
+        """The gauge on row ``gy`` from ``x0`` to ``x1``: ticks at 0, +-45 and +-90 degrees, the
+        ends labelled, a green needle from the centre to ``value`` (clipped to the range)."""
+        k = self._k
+        clipped = float(np.clip(value, -GAUGE_RANGE_DEG, GAUGE_RANGE_DEG))
         mid = (x0 + x1) // 2
         cv2.line(frame, (x0, gy), (x1, gy), (150, 150, 150), 1)
         for tick in (-GAUGE_RANGE_DEG, -45, 0, 45, GAUGE_RANGE_DEG):
@@ -190,38 +206,8 @@ class SteeringOverlayVideo(_Mp4File):
         ):
             (tw, _), _ = cv2.getTextSize(label, font, 0.45 * k, 1)
             tx = lx if lx == x0 else lx - tw
-            cv2.putText(
-                frame,
-                label,
-                (tx, gy - int(14 * k)),
-                font,
-                0.45 * k,
-                (170, 170, 170),
-                1,
-                cv2.LINE_AA,
-            )
-        cv2.putText(
-            frame,
-            f"steering {value:+7.2f} deg",
-            (x0, y0 + int(round(78 * k))),
-            font,
-            0.9 * k,
-            (255, 255, 255),
-            lw,
-            cv2.LINE_AA,
-        )
-        cv2.putText(
-            frame,
-            f"t {timestamp_s:8.2f} s   frame {index}",
-            (mid + int(round(40 * k)), y0 + int(round(78 * k))),
-            font,
-            0.6 * k,
-            (210, 210, 210),
-            1,
-            cv2.LINE_AA,
-        )
-        self._writer.write(frame)
-        self.frames += 1
+            ty = gy - int(14 * k)
+            cv2.putText(frame, label, (tx, ty), font, 0.45 * k, (170, 170, 170), 1, cv2.LINE_AA)
 
 
 def mp4_frame_count(path: str | Path) -> int:

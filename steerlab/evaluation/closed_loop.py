@@ -39,8 +39,9 @@ from typing import Protocol
 import numpy as np
 import torch
 
+from steerlab.data.frame_contract import FrameContract
 from steerlab.errors import ConfigError
-from steerlab.inference.streaming import FramePrep, StreamingStep
+from steerlab.inference.streaming import StreamingStep
 from steerlab.models import SteeringNet
 from steerlab.runs.checkpoints import load_steering_checkpoint
 from steerlab.sim.config import SimConfig
@@ -281,11 +282,10 @@ class ModelPolicy:
     (``steerlab.inference.streaming.StreamingStep``: the frame cropped and resized as in
     training, the camera's orientation maps, the LSTM state carried).
 
-    ``preprocess``: ``crop`` (rows/cols of the raw image, as ``dataset.crop``), ``height``,
-    ``width``, ``interpolation`` (area | linear), ``orientation_norm`` (as ``fusion.norm``),
-    ``jpeg_quality`` (the frames go through a JPEG round trip as the training data did; 0 =
-    none; default 95). The crop is applied to the simulator's frames unchecked: the caller
-    chooses it for the driving config's image size. ``context``: None (default) = the
+    ``contract``: the ``FrameContract`` for the simulator's camera (``evaluation.driving
+    .drive_contract``: the checkpoint's, or its crop for the driving config's image size).
+    ``jpeg_quality``: the frames go through a JPEG round trip as the simulator's training frames
+    did (0 = none; default 95). ``context``: None (default) = the
     streaming step, the LSTM state carried from frame to frame for the whole drive; N = each
     frame predicted by running the LSTM from a zero state over the last N frames' features
     (what evaluation does with ``data.eval_context``; each frame is still encoded once).
@@ -297,15 +297,14 @@ class ModelPolicy:
     def __init__(
         self,
         net: SteeringNet,
-        preprocess: dict,
+        contract: FrameContract,
         name: str = "model",
         device: str = "cpu",
         context: int | None = None,
+        jpeg_quality: int = 95,
     ):
-        self.pre = dict(preprocess)
-        quality = int(self.pre.get("jpeg_quality", 95) or 0)
-        prep = FramePrep.from_preprocess(self.pre, net, raw_size=None, jpeg_quality=quality)
-        self.stream = StreamingStep(net, prep, device)
+        self.contract = contract
+        self.stream = StreamingStep(net, contract, device, jpeg_quality=jpeg_quality)
         self.net = self.stream.net
         self.device = device
         self.name = name
@@ -314,8 +313,8 @@ class ModelPolicy:
 
     @classmethod
     def from_checkpoint(cls, path: str | Path, device: str = "cpu", **kwargs) -> ModelPolicy:
-        net, preprocess = load_steering_checkpoint(path, device=device)
-        return cls(net, preprocess, device=device, **kwargs)
+        net, contract = load_steering_checkpoint(path, device=device)
+        return cls(net, contract, device=device, **kwargs)
 
     def reset(self, world: SimWorld) -> None:
         self.stream.set_camera(world.rig.intrinsics)

@@ -27,9 +27,12 @@ import json
 import logging
 import math
 import time
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from steerlab.data.camera import Crop
+from steerlab.data.frame_contract import FrameContract
 from steerlab.display.plots import plot_trajectory
 from steerlab.display.text_table import text_table
 from steerlab.display.video import DriveVideo
@@ -64,10 +67,10 @@ from steerlab.sim.scenario import SCENARIOS
 log = logging.getLogger("steerlab.drive")
 
 
-def drive_config(preprocess: dict, overrides: dict | None = None) -> SimConfig:
-    """The simulator config to drive in: the training data's (if it was the simulator), with
-    ``overrides`` (``closed_loop.sim``) on top."""
-    base = dict(preprocess.get("sim") or {})
+def drive_config(contract: FrameContract, overrides: dict | None = None) -> SimConfig:
+    """The simulator config to drive in: the training data's (``contract.sim``, if it was the
+    simulator), with ``overrides`` (``closed_loop.sim``) on top."""
+    base = dict(contract.sim or {})
     base.update(overrides or {})
     base["workers"] = 1
     try:
@@ -76,41 +79,73 @@ def drive_config(preprocess: dict, overrides: dict | None = None) -> SimConfig:
         raise ConfigError(f"closed_loop.sim: {e}") from None
 
 
-def drive_crop(preprocess: dict, config: SimConfig) -> dict:
-    """The raw-image crop: the training crop for simulator-trained models, else the simulator's
-    recommended crop."""
-    if preprocess.get("dataset") == "sim" and preprocess.get("crop"):
-        return dict(preprocess["crop"])
-    return recommended_crop(config)
+def drive_contract(contract: FrameContract, config: SimConfig) -> FrameContract:
+    """The frame contract for the camera of ``config`` (its frames of ``config.width`` x
+    ``config.height``): the training crop for simulator-trained models, else the simulator's
+    recommended crop. A new contract; ``contract`` itself is unchanged."""
+    size = (config.width, config.height)
+    try:
+        if contract.dataset == "sim":
+            return contract.with_raw_size(size)
+        return contract.with_crop(Crop(**recommended_crop(config)), size)
+    except ConfigError as exc:
+        raise ConfigError(
+            f"closed_loop.sim: the drive's {size[0]}x{size[1]} frames: {exc}"
+        ) from None
 
 
-def run_closed_loop(net, preprocess: dict, cl: dict, out_dir: Path, name: str = "model") -> dict:
-    """Drive ``net`` as configured by ``cl`` (the ``closed_loop`` config node); write the
-    artifacts into ``out_dir``; return the report (module docstring) with ``artifacts``."""
+@dataclass(frozen=True)
+class DriveOptions:
+    """The checked ``closed_loop`` options of ``run_closed_loop``."""
+
+    scenarios: list[str]
+    episodes: int
+    distance_m: float
+    video: str | None
+    video_max_frames: int
+    rule: InterventionRule
+    seed: int
+
+    @classmethod
+    def from_config(cls, cl: dict) -> DriveOptions:
+        scenarios = list(cl.get("scenarios") or [])
+        if not scenarios:
+            raise ConfigError("closed_loop.scenarios is empty; valid: " + ", ".join(SCENARIOS))
+        for sc in scenarios:
+            check_choice("closed_loop.scenarios", sc, tuple(SCENARIOS))
+        episodes = int(cl.get("episodes", 1))
+        distance = float(cl.get("distance_m", 500.0))
+        if episodes < 1 or not distance > 0:
+            raise ConfigError(
+                f"closed_loop.episodes={episodes} must be >= 1 and closed_loop.distance_m="
+                f"{distance} > 0 (metres)"
+            )
+        video_sc = cl.get("video")
+        if video_sc is not None:
+            check_choice("closed_loop.video", video_sc, tuple(scenarios))
+        rule = InterventionRule(
+            float(cl.get("max_path_error_m", 1.0)), float(cl.get("takeover_s", 3.0))
+        )
+        frames = int(cl.get("video_max_frames", 600))
+        return cls(scenarios, episodes, distance, video_sc, frames, rule, int(cl.get("seed", 0)))
+
+
+def run_closed_loop(
+    net, contract: FrameContract, cl: dict, out_dir: Path, name: str = "model"
+) -> dict:
+    """Drive ``net`` (its frame ``contract``, the checkpoint's) as configured by ``cl`` (the
+    ``closed_loop`` config node); write the artifacts into ``out_dir``; return the report
+    (module docstring) with ``artifacts``."""
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    scenarios = list(cl.get("scenarios") or [])
-    if not scenarios:
-        raise ConfigError("closed_loop.scenarios is empty; valid: " + ", ".join(SCENARIOS))
-    for sc in scenarios:
-        check_choice("closed_loop.scenarios", sc, tuple(SCENARIOS))
-    episodes = int(cl.get("episodes", 1))
-    distance = float(cl.get("distance_m", 500.0))
-    if episodes < 1 or not distance > 0:
-        raise ConfigError(
-            f"closed_loop.episodes={episodes} must be >= 1 and closed_loop.distance_m={distance} "
-            "> 0 (metres)"
-        )
-    video_sc = cl.get("video")
-    if video_sc is not None:
-        check_choice("closed_loop.video", video_sc, tuple(scenarios))
-    rule = InterventionRule(
-        float(cl.get("max_path_error_m", 1.0)), float(cl.get("takeover_s", 3.0))
-    )
-    base = drive_config(preprocess, cl.get("sim"))
-    pre = {**preprocess, "crop": drive_crop(preprocess, base)}
+    opts = DriveOptions.from_config(cl)
+    base = drive_config(contract, cl.get("sim"))
     model = ModelPolicy(
-        net, pre, name=name, device=str(cl.get("device", "cpu")), context=cl.get("context")
+        net,
+        drive_contract(contract, base),
+        name=name,
+        device=str(cl.get("device", "cpu")),
+        context=cl.get("context"),
     )
     policies = [model]
     if cl.get("baselines", True):
@@ -119,56 +154,12 @@ def run_closed_loop(net, preprocess: dict, cl: dict, out_dir: Path, name: str = 
     artifacts: list[Path] = []
     t0 = time.perf_counter()
     frames = 0
-    for sc in scenarios:
+    for sc in opts.scenarios:
         config = SimConfig.from_dict({**base.to_dict(), "scenario": sc})
-        for ep in range(episodes):
-            seed = drive_seed(int(cl.get("seed", 0)), sc, ep)
-            on_road: dict[str, EpisodeResult] = {}
-            for policy in policies:
-                world = drive_world(config, seed, distance)
-                video = None
-                if policy is model and sc == video_sc and ep == 0:
-                    video = _open_video(out_dir / f"drive_{sc}.mp4", world)
-                limit = int(cl.get("video_max_frames", 600))
-
-                def on_frame(i, image, info, video=video, limit=limit):
-                    if video is not None and i < limit:
-                        video.add(image, info)
-
-                res = drive_episode(
-                    world, policy, distance, rule, on_frame=on_frame if video else None
-                )
-                if video is not None:
-                    artifacts.append(video.close())
-                frames += res.time_s.size if policy is model else 0
-                results[policy.name].setdefault(sc, []).append(res)
-                on_road[policy.name] = res
-            if ep == 0:
-                path = plot_trajectory(
-                    world,
-                    on_road,
-                    out_dir / f"trajectory_{sc}.png",
-                    title=f"{sc}: episode 0 (x: lane departure, o: collision)",
-                )
-                artifacts.append(path)
-            log.info(
-                "%s episode %d: %s",
-                sc,
-                ep,
-                ", ".join(f"{p}: {len(r.events)} interventions" for p, r in on_road.items()),
-            )
+        for ep in range(opts.episodes):
+            frames += _drive_episodes(opts, config, sc, ep, policies, results, out_dir, artifacts)
     elapsed = time.perf_counter() - t0
-    report = {
-        "scenarios": {sc: summarise(results[model.name][sc]) for sc in scenarios},
-        "overall": summarise([r for sc in scenarios for r in results[model.name][sc]]),
-        "baselines": {
-            p.name: summarise([r for sc in scenarios for r in results[p.name][sc]])
-            for p in policies[1:]
-        },
-        "baseline_scenarios": {
-            p.name: {sc: summarise(results[p.name][sc]) for sc in scenarios} for p in policies[1:]
-        },
-    }
+    report = _report(results, model.name, [p.name for p in policies[1:]], opts.scenarios)
     report_path = out_dir / "report.json"
     report_path.write_text(json.dumps(json_ready(report), indent=2, allow_nan=False) + "\n")
     artifacts.append(report_path)
@@ -176,6 +167,71 @@ def run_closed_loop(net, preprocess: dict, cl: dict, out_dir: Path, name: str = 
     report["artifacts"] = [str(p) for p in artifacts]
     report["model_frames_per_s"] = frames / elapsed if elapsed > 0 else float("nan")
     return report
+
+
+def _drive_episodes(
+    opts: DriveOptions,
+    config: SimConfig,
+    sc: str,
+    ep: int,
+    policies: list,
+    results: dict,
+    out_dir: Path,
+    artifacts: list[Path],
+) -> int:
+    """Episode ``ep`` of scenario ``sc`` driven by each policy on the same road (the model's
+    video and the trajectory plot of episode 0); the model's frames."""
+    model = policies[0]
+    seed = drive_seed(opts.seed, sc, ep)
+    on_road: dict[str, EpisodeResult] = {}
+    frames = 0
+    for policy in policies:
+        world = drive_world(config, seed, opts.distance_m)
+        video = None
+        if policy is model and sc == opts.video and ep == 0:
+            video = _open_video(out_dir / f"drive_{sc}.mp4", world)
+
+        def on_frame(i, image, info, video=video, limit=opts.video_max_frames):
+            if video is not None and i < limit:
+                video.add(image, info)
+
+        res = drive_episode(
+            world, policy, opts.distance_m, opts.rule, on_frame=on_frame if video else None
+        )
+        if video is not None:
+            artifacts.append(video.close())
+        frames += res.time_s.size if policy is model else 0
+        results[policy.name].setdefault(sc, []).append(res)
+        on_road[policy.name] = res
+    if ep == 0:
+        path = plot_trajectory(
+            world,
+            on_road,
+            out_dir / f"trajectory_{sc}.png",
+            title=f"{sc}: episode 0 (x: lane departure, o: collision)",
+        )
+        artifacts.append(path)
+    log.info(
+        "%s episode %d: %s",
+        sc,
+        ep,
+        ", ".join(f"{p}: {len(r.events)} interventions" for p, r in on_road.items()),
+    )
+    return frames
+
+
+def _report(results: dict, model: str, baselines: list[str], scenarios: list[str]) -> dict:
+    """The report of the module docstring from the episodes' results."""
+    return {
+        "scenarios": {sc: summarise(results[model][sc]) for sc in scenarios},
+        "overall": summarise([r for sc in scenarios for r in results[model][sc]]),
+        "baselines": {
+            p: summarise([r for sc in scenarios for r in results[p][sc]]) for p in baselines
+        },
+        "baseline_scenarios": {
+            p: {sc: summarise(results[p][sc]) for sc in scenarios} for p in baselines
+        },
+    }
 
 
 def _open_video(path: Path, world) -> DriveVideo:
@@ -259,7 +315,7 @@ def log_drive_run(
     artifact_location: str | None,
     report: dict,
     ckpt: Path,
-    preprocess: dict,
+    contract: FrameContract,
     closed_loop: dict,
     tags: dict | None = None,
 ) -> str:
@@ -270,7 +326,7 @@ def log_drive_run(
     run_tags = {
         TAG_COMMAND: "drive",
         TAG_CHECKPOINT: str(ckpt),
-        "dataset": str(preprocess.get("dataset")),
+        "dataset": str(contract.dataset),
         **{k: str(v) for k, v in (tags or {}).items()},
     }
     train = find_run(tracking_uri, TAG_OUTPUT_DIR, str(ckpt.resolve().parent.parent))

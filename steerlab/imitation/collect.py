@@ -1,7 +1,8 @@
 """DAgger's data collection: drive the current model (mixed with the expert) on fresh simulator
 roads and record every visited frame with the expert's label for that state.
 
-    stats = collect_drives(net, preprocess, DriveSpec(...), out_dir, iteration=1, beta=0.5)
+    net, contract = load_steering_checkpoint(ckpt)  # steerlab.runs.checkpoints
+    stats = collect_drives(net, contract, DriveSpec(...), out_dir, iteration=1, beta=0.5)
 
 **The driving policy** (Ross, Gordon and Bagnell 2011, "A Reduction of Imitation Learning and
 Structured Prediction to No-Regret Online Learning"): pi_i = beta_i pi* + (1 - beta_i)
@@ -31,6 +32,7 @@ from pathlib import Path
 
 import numpy as np
 
+from steerlab.data.frame_contract import FrameContract
 from steerlab.data.readers.folder import write_sequence
 from steerlab.evaluation.closed_loop import (
     InterventionRule,
@@ -38,7 +40,7 @@ from steerlab.evaluation.closed_loop import (
     drive_episode,
     summarise,
 )
-from steerlab.evaluation.driving import drive_crop
+from steerlab.evaluation.driving import drive_contract
 from steerlab.sim.config import SimConfig
 from steerlab.sim.world import END_MARGIN_M, START_S_M, SimWorld
 
@@ -126,7 +128,7 @@ def _pieces(n: int, cuts: list[int], min_frames: int) -> list[tuple[int, int]]:
 
 def collect_drives(
     net,
-    preprocess: dict,
+    contract: FrameContract,
     spec: DriveSpec,
     out_dir: Path,
     iteration: int,
@@ -134,13 +136,13 @@ def collect_drives(
     device: str = "cpu",
 ) -> dict:
     """Drive ``spec.roads`` fresh roads of each scenario with the beta-mixture of the expert and
-    ``net``; write the visited frames with expert labels into ``out_dir`` (folder format);
-    return ``{"frames", "sequences", "drives", "beta", "mixture": summarise(...)}``: the
-    recorded frames and how the mixture drove (its interventions and autonomy)."""
+    ``net`` (its frame ``contract``, for ``spec.sim``'s camera: ``drive_contract``); write the
+    visited frames with expert labels into ``out_dir`` (folder format); return ``{"frames",
+    "sequences", "drives", "beta", "mixture": summarise(...)}``: the recorded frames and how
+    the mixture drove (its interventions and autonomy)."""
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    pre = {**preprocess, "crop": drive_crop(preprocess, spec.sim)}
-    model = ModelPolicy(net, pre, name="model", device=device)
+    model = ModelPolicy(net, drive_contract(contract, spec.sim), name="model", device=device)
     frames = sequences = 0
     results = []
     for sc in spec.scenarios:

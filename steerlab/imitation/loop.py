@@ -120,38 +120,12 @@ def run_dagger(cfg: DictConfig, on_iteration: Callable[[int], None] | None = Non
      "mlflow_parent_run_id": str, "folder": str}
 
     ``on_iteration(i)`` is called before iteration ``i`` starts (a test stops a run there)."""
-    opts = DaggerOptions.from_config(cfg.dagger)
-    if hydra_choice("experiment") == NO_VALUE:  # else the experiment's MLflow experiment
-        cfg.task_name = DAGGER_PREFIX
-    if cfg.dataset.name != "sim":
-        raise ConfigError(
-            f"dataset={cfg.dataset.name}: DAgger needs the simulator's expert (dataset=sim)"
-        )
-    if cfg.get("logger") is None or "mlflow" not in cfg.logger:
-        raise ConfigError("logger: DAgger logs its iterations to MLflow (logger=mlflow)")
-    if opts.start is not None:
-        start_folder(Path(opts.start))  # before any run is opened
-    fingerprint = dagger_fingerprint(cfg)
-    state = find_resumable(cfg.get("resume"), Path(cfg.paths.outputs_dir) / "dagger", fingerprint)
-    resumed = state is not None
-    if state is None:
-        state = new_state(Path(cfg.paths.output_dir), fingerprint)
-    for gone in state.clear_partial():
-        log.info("resume: removed the interrupted iteration's %s", gone)
+    opts = _checked_options(cfg)
+    state, resumed = _open_state(cfg)
     uri = str(cfg.paths.mlflow_uri)
     base = config_run_name(cfg, "sim")
     parent = _parent_run(cfg, state, uri, base, resumed)
-    sim = SimConfig.from_dict(OmegaConf.to_container(cfg.dataset.sim, resolve=True))
-    cl = cfg.closed_loop
-    spec = DriveSpec(
-        sim=sim,
-        scenarios=opts.scenarios,
-        roads=opts.roads,
-        distance_m=opts.distance_m,
-        rule=InterventionRule(float(cl.max_path_error_m), float(cl.takeover_s)),
-        seed=opts.seed,
-        min_frames=opts.min_frames,
-    )
+    spec = _drive_spec(cfg, opts)
     try:
         for i in range(opts.iterations + 1):
             if i in state.done:
@@ -159,25 +133,7 @@ def run_dagger(cfg: DictConfig, on_iteration: Callable[[int], None] | None = Non
                 continue
             if on_iteration is not None:
                 on_iteration(i)
-            if i == 0 and opts.start is not None:
-                it = adopt_run(Path(opts.start), uri)
-            else:
-                it = _iteration(cfg, opts, spec, state, i, parent.run_id, base)
-                TrackedRun.existing(uri, it.mlflow_run_id).log_metrics(
-                    {DAGGER_WALL_TIME_METRIC: sum(x.seconds for x in state.iterations) + it.seconds}
-                )
-            state.iterations.append(it)
-            state.save()
-            parent.log_metrics(
-                {dagger_metric_name(k): float(getattr(it, k)) for k in DAGGER_CURVE}, step=i
-            )
-            log.info(
-                "DAgger iteration %d: %d training frames, autonomy %.1f%%, %.2f interventions/km",
-                i,
-                it.train_frames,
-                100 * it.autonomy,
-                it.interventions_per_km,
-            )
+            _run_one(cfg, opts, spec, state, i, parent, base)
         curve = plot_learning_curve(
             [it.iteration for it in state.iterations],
             [it.autonomy for it in state.iterations],
@@ -196,19 +152,90 @@ def run_dagger(cfg: DictConfig, on_iteration: Callable[[int], None] | None = Non
     final = json.loads((Path(last.run_dir) / "drive" / "report.json").read_text())
     return {
         "iterations": [
-            {
-                "iteration": it.iteration,
-                "train_frames": it.train_frames,
-                "autonomy": it.autonomy,
-                "interventions_per_km": it.interventions_per_km,
-                "mlflow_run_id": it.mlflow_run_id,
-            }
-            for it in sorted(state.iterations, key=lambda it: it.iteration)
+            it.summary() for it in sorted(state.iterations, key=lambda it: it.iteration)
         ],
         "final": final,
         "mlflow_parent_run_id": parent.run_id,
         "folder": str(state.folder),
     }
+
+
+def _checked_options(cfg: DictConfig) -> DaggerOptions:
+    """The ``dagger:`` options, once ``cfg`` is checked to be a DAgger config (the simulator's
+    data, MLflow, a usable ``dagger.start``); the MLflow experiment is ``dagger`` unless an
+    ``experiment=`` names one."""
+    opts = DaggerOptions.from_config(cfg.dagger)
+    if hydra_choice("experiment") == NO_VALUE:  # else the experiment's MLflow experiment
+        cfg.task_name = DAGGER_PREFIX
+    if cfg.dataset.name != "sim":
+        raise ConfigError(
+            f"dataset={cfg.dataset.name}: DAgger needs the simulator's expert (dataset=sim)"
+        )
+    if cfg.get("logger") is None or "mlflow" not in cfg.logger:
+        raise ConfigError("logger: DAgger logs its iterations to MLflow (logger=mlflow)")
+    if opts.start is not None:
+        start_folder(Path(opts.start))  # before any run is opened
+    return opts
+
+
+def _open_state(cfg: DictConfig) -> tuple[DaggerState, bool]:
+    """The run's state: the one ``resume`` continues (its interrupted iteration's folders
+    removed), else a new one in the output folder; and whether it was resumed."""
+    fingerprint = dagger_fingerprint(cfg)
+    state = find_resumable(cfg.get("resume"), Path(cfg.paths.outputs_dir) / "dagger", fingerprint)
+    resumed = state is not None
+    if state is None:
+        state = new_state(Path(cfg.paths.output_dir), fingerprint)
+    for gone in state.clear_partial():
+        log.info("resume: removed the interrupted iteration's %s", gone)
+    return state, resumed
+
+
+def _drive_spec(cfg: DictConfig, opts: DaggerOptions) -> DriveSpec:
+    """What each iteration drives: the data set's simulator on ``opts``' roads, with the
+    closed loop's intervention rule."""
+    sim = SimConfig.from_dict(OmegaConf.to_container(cfg.dataset.sim, resolve=True))
+    cl = cfg.closed_loop
+    return DriveSpec(
+        sim=sim,
+        scenarios=opts.scenarios,
+        roads=opts.roads,
+        distance_m=opts.distance_m,
+        rule=InterventionRule(float(cl.max_path_error_m), float(cl.takeover_s)),
+        seed=opts.seed,
+        min_frames=opts.min_frames,
+    )
+
+
+def _run_one(
+    cfg: DictConfig,
+    opts: DaggerOptions,
+    spec: DriveSpec,
+    state: DaggerState,
+    i: int,
+    parent: TrackedRun,
+    base: str,
+) -> None:
+    """Iteration ``i`` (iteration 0 adopted from ``dagger.start`` when given), added to the
+    saved state and to the parent run's learning curve."""
+    uri = str(cfg.paths.mlflow_uri)
+    if i == 0 and opts.start is not None:
+        it = adopt_run(Path(opts.start), uri)
+    else:
+        it = _iteration(cfg, opts, spec, state, i, parent.run_id, base)
+        TrackedRun.existing(uri, it.mlflow_run_id).log_metrics(
+            {DAGGER_WALL_TIME_METRIC: sum(x.seconds for x in state.iterations) + it.seconds}
+        )
+    state.iterations.append(it)
+    state.save()
+    parent.log_metrics({dagger_metric_name(k): float(getattr(it, k)) for k in DAGGER_CURVE}, step=i)
+    log.info(
+        "DAgger iteration %d: %d training frames, autonomy %.1f%%, %.2f interventions/km",
+        i,
+        it.train_frames,
+        100 * it.autonomy,
+        it.interventions_per_km,
+    )
 
 
 def _interrupted() -> bool:

@@ -45,6 +45,16 @@ class Iteration:
     seconds: float
     metrics: dict[str, float] = field(default_factory=dict)  # open-loop and closed-loop
 
+    def summary(self) -> dict[str, Any]:
+        """What ``run_dagger`` returns of it: iteration, data size, how it drove, its run."""
+        return {
+            "iteration": self.iteration,
+            "train_frames": self.train_frames,
+            "autonomy": self.autonomy,
+            "interventions_per_km": self.interventions_per_km,
+            "mlflow_run_id": self.mlflow_run_id,
+        }
+
 
 @dataclass
 class DaggerState:

@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import sys
 from collections import Counter
-from collections.abc import Sequence
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -177,59 +177,96 @@ def calibrate_from_images(
     files_iter = tqdm(
         files, desc="chessboards", unit="photo", file=sys.stderr, disable=not progress
     )
-
     board = board_points(pattern, float(square_size))
+    found = detect_boards(files_iter, pattern)
+    if len(found.used) < MIN_BOARDS:
+        raise DataError(_too_few_boards(folder, len(files), pattern, found))
+    intrinsics, dist, rms = _fit_camera(folder, board, found)
+    return CalibrationResult(
+        intrinsics=intrinsics,
+        distortion=dist,
+        rms=rms,
+        used=found.used,
+        skipped=found.skipped,
+        pattern=pattern,
+    )
+
+
+@dataclass
+class Boards:
+    """What ``detect_boards`` found: the ``used`` photos and their corners (``image_points``),
+    the ``skipped`` ones with their reasons (and their ``counts`` by kind), the photos'
+    ``size`` (``(width, height)`` of the first photo used; None if none was)."""
+
+    used: list[Path] = field(default_factory=list)
+    image_points: list[np.ndarray] = field(default_factory=list)
+    skipped: list[tuple[Path, str]] = field(default_factory=list)
+    counts: Counter[str] = field(default_factory=Counter)
+    size: tuple[int, int] | None = None
+
+
+def detect_boards(files: Iterable[Path], pattern: tuple[int, int]) -> Boards:
+    """Find the board in each photo, in order; a photo that cannot be decoded, differs in size
+    from the first photo used or shows no complete board is skipped with its reason."""
+    out = Boards()
     board_name = f"{pattern[0]}x{pattern[1]}"
-    used: list[Path] = []
-    image_points: list[np.ndarray] = []
-    skipped: list[tuple[Path, str]] = []
-    counts: Counter[str] = Counter()  # skipped photos by kind, for the too-few-boards message
-    size: tuple[int, int] | None = None  # (width, height) of the first photo used
-    for path in files_iter:
+    for path in files:
         gray = read_gray(path)
         if gray is None:
-            skipped.append((path, "cannot be decoded as an image"))
-            counts["not decodable"] += 1
+            out.skipped.append((path, "cannot be decoded as an image"))
+            out.counts["not decodable"] += 1
             continue
         this_size = (gray.shape[1], gray.shape[0])
+        size = out.size
         if size is not None and this_size != size:
-            skipped.append(
+            out.skipped.append(
                 (
                     path,
                     f"size {this_size[0]}x{this_size[1]} differs from the first photo used "
-                    f"({used[0].name}, {size[0]}x{size[1]})",
+                    f"({out.used[0].name}, {size[0]}x{size[1]})",
                 )
             )
-            counts["of another size"] += 1
+            out.counts["of another size"] += 1
             continue
         corners = find_corners(gray, pattern)
         if corners is None:
-            skipped.append((path, f"no complete {board_name} chessboard (inner corners) found"))
-            counts["without the board"] += 1
+            out.skipped.append((path, f"no complete {board_name} chessboard (inner corners) found"))
+            out.counts["without the board"] += 1
             continue
-        size = size or this_size
-        used.append(path)
-        image_points.append(corners)
+        out.size = size or this_size
+        out.used.append(path)
+        out.image_points.append(corners)
+    return out
 
-    if len(used) < MIN_BOARDS:
-        detail = "; ".join(f"{n} {kind}" for kind, n in counts.items())
-        msg = (
-            f"images={folder}: found the {board_name} chessboard in {len(used)} of "
-            f"{len(files)} photos, need at least {MIN_BOARDS}"
+
+def _too_few_boards(folder: Path, n_files: int, pattern: tuple[int, int], found: Boards) -> str:
+    """Why the photos cannot calibrate: how many show the board, why the others were skipped
+    and, if some showed no board, that ``pattern`` counts inner corners."""
+    detail = "; ".join(f"{n} {kind}" for kind, n in found.counts.items())
+    msg = (
+        f"images={folder}: found the {pattern[0]}x{pattern[1]} chessboard in "
+        f"{len(found.used)} of {n_files} photos, need at least {MIN_BOARDS}"
+    )
+    msg += f" ({detail})" if detail else ""
+    if found.counts["without the board"] and min(pattern) > 2:
+        msg += (
+            ". pattern counts inner corners (where four squares meet) per row and column, "
+            f"not squares: a board of {pattern[0]}x{pattern[1]} squares has "
+            f"pattern=[{pattern[0] - 1},{pattern[1] - 1}]"
         )
-        msg += f" ({detail})" if detail else ""
-        if counts["without the board"] and min(pattern) > 2:
-            msg += (
-                ". pattern counts inner corners (where four squares meet) per row and column, "
-                f"not squares: a board of {pattern[0]}x{pattern[1]} squares has "
-                f"pattern=[{pattern[0] - 1},{pattern[1] - 1}]"
-            )
-        raise DataError(msg)
+    return msg
 
+
+def _fit_camera(
+    folder: Path, board: np.ndarray, found: Boards
+) -> tuple[Intrinsics, np.ndarray, float]:
+    """OpenCV's ``calibrateCamera`` on the boards found: the intrinsics, the 5 distortion
+    coefficients and the RMS reprojection error (px); ``DataError`` if it fails."""
+    size = found.size
     assert size is not None
     try:
         rms, K, dist, _, _ = cv2.calibrateCamera(
-            [board] * len(used), image_points, size, None, None
+            [board] * len(found.used), found.image_points, size, None, None
         )
     except cv2.error as exc:
         msg = str(exc).strip().splitlines()[-1]
@@ -242,11 +279,4 @@ def calibrate_from_images(
     intrinsics = Intrinsics(
         float(K[0, 0]), float(K[1, 1]), float(K[0, 2]), float(K[1, 2]), size[0], size[1]
     )
-    return CalibrationResult(
-        intrinsics=intrinsics,
-        distortion=np.asarray(dist, dtype=np.float64).reshape(-1)[:5],
-        rms=float(rms),
-        used=used,
-        skipped=skipped,
-        pattern=pattern,
-    )
+    return intrinsics, np.asarray(dist, dtype=np.float64).reshape(-1)[:5], float(rms)

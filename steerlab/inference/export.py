@@ -3,8 +3,9 @@
 Two models per format, both taking the network input as the streaming step prepares it
 (``inference.streaming``: ``StreamingStep.network_input``, RGB, CHW, uint8, cropped and
 resized as the frame cache's training frames, and ``StreamingStep.maps`` for a fused model; the
-checkpoint's ``preprocess`` goes into ``export.json``) and giving the steering-wheel angle in
-degrees:
+checkpoint's frame contract, ``FrameContract.to_dict``, goes into ``export.json`` as
+``preprocess``: what a deployment must do to a raw camera frame first) and giving the
+steering-wheel angle in degrees:
 
 * ``steering_step``: one frame per stream and call, the LSTM state an input and an output
   (deployment): the streaming step's own module (``step_module``). Inputs ``frame``
@@ -233,7 +234,7 @@ def export_checkpoint(
     for fmt in formats:
         if fmt not in FORMATS:
             raise ConfigError(f"formats: {fmt!r} is not valid; choose from: {', '.join(FORMATS)}")
-    net, preprocess = load_steering_checkpoint(ckpt)
+    net, contract = load_steering_checkpoint(ckpt)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     writers = {"onnx": export_onnx, "torchscript": export_torchscript}
@@ -245,7 +246,7 @@ def export_checkpoint(
         "lstm": {"layers": net.lstm.num_layers, "hidden": net.lstm.hidden_size},
         "step_inputs": step_names,
         "clip_inputs": clip_names,
-        "preprocess": preprocess,
+        "preprocess": contract.to_dict(),
         "files": {},
     }
     for fmt in formats:

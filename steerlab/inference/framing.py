@@ -2,15 +2,16 @@
 ``crop=``, ``rescale=`` and ``calibration=`` (``plan_framing``, ``Framing.check_source``).
 
 Two sizes meet. The checkpoint's crop is in raw pixels of its training frames: the training
-size T (``preprocess["raw_size"]``; for older checkpoints ``runs.checkpoints.raw_size_of``: the
-simulator config's size, else unknown). The calibration describes the camera that recorded the
+size T (its ``FrameContract.raw_size``; for older checkpoints the simulator config's size, else
+unknown). The calibration describes the camera that recorded the
 source: its size C is the size of the source's frames.
 
 * Neither ``crop`` nor ``rescale``: the checkpoint's crop applies to the frames as they are, so
   they must be T (and C, with a calibration); another size is refused, both sizes named.
   T unknown: the crop is applied unchecked (a warning); a calibration still fixes the size.
-* ``crop={top, bottom, left, right}``: the crop for this camera in its raw pixels (as
-  ``dataset.crop``), for frames of any size it fits (C with a calibration).
+* ``crop={top, bottom, left, right}``: the crop for this camera in its raw pixels, counted from
+  0 at the top-left corner (negative values are refused), for frames of any size it fits (C
+  with a calibration); it must lie inside the frame and keep pixels.
 * ``rescale=true``: frames are resized (``cv2.INTER_AREA``) to T, then cropped as in training;
   a calibration is resized with them (``Intrinsics.resize``; distortion coefficients hold at
   any scale). The source and the calibration need T's aspect ratio (within
@@ -20,46 +21,24 @@ source: its size C is the size of the source's frames.
   frames the training size for the checkpoint's crop).
 
 The orientation maps are computed for the crop used on the camera at the size it is applied to,
-and the overlay outlines that crop.
+and the overlay outlines that crop. The plan's ``contract`` is a new ``FrameContract`` for this
+camera (``with_crop``, ``with_raw_size``): the checkpoint's own is never edited.
 """
 
 from __future__ import annotations
 
 import logging
-from collections.abc import Mapping
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 
 from steerlab.data.camera import Crop, Intrinsics
-from steerlab.errors import ConfigError, DataError
-from steerlab.inference.streaming import FramePrep, size_text
+from steerlab.data.frame_contract import FrameContract, crop_bounds, size_text
+from steerlab.errors import ConfigError
 
 log = logging.getLogger("steerlab.predict")
 
 #: Largest relative difference of width/height accepted when ``rescale`` resizes frames.
 ASPECT_TOLERANCE = 0.01
-CROP_KEYS = ("top", "bottom", "left", "right")
 CROP_HINT = "crop={top:T,bottom:B,left:L,right:R} (this camera's raw pixels)"
-
-
-def parse_crop(value: object) -> Crop | None:
-    """The ``crop`` option (None, or a mapping of ``top``/``bottom``/``left``/``right`` to
-    integers or null, as ``dataset.crop``) as a ``Crop``, or ``ConfigError`` naming it."""
-    if value is None:
-        return None
-    hint = (
-        "give {top, bottom, left, right} in the source's raw pixels (integers or null, as "
-        "dataset.crop), e.g. crop={top:252,bottom:576}"
-    )
-    if not isinstance(value, Mapping):
-        raise ConfigError(f"crop={value!r} is not valid; {hint}")
-    items = dict(value.items())
-    unknown = [k for k in items if k not in CROP_KEYS]
-    if unknown:
-        raise ConfigError(f"crop: unknown key {unknown[0]!r}; {hint}")
-    for key, v in items.items():
-        if v is not None and (isinstance(v, bool) or not isinstance(v, int)):
-            raise ConfigError(f"crop.{key}={v!r} is not valid; {hint}")
-    return Crop(**items)
 
 
 def _aspect_differs(a: tuple[int, int], b: tuple[int, int]) -> bool:
@@ -72,11 +51,12 @@ def _with_aspect(size: tuple[int, int]) -> str:
 
 @dataclass(frozen=True)
 class Framing:
-    """The plan for one camera: ``prep`` (its ``crop`` the crop used, its ``raw_size`` the size
-    of the frames it is applied to, None: unchecked), ``camera`` (the calibration at that size,
-    None without one), ``resize_to`` (rescale: frames resized to this size first)."""
+    """The plan for one camera: ``contract`` (its ``crop`` the crop used, its ``raw_size`` the
+    size of the frames it is applied to, None: checked against each frame), ``camera`` (the
+    calibration at that size, None without one), ``resize_to`` (rescale: frames resized to this
+    size first)."""
 
-    prep: FramePrep
+    contract: FrameContract
     camera: Intrinsics | None
     resize_to: tuple[int, int] | None
     calibration_size: tuple[int, int] | None
@@ -110,25 +90,25 @@ class Framing:
                 f"source={source} is {size_text(size)} but calibration={self.calibration_name} "
                 f"is for {size_text(cal)}; {advice}"
             )
-        raw = self.prep.raw_size
+        raw = self.contract.raw_size
         if raw is not None and size != raw:
             raise ConfigError(
                 f"source={source} is {size_text(size)} but the checkpoint's crop "
-                f"({self.prep.crop_text()}) is for {size_text(raw)} frames (its training frames); "
-                f"give {CROP_HINT} or rescale=true to resize frames to {size_text(raw)} (same "
-                "aspect ratio)"
+                f"({self.contract.crop_text()}) is for {size_text(raw)} frames (its training "
+                f"frames); give {CROP_HINT} or rescale=true to resize frames to {size_text(raw)} "
+                "(same aspect ratio)"
             )
-        if self.user_crop:
+        if raw is None:  # the crop must fit these frames
             try:
-                self.prep.crop.bounds(height, width)
-            except DataError as exc:
-                raise ConfigError(f"crop: {exc} (source={source})") from None
+                crop_bounds(self.contract.crop, size, from_end=not self.user_crop)
+            except ConfigError as exc:
+                raise ConfigError(f"{exc} (source={source})", "crop") from None
         return False
 
     def crop_box(self, width: int, height: int) -> tuple[int, int, int, int]:
         """(top, bottom, left, right) of the crop used in a frame of ``width`` x ``height``
         (after the resize of ``rescale``)."""
-        return self.prep.crop.bounds(height, width)
+        return self.contract.bounds((width, height))
 
     def _rescale_size(self) -> tuple[int, int]:
         return self.training_size or self.calibration_size  # type: ignore[return-value]
@@ -145,21 +125,20 @@ class Framing:
 
 
 def plan_framing(
-    prep: FramePrep,
+    contract: FrameContract,
     calibration: Intrinsics | None = None,
     crop: Crop | None = None,
     rescale: bool = False,
     calibration_name: str = "<calibration>",
 ) -> Framing:
-    """The ``Framing`` of a checkpoint's ``prep`` (``jpeg_quality`` as the caller wants) for
-    a camera: the rules of the module docstring. Raises ``ConfigError`` for a combination they
-    refuse; logs a warning where a size check is impossible."""
-    trained = prep.raw_size
+    """The ``Framing`` of a checkpoint's ``contract`` for a camera: the rules of the module
+    docstring. Raises ``ConfigError`` for a combination they refuse; logs a warning where a
+    size check is impossible."""
     cal = None if calibration is None else (calibration.width, calibration.height)
     plan = {
         "calibration_size": cal,
         "calibration_name": calibration_name,
-        "training_size": trained,
+        "training_size": contract.raw_size,
         "user_crop": crop is not None,
     }
     if crop is not None and rescale:
@@ -169,42 +148,60 @@ def plan_framing(
             "checkpoint's crop; give one of them"
         )
     if crop is not None:
-        used = replace(prep, crop=crop, raw_size=cal)
-        if calibration is not None:
-            _check_fits(used, cal, f"crop: the crop does not fit calibration={calibration_name}")
+        try:
+            used = contract.with_crop(crop, cal)
+        except ConfigError as exc:
+            raise ConfigError(
+                f"{exc} (the frames of calibration={calibration_name})", "crop"
+            ) from None
         return Framing(used, calibration, None, **plan)
     if rescale:
-        target = trained or cal
-        if target is None:
+        return _rescaled(contract, calibration, calibration_name, plan)
+    return _as_trained(contract, calibration, calibration_name, plan)
+
+
+def _rescaled(
+    contract: FrameContract, calibration: Intrinsics | None, name: str, plan: dict
+) -> Framing:
+    """``rescale=true``: frames (and the calibration) resized to the training size."""
+    trained, cal = contract.raw_size, plan["calibration_size"]
+    target = trained or cal
+    if target is None:
+        raise ConfigError(
+            "rescale=true needs calibration=FILE or a checkpoint that records its training "
+            "frames' size (preprocess.raw_size): the size to resize frames to"
+        )
+    if trained is None:
+        log.warning(
+            "predict: the checkpoint does not record the raw frame size its crop (%s) was "
+            "given for (preprocess.raw_size; an older checkpoint): rescale=true resizes "
+            "frames to the calibration's %s, taking the crop to be in its pixels",
+            contract.crop_text(),
+            size_text(target),
+        )
+    camera = calibration
+    if calibration is not None and cal != target:
+        if _aspect_differs(cal, target):
             raise ConfigError(
-                "rescale=true needs calibration=FILE or a checkpoint that records its training "
-                "frames' size (preprocess.raw_size): the size to resize frames to"
+                f"calibration={name} is for {_with_aspect(cal)} but the "
+                f"checkpoint's training frames were {_with_aspect(target)}; rescale=true "
+                f"needs the same aspect ratio (within {ASPECT_TOLERANCE:.0%}): give "
+                f"{CROP_HINT} instead"
             )
-        if trained is None:
-            log.warning(
-                "predict: the checkpoint does not record the raw frame size its crop (%s) was "
-                "given for (preprocess.raw_size; an older checkpoint): rescale=true resizes "
-                "frames to the calibration's %s, taking the crop to be in its pixels",
-                prep.crop_text(),
-                size_text(target),
-            )
-        camera = calibration
-        if calibration is not None and cal != target:
-            if _aspect_differs(cal, target):
-                raise ConfigError(
-                    f"calibration={calibration_name} is for {_with_aspect(cal)} but the "
-                    f"checkpoint's training frames were {_with_aspect(target)}; rescale=true "
-                    f"needs the same aspect ratio (within {ASPECT_TOLERANCE:.0%}): give "
-                    f"{CROP_HINT} instead"
-                )
-            camera = calibration.resize(*target)
-        used = replace(prep, raw_size=target)
-        _check_fits(used, target, "the checkpoint's crop does not fit the rescaled frames")
-        return Framing(used, camera, target, **plan)
+        camera = calibration.resize(*target)
+    used = _for_size(contract, target, "the checkpoint's crop does not fit the rescaled frames")
+    return Framing(used, camera, target, **plan)
+
+
+def _as_trained(
+    contract: FrameContract, calibration: Intrinsics | None, name: str, plan: dict
+) -> Framing:
+    """Neither ``crop`` nor ``rescale``: the checkpoint's crop on the frames as they are."""
+    trained, cal = contract.raw_size, plan["calibration_size"]
     if trained is not None and cal is not None and cal != trained:
         raise ConfigError(
-            f"calibration={calibration_name} is for {size_text(cal)} frames but the "
-            f"checkpoint's crop ({prep.crop_text()}) is for {size_text(trained)} frames (its "
+            f"calibration={name} is for {size_text(cal)} frames but the "
+            f"checkpoint's crop ({contract.crop_text()}) is for {size_text(trained)} frames (its "
             f"training frames); give {CROP_HINT} or rescale=true to resize frames to "
             f"{size_text(trained)} (same aspect ratio)"
         )
@@ -212,23 +209,19 @@ def plan_framing(
         log.warning(
             "predict: the checkpoint does not record the raw frame size its crop (%s) was given "
             "for (preprocess.raw_size; an older checkpoint): the crop is applied to the frames "
-            "as they are, unchecked%s",
-            prep.crop_text(),
+            "as they are, their size unchecked%s",
+            contract.crop_text(),
             "" if cal is None else f" (they must have the calibration's {size_text(cal)})",
         )
-    used = replace(prep, raw_size=trained or cal)
-    if calibration is not None:
-        _check_fits(
-            used,
-            cal,
-            f"calibration={calibration_name}: the checkpoint's crop does not fit its "
-            f"{size_text(cal)} image",
-        )
+    if trained is not None or cal is None:
+        return Framing(contract, calibration, None, **plan)
+    used = _for_size(contract, cal, f"calibration={name}: the checkpoint's crop does not fit")
     return Framing(used, calibration, None, **plan)
 
 
-def _check_fits(prep: FramePrep, size: tuple[int, int], what: str) -> None:
+def _for_size(contract: FrameContract, size: tuple[int, int], what: str) -> FrameContract:
+    """``contract`` for frames of ``size``, or ``ConfigError`` saying ``what``."""
     try:
-        prep.crop.bounds(size[1], size[0])
-    except DataError as exc:
-        raise ConfigError(f"{what} ({exc})") from None
+        return contract.with_raw_size(size)
+    except ConfigError as exc:
+        raise ConfigError(f"{what} ({exc})", "crop") from None

@@ -28,12 +28,13 @@ import numpy as np
 
 from steerlab.data.calibration import read_calibration
 from steerlab.data.camera import Crop, Intrinsics
+from steerlab.data.frame_contract import FrameContract
 from steerlab.display.plots import plot_steering_over_time
 from steerlab.display.video import SteeringOverlayVideo
 from steerlab.errors import ConfigError, DataError
 from steerlab.inference.frame_sources import Frame, FrameSource
 from steerlab.inference.framing import plan_framing
-from steerlab.inference.streaming import FramePrep, StreamingStep
+from steerlab.inference.streaming import StreamingStep
 from steerlab.models import SteeringNet
 from steerlab.runs.checkpoints import load_steering_checkpoint
 
@@ -57,10 +58,11 @@ class Prediction:
 class Predictor:
     """A trained ``SteeringNet`` steering from raw RGB frames of one camera, frame by frame.
 
-    ``preprocess`` is the checkpoint's. ``intrinsics``/``distortion`` describe the camera that
-    recorded the frames (``read_calibration``); required when the network uses orientation
-    maps. ``crop`` (raw pixels of this camera) replaces the checkpoint's crop; ``rescale``
-    resizes frames to the training frames' size (``inference.framing``).
+    ``contract`` is the checkpoint's ``FrameContract``. ``intrinsics``/``distortion`` describe
+    the camera that recorded the frames (``read_calibration``); required when the network uses
+    orientation maps. ``crop`` (raw pixels of this camera) gives the contract for this camera
+    (``FrameContract.with_crop``); ``rescale`` resizes frames to the training frames' size
+    (``inference.framing``). ``framing.contract`` is the contract the frames get.
 
     ``predictor(rgb)`` -> degrees for the next frame (the LSTM state carried; ``reset()``
     starts a new recording); ``run(frames)`` yields a ``Prediction`` per ``(index,
@@ -72,7 +74,7 @@ class Predictor:
     def __init__(
         self,
         net: SteeringNet,
-        preprocess: dict,
+        contract: FrameContract,
         intrinsics: Intrinsics | None = None,
         distortion: np.ndarray | None = None,
         device: str = "cpu",
@@ -87,10 +89,10 @@ class Predictor:
                 "calibration YAML: fx, fy, cx, cy, width, height[, distortion]; "
                 "python -m steerlab.calibrate writes one)"
             )
-        self.preprocess = dict(preprocess or {})
-        prep = FramePrep.from_preprocess(self.preprocess, net, jpeg_quality=0)
-        self.framing = plan_framing(prep, intrinsics, crop, bool(rescale), calibration_name)
-        self.stream = StreamingStep(net, self.framing.prep, device)
+        self.contract = contract
+        self.framing = plan_framing(contract, intrinsics, crop, bool(rescale), calibration_name)
+        # frames are used as decoded: no JPEG round trip
+        self.stream = StreamingStep(net, self.framing.contract, device)
         if self.framing.camera is not None:
             self.stream.set_camera(self.framing.camera, distortion)
         self.net = self.stream.net
@@ -117,10 +119,10 @@ class Predictor:
                 intrinsics, distortion = read_calibration(Path(calibration).expanduser())
             except DataError as exc:
                 raise ConfigError(f"calibration: {exc}") from None
-        net, preprocess = load_steering_checkpoint(ckpt, device=device)
+        net, contract = load_steering_checkpoint(ckpt, device=device)
         return cls(
             net,
-            preprocess,
+            contract,
             intrinsics,
             distortion,
             device=device,
@@ -149,7 +151,7 @@ class Predictor:
     def crop_box(self) -> tuple[int, int, int, int] | None:
         """(top, bottom, left, right) of the crop used in the (rescaled) frame, once the frame
         size is known."""
-        size = self.framing.resize_to or self.source_size or self.framing.prep.raw_size
+        size = self.framing.resize_to or self.source_size or self.framing.contract.raw_size
         return None if size is None else self.framing.crop_box(*size)
 
     def reset(self) -> None:

@@ -3,18 +3,25 @@
 
 **Input** (a dict of arrays, MLflow's tensor form; JSON ``{"inputs": {...}}`` when served):
 
-* ``frames``: ``(N, H, W, 3)`` uint8 RGB, frames *as the network sees them* (already cropped
-  and resized as the model's ``preprocess`` metadata says: 66 x 200 for the paper's network),
-  the N frames of one recording in time order. The LSTM starts from a zero state and carries it
-  from frame to frame, exactly as ``steerlab.predict`` streams a recording.
+* ``frames``: ``(N, H, W, 3)`` uint8 RGB, raw camera frames *as the camera records them*
+  (what ``steerlab.predict`` reads from a video or an image folder), at the size of the
+  checkpoint's training frames (the frame contract's ``raw_size``, e.g. 320 x 160 for the
+  simulator's), the N frames of one recording in time order. The model applies the
+  checkpoint's ``FrameContract`` itself (crop, resize, colour order), exactly as
+  ``steerlab.predict`` does; the LSTM starts from a zero state and carries it from frame to
+  frame, exactly as ``steerlab.predict`` streams a recording.
 * ``camera`` (a network fed orientation maps only): ``(6,)`` float64, ``fx, fy, cx, cy,
   width, height`` of the camera in its *raw* pixels (a calibration YAML's values, no
-  distortion); the orientation maps are computed for the model's crop of that image.
+  distortion); the orientation maps are computed for the contract's crop of that image.
 
 **Output**: ``(N,)`` float64, the steering-wheel angle of each frame in degrees.
 
-The prediction is ``inference.streaming.StreamingStep`` over the prepared frames, the step the
-closed loop, ``steerlab.predict`` and the exports use: the same frames give the same degrees.
+Frames already cropped and resized (``(N, h, w, 3)`` at the network's size) are not an input
+of the served model (an MLflow tensor signature has no optional inputs); from Python,
+``prepared_frames_prediction`` steps them.
+
+The prediction is ``inference.streaming.StreamingStep``, the step the closed loop,
+``steerlab.predict`` and the exports use: the same recording gives the same degrees.
 """
 
 from __future__ import annotations
@@ -27,8 +34,9 @@ import torch
 from mlflow.pyfunc import PythonModel
 
 from steerlab.data.camera import Intrinsics
+from steerlab.data.frame_contract import FrameContract, size_text
 from steerlab.errors import DataError
-from steerlab.inference.streaming import FramePrep, StreamingStep
+from steerlab.inference.streaming import StreamingStep
 from steerlab.models import SteeringNet
 from steerlab.runs.checkpoints import load_steering_checkpoint
 
@@ -37,24 +45,64 @@ CAMERA = "camera"
 CAMERA_FIELDS = ("fx", "fy", "cx", "cy", "width", "height")
 
 
-def prepared_frames_prediction(
+def raw_frames_prediction(
     net: SteeringNet,
-    prep: FramePrep,
+    contract: FrameContract,
     frames: np.ndarray,
     camera: np.ndarray | None = None,
 ) -> np.ndarray:
-    """Degrees for each of ``frames`` ((N, H, W, 3) uint8 RGB network inputs of one recording),
-    the LSTM state carried from a zero state; ``camera`` as in the module docstring."""
+    """Degrees for each of ``frames`` ((N, H, W, 3) uint8 RGB raw camera frames of one
+    recording), each prepared by ``contract``, the LSTM state carried from a zero state;
+    ``camera`` as in the module docstring."""
     frames = np.asarray(frames)
-    h, w = prep.height, prep.width
+    raw = contract.raw_size
+    want = "(N, H, W, 3)" if raw is None else f"(N, {raw[1]}, {raw[0]}, 3)"
+    shape_ok = frames.ndim == 4 and frames.shape[3] == 3
+    if not shape_ok or (raw is not None and frames.shape[1:3] != (raw[1], raw[0])):
+        size = f" ({size_text(raw)} frames, the training frames' size)" if raw else ""
+        raise DataError(
+            f"{FRAMES}: expected {want} uint8 RGB raw camera frames{size}, "
+            f"got shape {tuple(frames.shape)}"
+        )
+    _check_pixels(frames)
+    step = _step(net, contract, camera)
+    out = np.empty(len(frames), dtype=np.float64)
+    for i, rgb in enumerate(frames):
+        out[i] = step(rgb)
+    return out
+
+
+def prepared_frames_prediction(
+    net: SteeringNet,
+    contract: FrameContract,
+    frames: np.ndarray,
+    camera: np.ndarray | None = None,
+) -> np.ndarray:
+    """Degrees for each of ``frames`` ((N, h, w, 3) uint8 RGB network inputs of one recording,
+    already prepared as ``contract`` says), the LSTM state carried from a zero state."""
+    frames = np.asarray(frames)
+    h, w = contract.height, contract.width
     if frames.ndim != 4 or frames.shape[1:] != (h, w, 3):
         raise DataError(
             f"{FRAMES}: expected (N, {h}, {w}, 3) uint8 RGB frames as the network sees them, "
             f"got shape {tuple(frames.shape)}"
         )
+    _check_pixels(frames)
+    step = _step(net, contract, camera)
+    out = np.empty(len(frames), dtype=np.float64)
+    chw = np.ascontiguousarray(frames.transpose(0, 3, 1, 2))
+    for i in range(len(chw)):
+        out[i] = step.step_input(torch.from_numpy(chw[i : i + 1]))
+    return out
+
+
+def _check_pixels(frames: np.ndarray) -> None:
     if frames.dtype != np.uint8:
         raise DataError(f"{FRAMES}: expected uint8 pixels, got {frames.dtype}")
-    step = StreamingStep(net, prep)
+
+
+def _step(net: SteeringNet, contract: FrameContract, camera: Any) -> StreamingStep:
+    step = StreamingStep(net, contract)
     if net.uses_orientations:
         if camera is None:
             raise DataError(
@@ -62,11 +110,7 @@ def prepared_frames_prediction(
                 f"({', '.join(CAMERA_FIELDS)} of the raw camera)"
             )
         step.set_camera(camera_intrinsics(camera))
-    out = np.empty(len(frames), dtype=np.float64)
-    chw = np.ascontiguousarray(frames.transpose(0, 3, 1, 2))
-    for i in range(len(chw)):
-        out[i] = step.step_input(torch.from_numpy(chw[i : i + 1]))
-    return out
+    return step
 
 
 def camera_intrinsics(camera: Any) -> Intrinsics:
@@ -81,16 +125,20 @@ def camera_intrinsics(camera: Any) -> Intrinsics:
     return Intrinsics(float(fx), float(fy), float(cx), float(cy), int(width), int(height))
 
 
+def camera_array(intrinsics: Intrinsics) -> np.ndarray:
+    """The ``camera`` input of ``intrinsics`` (raw pixels)."""
+    return np.asarray([getattr(intrinsics, k) for k in CAMERA_FIELDS], dtype=np.float64)
+
+
 class SteeringPythonModel(PythonModel):
     """The pyfunc's Python model. Its one artifact, ``checkpoint``, is the run's best
-    checkpoint; the frame preparation is the checkpoint's ``preprocess``."""
+    checkpoint; the frame preparation is the checkpoint's ``FrameContract``."""
 
     net: SteeringNet | None = None
-    prep: FramePrep | None = None
+    contract: FrameContract | None = None
 
     def load_context(self, context) -> None:
-        net, preprocess = load_steering_checkpoint(Path(context.artifacts["checkpoint"]))
-        self.net, self.prep = net, FramePrep.from_preprocess(preprocess, net)
+        self.net, self.contract = load_steering_checkpoint(Path(context.artifacts["checkpoint"]))
 
     # the input is a dict of arrays (the signature, given when the model is logged, says so);
     # ``np.ndarray`` is the hint MLflow takes without inferring a schema from it (no hint, or
@@ -103,6 +151,6 @@ class SteeringPythonModel(PythonModel):
             )
         if FRAMES not in model_input:
             raise DataError(f"the input has no '{FRAMES}' (got {sorted(model_input)})")
-        return prepared_frames_prediction(
-            self.net, self.prep, model_input[FRAMES], model_input.get(CAMERA)
+        return raw_frames_prediction(
+            self.net, self.contract, model_input[FRAMES], model_input.get(CAMERA)
         )

@@ -1,6 +1,7 @@
-"""Steering networks: ``PilotNetEncoder`` (per frame) and ``SteeringNet`` (PilotNet + LSTM)."""
+"""Steering networks: ``PilotNetEncoder`` (per frame; its options: ``EncoderConfig``) and
+``SteeringNet`` (PilotNet + LSTM)."""
 
-from steerlab.models.pilotnet import FUSIONS, PilotNetEncoder, conv_output_sizes
+from steerlab.models.pilotnet import FUSIONS, EncoderConfig, PilotNetEncoder, conv_output_sizes
 from steerlab.models.steering_net import SteeringNet
 
-__all__ = ["FUSIONS", "PilotNetEncoder", "SteeringNet", "conv_output_sizes"]
+__all__ = ["FUSIONS", "EncoderConfig", "PilotNetEncoder", "SteeringNet", "conv_output_sizes"]

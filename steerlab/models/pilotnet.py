@@ -13,6 +13,9 @@ conv2 14x47, conv3 5x22, conv4 3x20, conv5 1x18.
 
 from __future__ import annotations
 
+from dataclasses import dataclass, replace
+from typing import Any
+
 import torch
 import torch.nn.functional as F
 from torch import Tensor, nn
@@ -43,39 +46,58 @@ def conv_output_sizes(height: int, width: int) -> list[tuple[int, int]]:
     return sizes
 
 
+@dataclass(frozen=True)
+class EncoderConfig:
+    """The options of ``PilotNetEncoder`` (and the encoder options of ``SteeringNet``), their
+    one home. ``fusion``: where the orientation maps join (``FUSIONS``, module docstring);
+    ``input_height`` x ``input_width``: the network's input; ``batch_norm``: BN after each conv
+    (then without bias); ``activation``: ``ACTIVATIONS``; ``fc_dim``: width of the FC layer
+    (None: the flattened conv5 features are the output); ``dropout``: before (and after) the
+    FC layer, in [0, 1); ``init``: ``INITS``. Checked when the encoder is built."""
+
+    fusion: str = "none"
+    input_height: int = 66
+    input_width: int = 200
+    batch_norm: bool = False
+    activation: str = "relu"
+    fc_dim: int | None = 1024
+    dropout: float = 0.0
+    init: str = "kaiming"
+
+
 class PilotNetEncoder(nn.Module):
     """Per-frame features of a (N, 3, H, W) image batch in [0, 255] (uint8 or float).
 
-    ``batch_norm=True, fc_dim=None`` is the authors' released variant (BN + ReLU after each
-    conv, no FC 1024). ``init="kaiming"`` (default) uses He initialisation; ``"torch"`` keeps
-    PyTorch's default layer initialisation. Pixel values are normalised inside the network as
-    ``x / 127.5 - 1``; orientation maps come already normalised (``steerlab.data.camera``).
+    Built from an ``EncoderConfig`` or its options as keywords (``PilotNetEncoder(fusion=
+    "input")``; keywords replace the config's values). ``batch_norm=True, fc_dim=None`` is the
+    authors' released variant (BN + ReLU after each conv, no FC 1024). ``init="kaiming"``
+    (default) uses He initialisation; ``"torch"`` keeps PyTorch's default layer
+    initialisation. Pixel values are normalised inside the network as ``x / 127.5 - 1``;
+    orientation maps come already normalised (``steerlab.data.camera``).
     """
 
-    def __init__(
-        self,
-        fusion: str = "none",
-        input_height: int = 66,
-        input_width: int = 200,
-        batch_norm: bool = False,
-        activation: str = "relu",
-        fc_dim: int | None = 1024,
-        dropout: float = 0.0,
-        init: str = "kaiming",
-    ) -> None:
+    def __init__(self, config: EncoderConfig | None = None, /, **options: Any) -> None:
         super().__init__()
-        check_choice("fusion", fusion, FUSIONS)
-        check_choice("activation", activation, ACTIVATIONS)
-        check_choice("init", init, INITS)
-        if not 0.0 <= dropout < 1.0:
-            raise ConfigError(f"dropout={dropout} must be in [0, 1)", "dropout")
-        self.fusion = fusion
-        self.input_size = (input_height, input_width)
-        self.fuse_after = FUSIONS.index(fusion) - 1  # -1: none, 0: input, k: after conv k
+        config = replace(config or EncoderConfig(), **options)
+        self.config = config
+        check_choice("fusion", config.fusion, FUSIONS)
+        check_choice("activation", config.activation, ACTIVATIONS)
+        check_choice("init", config.init, INITS)
+        if not 0.0 <= config.dropout < 1.0:
+            raise ConfigError(f"dropout={config.dropout} must be in [0, 1)", "dropout")
+        self.fusion = config.fusion
+        self.input_size = (config.input_height, config.input_width)
+        self.fuse_after = FUSIONS.index(config.fusion) - 1  # -1: none, 0: input, k: after conv k
         with key_scope({"height": "input_height", "width": "input_width"}):
-            self.sizes = conv_output_sizes(input_height, input_width)
-        act = ACTIVATIONS[activation]
+            self.sizes = conv_output_sizes(config.input_height, config.input_width)
+        self._build(config)
+        if config.init == "kaiming":
+            self._kaiming_init()
 
+    def _build(self, config: EncoderConfig) -> None:
+        """conv1..conv5 (the maps' channels added where they join) and the head."""
+        batch_norm, fc_dim, dropout = config.batch_norm, config.fc_dim, config.dropout
+        act = ACTIVATIONS[config.activation]
         self.convs = nn.ModuleList()
         in_ch = 3
         for i, (out_ch, k, s) in enumerate(CONV_LAYERS):
@@ -100,8 +122,6 @@ class PilotNetEncoder(nn.Module):
                 head.append(nn.Dropout(dropout))
         self.head = nn.Sequential(*head)
         self.feature_dim = fc_dim or flat
-        if init == "kaiming":
-            self._kaiming_init()
 
     def _kaiming_init(self) -> None:
         """He initialisation (fan-in, ReLU gain), zero biases.

@@ -25,12 +25,14 @@ convolutions faster and changes results only by float rounding.
 from __future__ import annotations
 
 import contextlib
+from dataclasses import replace
+from typing import Any
 
 import torch
 from torch import Tensor, nn
 
 from steerlab.errors import ConfigError, check_choice
-from steerlab.models.pilotnet import PilotNetEncoder
+from steerlab.models.pilotnet import EncoderConfig, PilotNetEncoder
 
 LSTMState = tuple[Tensor, Tensor]
 
@@ -49,26 +51,26 @@ FEATURE_NORMS = ("none", "layer")
 class SteeringNet(nn.Module):
     """``PilotNetEncoder`` -> ``nn.LSTM`` -> linear head, output in degrees.
 
-    The head's output is multiplied by ``output_scale_deg``, so the layers work with numbers of
-    order one while predictions span tens of degrees.
+    The encoder's options are ``EncoderConfig``'s, given as ``encoder`` or as keywords
+    (``SteeringNet(fusion="input", lstm_hidden=32)``: the form checkpoints store their ``net``
+    hyper-parameters in; keywords replace the config's values). The head's output is
+    multiplied by ``output_scale_deg``, so the layers work with numbers of order one while
+    predictions span tens of degrees.
     """
 
     def __init__(
         self,
-        fusion: str = "none",
-        input_height: int = 66,
-        input_width: int = 200,
-        batch_norm: bool = False,
-        activation: str = "relu",
-        fc_dim: int | None = 1024,
-        dropout: float = 0.0,
-        init: str = "kaiming",
+        encoder: EncoderConfig | None = None,
+        /,
+        *,
         lstm_hidden: int = 256,
         lstm_layers: int = 1,
         output_scale_deg: float = 10.0,
         feature_norm: str = "none",
+        **encoder_options: Any,
     ) -> None:
         super().__init__()
+        encoder = replace(encoder or EncoderConfig(), **encoder_options)
         for name, value in (("lstm_hidden", lstm_hidden), ("lstm_layers", lstm_layers)):
             if value < 1:
                 raise ConfigError(f"{name}={value} must be >= 1", name)
@@ -76,9 +78,7 @@ class SteeringNet(nn.Module):
             raise ConfigError(
                 f"output_scale_deg={output_scale_deg} must be > 0", "output_scale_deg"
             )
-        self.encoder = PilotNetEncoder(
-            fusion, input_height, input_width, batch_norm, activation, fc_dim, dropout, init
-        )
+        self.encoder = PilotNetEncoder(encoder)
         check_choice("feature_norm", feature_norm, FEATURE_NORMS)
         self.feature_norm = (
             nn.LayerNorm(self.encoder.feature_dim) if feature_norm == "layer" else nn.Identity()

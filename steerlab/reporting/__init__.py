@@ -7,11 +7,11 @@ Library (plain Python, e.g. in a notebook; the package holds the public names of
     runs = load_runs("sqlite:///outputs/mlflow.db", "table1", budget="standard")
     print(to_markdown(paper_table("table1", runs)))
 
-Modules: ``grid`` (the expected runs of an experiment), ``runs`` (reading MLflow), ``selection``
-(runs matched to the grid, what is missing), ``cells``, ``tables`` and ``closed_loop_table``
-(the tables), ``paper`` (the published values), ``formats`` (Markdown, LaTeX, CSV), ``figures``,
-``html`` (the offline page), ``summary`` (the MLflow summary run), ``make`` (a whole report:
-``make_report``, ``summary_text``).
+Modules: ``grid`` (the expected runs of an experiment: an ``ExpectedGrid``), ``runs`` (reading
+MLflow), ``selection`` (runs matched to the grid, what is missing), ``cells``, ``tables`` and
+``closed_loop_table`` (the tables), ``paper`` (the published values), ``formats`` (Markdown,
+LaTeX, CSV), ``figures``, ``html`` (the offline page), ``summary`` (the MLflow summary run),
+``make`` (a whole report: ``make_report``, ``summary_text``).
 
 What is expected comes from the experiment's config, ``conf/experiment/<name>.yaml``, composed
 with the training config by Hydra: the sweep grid ``hydra.sweeper.params`` (e.g.
@@ -71,7 +71,7 @@ from steerlab.reporting.cells import Cell
 from steerlab.reporting.closed_loop_table import closed_loop_table, has_drive_metrics
 from steerlab.reporting.figures import distribution_figure, trace_figure
 from steerlab.reporting.formats import to_csv, to_latex, to_markdown
-from steerlab.reporting.grid import expected_grid, list_experiments
+from steerlab.reporting.grid import ExpectedGrid, expected_grid, list_experiments
 from steerlab.reporting.html import external_references, html_dom_ids, html_report
 from steerlab.reporting.make import Report, make_report, summary_text
 from steerlab.reporting.mlflow_runs import load_runs, read_predictions
@@ -81,6 +81,7 @@ from steerlab.reporting.tables import ReportTable, extended_table, paper_table
 
 __all__ = [
     "Cell",
+    "ExpectedGrid",
     "Problem",
     "Report",
     "ReportTable",

@@ -29,7 +29,7 @@ def fill_reused(sel: Selection, tracking_uri: str) -> Selection:
     configs = row_fingerprints(sel.grid, wanted, sel.budget)
     client = MlflowClient(tracking_uri)
     loaded: dict[str, pd.DataFrame] = {}
-    own = sel.grid["mlflow_experiment"]
+    own = sel.grid.mlflow_experiment
     borrowed, done = [], set()
     for i, line in missing.iterrows():
         cfg = configs.get((line["row"], line["dataset"]))

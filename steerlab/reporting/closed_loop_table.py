@@ -7,12 +7,11 @@ baseline as reference rows. The closed-loop metric names are the run contract's
 from __future__ import annotations
 
 from collections.abc import Sequence
-from typing import Any
 
 import pandas as pd
 
 from steerlab.reporting.cells import Cell, grid_cell, stats_cell, values
-from steerlab.reporting.grid import row_header
+from steerlab.reporting.grid import ExpectedGrid, row_header
 from steerlab.reporting.mlflow_runs import WALL_TIME
 from steerlab.reporting.paper import dataset_label
 from steerlab.reporting.selection import Selection, select
@@ -103,7 +102,7 @@ def driven_scenarios(runs: pd.DataFrame) -> list[str]:
 
 
 def closed_loop_table(
-    experiment: str | dict[str, Any],
+    experiment: str | ExpectedGrid,
     runs: pd.DataFrame,
     *,
     budget: str | None = None,
@@ -151,9 +150,9 @@ def build_closed_loop_table(sel: Selection, partial: bool) -> ReportTable | None
     drove = sel.runs[_drove(sel.runs)]
     rows = []
     for d in [d for d in sel.datasets if (drove["dataset"] == d).any()]:
-        for r in grid["rows"]:
+        for r in grid.rows:
             cells = {c.key: grid_cell(sel, d, r, c.metric, partial, prefix="") for c in cols}
-            labels = [dataset_label(d), grid["labels"][r]]
+            labels = [dataset_label(d), grid.labels[r]]
             rows.append(Row(f"closed_loop-{slug(d)}-{slug(r)}", r, labels, "run", cells, d))
         done = sel.chosen(d)
         for ref, label in REFERENCES:
@@ -167,8 +166,8 @@ def build_closed_loop_table(sel: Selection, partial: bool) -> ReportTable | None
             rows.append(Row(row_id, ref, [dataset_label(d), label], "baseline", cells, d))
     return ReportTable(
         "closed_loop",
-        grid["experiment"],
-        grid["title"],
+        grid.experiment,
+        grid.title,
         ["data set", row_header(grid)],
         cols,
         rows,

@@ -147,10 +147,10 @@ def compare(
     data set. ``read_predictions`` gives a run's test predictions for the sequence bootstrap
     (None: no bootstrap intervals)."""
     grid = sel.grid
-    reference = reference or grid["rows"][0]
-    check_choice("reference", reference, grid["rows"])
+    reference = reference or grid.rows[0]
+    check_choice("reference", reference, grid.rows)
     metrics = COMPARED_METRICS + (DRIVE_COMPARED if has_drive_metrics(sel.runs) else ())
-    out = Comparison(grid["experiment"], reference, metrics)
+    out = Comparison(grid.experiment, reference, metrics)
     sums: dict[str, SequenceSums | None] = {}
 
     def sums_of(run_id: str) -> SequenceSums | None:
@@ -161,7 +161,7 @@ def compare(
 
     for dataset in sel.datasets:
         ref_runs = sel.chosen(dataset, reference)
-        for row in grid["rows"]:
+        for row in grid.rows:
             runs = sel.chosen(dataset, row)
             by_seed = {m: _by_seed(runs, m) for m in metrics}
             seeds = sorted({int(s) for s in runs["seed"].dropna()})
@@ -177,11 +177,11 @@ def compare(
                         by_seed[m],
                         _by_seed(ref_runs, m),
                         sums_of,
-                        _paper_gap(grid["experiment"], row, reference, dataset, m),
+                        _paper_gap(grid.experiment, row, reference, dataset, m),
                     )
                     for m in metrics
                 }
-            label = grid["labels"][row]
+            label = grid.labels[row]
             out.rows.append(RowComparison(dataset, row, label, reference, seeds, values, vs))
     return out
 
@@ -284,7 +284,7 @@ def comparison_table(comparison: Comparison, sel: Selection) -> ReportTable:
     return ReportTable(
         "comparison",
         comparison.experiment,
-        f"{sel.grid['title']}: each row against {sel.grid['labels'][comparison.reference]}",
+        f"{sel.grid.title}: each row against {sel.grid.labels[comparison.reference]}",
         ["data set", row_header(sel.grid)],
         cols,
         rows,

@@ -18,7 +18,7 @@ from steerlab.reporting.selection import Problem, Selection
 def representative_runs(sel: Selection, dataset: str) -> list[tuple[str, str, int]]:
     """Per grid row, its finished run of the lowest seed: ``[(row, run_id, seed), ...]``."""
     out = []
-    for r in sel.grid["rows"]:
+    for r in sel.grid.rows:
         st = sel.status[
             (sel.status["dataset"] == dataset)
             & (sel.status["row"] == r)
@@ -59,15 +59,14 @@ def trace_figure(
         merged = ref.merge(
             pred[["sequence", "frame", "prediction_deg"]], how="left", on=["sequence", "frame"]
         )
-        series[f"{sel.grid['labels'][r]} (seed {seed})"] = merged["prediction_deg"].to_numpy(float)
+        series[f"{sel.grid.labels[r]} (seed {seed})"] = merged["prediction_deg"].to_numpy(float)
     if ref is None or not series:
         return None
     return plot_prediction_trace(
         ref["target_deg"].to_numpy(float),
         series,
         Path(out),
-        title=f"{sel.grid['experiment']}, {dataset_label(dataset)}: "
-        "test ground truth vs prediction",
+        title=f"{sel.grid.experiment}, {dataset_label(dataset)}: test ground truth vs prediction",
     )
 
 
@@ -86,5 +85,5 @@ def distribution_figure(tracking_uri: str | None, sel: Selection, out: str | Pat
     if not splits:
         return None
     return plot_steering_distribution(
-        splits, Path(out), title=f"{sel.grid['experiment']}: test steering distribution"
+        splits, Path(out), title=f"{sel.grid.experiment}: test steering distribution"
     )

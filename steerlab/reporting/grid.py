@@ -18,6 +18,7 @@ from __future__ import annotations
 import itertools
 from collections.abc import Iterator
 from contextlib import contextmanager
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -129,31 +130,67 @@ def sweep_values(where: str, params: dict[str, Any]) -> dict[str, list[str]]:
     return values
 
 
+@dataclass(frozen=True)
+class ExpectedGrid:
+    """An experiment's expected runs (``expected_grid``).
+
+    ``experiment``: its name; ``mlflow_experiment``: its ``task_name``; ``title``: the
+    experiment file's first comment. ``row_keys``: the swept groups, as written (["loss"],
+    ["fusion"] or, for closed_loop, ["fusion", "loss"]); ``row_key`` joins them with ``+``.
+    ``rows``: the row names in sweep order (the tag value, or the tag values joined by ``+`` for
+    two keys, e.g. "none+steeringloss2"; the first key is the outer loop, as in Hydra's basic
+    sweeper), then the DAgger rows. ``row_tags``: row -> {group: tag value}; ``labels``: row ->
+    display name ("RGB · SteeringLoss2" for two keys). ``seeds``: ints. ``fixed``: the tag value
+    of each group that is not swept and that every row's job has alike (e.g. {"fusion":
+    "none"}: every run must carry it). ``row_fixed``: row -> the tags of the groups it does not
+    sweep, as that row's job has them (a variant may set ``fusion.at``). ``row_overrides``: row
+    -> the sweep's overrides that make its job (e.g. ["loss=mae"]; none for DAgger rows).
+    ``datasets``: the data sets' tag values if the sweep names data sets, else None.
+    ``dagger_rows``: the DAgger rows (the module docstring): ``dagger1``.. with row tags
+    ``{"variant": <the last variant>, "dagger_iteration": "1"}`` and labels "+ DAgger, 1
+    iteration"; [] unless the sweep has ``variant``.
+
+    A run is in row ``r`` when all of ``row_tags[r]`` match, and it is a DAgger iteration's run
+    (tag ``dagger_iteration``) exactly when ``r`` is a DAgger row.
+    """
+
+    experiment: str
+    mlflow_experiment: str
+    title: str
+    row_keys: list[str]
+    rows: list[str]
+    row_tags: dict[str, dict[str, str]]
+    labels: dict[str, str]
+    seeds: list[int]
+    fixed: dict[str, str]
+    row_fixed: dict[str, dict[str, str]]
+    row_overrides: dict[str, list[str]]
+    datasets: list[str] | None
+    dagger_rows: list[str]
+
+    @property
+    def row_key(self) -> str:
+        """The swept groups joined by ``+``: "loss", "fusion", "fusion+loss"."""
+        return ROW_JOIN.join(self.row_keys)
+
+
+@dataclass
+class _Rows:
+    """What the rows of a sweep's jobs carry (``ExpectedGrid``'s fields of the same names)."""
+
+    tags: dict[str, dict[str, str]]
+    fixed: dict[str, dict[str, str]]
+    overrides: dict[str, list[str]]
+    labels: dict[str, str]
+    dagger: list[str]
+
+
 def expected_grid(
     experiment: str, conf_dir: Path = CONF_DIR, budget: str | None = None
-) -> dict[str, Any]:
+) -> ExpectedGrid:
     """What ``python -m steerlab.train -m experiment=<experiment> [budget=<budget>]`` runs (a
     budget may set the seeds: ``budget=decisive`` sweeps five; ``budget`` None, ``-`` or not a
-    ``conf/budget`` option: the experiment's own sweep).
-
-    Returns ``{"experiment", "mlflow_experiment" (its task_name), "title" (the file's first
-    comment), "row_keys" (the swept groups, as written: ["loss"], ["fusion"] or, for
-    closed_loop, ["fusion", "loss"]), "row_key" (them joined by ``+``: "loss", "fusion",
-    "fusion+loss"), "rows" (row names, in sweep order: the tag value, or the tag values joined
-    by ``+`` for two keys, e.g. "none+steeringloss2"; the first key is the outer loop, as in
-    Hydra's basic sweeper), "row_tags" (row -> {group: tag value}), "labels" (row -> display
-    name, "RGB · SteeringLoss2" for two keys), "seeds" (ints), "fixed" (the tag value of a
-    group that is not swept and that every row's job has alike, e.g. {"fusion": "none"}: every
-    run must carry it), "row_fixed" (row -> the tags of the groups it does not sweep, as that
-    row's job has them: a variant may set ``fusion.at``), "row_overrides" (row -> the sweep's
-    overrides that make its job, e.g. ["loss=mae"]; none for DAgger rows), "datasets" (tag
-    values if the sweep
-    names data sets, else None), "dagger_rows" (the DAgger rows, see the module docstring:
-    ``dagger1``.. with row tags ``{"variant": <the last variant>, "dagger_iteration": "1"}`` and
-    labels "+ DAgger, 1 iteration"; [] unless the sweep has ``variant``)}``. A run is in row
-    ``r`` when all of ``row_tags[r]`` match, and it is a DAgger iteration's run (tag
-    ``dagger_iteration``) exactly when ``r`` is a DAgger row.
-    """
+    ``conf/budget`` option: the experiment's own sweep); see ``ExpectedGrid``."""
     conf_dir = Path(conf_dir)
     check_choice("experiment", experiment, list_experiments(conf_dir))
     path = conf_dir / "experiment" / f"{experiment}.yaml"
@@ -162,79 +199,95 @@ def expected_grid(
         base_overrides.append(f"budget={budget}")
     with _compose_api(conf_dir):
         base = _compose(path.name, base_overrides)
-        params = base.hydra.sweeper.get("params")
-        params = {} if params is None else OmegaConf.to_container(params, resolve=False)
-        values = sweep_values(f"{path.name}: hydra.sweeper.params", params)
-        try:
-            seeds = [int(s) for s in values.pop("seed", [str(base.seed)])]
-        except ValueError:
-            raise ConfigError(f"{path.name}: hydra.sweeper.params.seed must be integers") from None
-        datasets = values.pop("dataset", None)
-        if not values or any(k not in ROW_GROUPS for k in values):
-            raise ConfigError(
-                f"{path.name}: a report needs one or more of {', '.join(ROW_GROUPS)} swept "
-                f"(besides seed and dataset) and nothing else; hydra.sweeper.params sweeps "
-                f"{sorted(values) or 'none'}"
-            )
-        row_keys = list(values)
-        # one composed job config per row (as the sweep composes it): the tags its runs carry
-        row_tags, row_fixed, row_overrides = {}, {}, {}
-        for combo in itertools.product(*(values[k] for k in row_keys)):
-            choices = [f"{k}={v}" for k, v in zip(row_keys, combo, strict=True)]
-            job = _compose(path.name, [*base_overrides, *choices])
-            tags = {k: str(job[k][ROW_GROUPS[k]]) for k in row_keys}
-            row = ROW_JOIN.join(tags.values())
-            row_tags[row] = tags
-            row_overrides[row] = choices
-            # the other groups' tags as this row's job has them (a variant may set fusion.at)
-            row_fixed[row] = {
-                g: str(job[g][key])
-                for g, key in ROW_GROUPS.items()
-                if g not in values and g in job and key in job[g]
-            }
-        labels = {r: _label(experiment, tags) for r, tags in row_tags.items()}
-        dagger_rows = []
-        if "variant" in row_keys:
-            last = list(row_tags.values())[-1]
-            dagger = _compose(path.name, base_overrides, "dagger").dagger
-            for k in range(1, int(dagger.iterations) + 1):
-                row = f"{DAGGER_PREFIX}{k}"
-                row_tags[row] = {**last, TAG_DAGGER_ITERATION: str(k)}
-                row_fixed[row] = row_fixed[ROW_JOIN.join(last.values())]
-                labels[row] = f"+ DAgger, {k} iteration" + ("s" if k > 1 else "")
-                dagger_rows.append(row)
+        seeds, datasets, values = _swept(path.name, base)
+        rows = _sweep_rows(experiment, path.name, base_overrides, values)
+        if "variant" in values:
+            _add_dagger_rows(rows, path.name, base_overrides)
         if datasets is not None:
             datasets = [
                 str(_compose(path.name, [*base_overrides, f"dataset={d}"]).dataset.name)
                 for d in datasets
             ]
-    rows = list(row_tags)
     # a group no row sweeps, with the same tag in every row's job: runs must carry it
     fixed = {
         g: str(base[g][key])
         for g, key in ROW_GROUPS.items()
-        if g not in values and all(f.get(g) == str(base[g][key]) for f in row_fixed.values())
+        if g not in values and all(f.get(g) == str(base[g][key]) for f in rows.fixed.values())
     }
-    return {
-        "experiment": experiment,
-        "mlflow_experiment": str(base.task_name),
-        "title": _title(path) or experiment,
-        "row_keys": row_keys,
-        "row_key": ROW_JOIN.join(row_keys),
-        "rows": rows,
-        "row_tags": row_tags,
-        "labels": labels,
-        "seeds": seeds,
-        "fixed": fixed,
-        "row_fixed": row_fixed,
-        "row_overrides": row_overrides,
-        "datasets": datasets,
-        "dagger_rows": dagger_rows,
-    }
+    return ExpectedGrid(
+        experiment=experiment,
+        mlflow_experiment=str(base.task_name),
+        title=_title(path) or experiment,
+        row_keys=list(values),
+        rows=list(rows.tags),
+        row_tags=rows.tags,
+        labels=rows.labels,
+        seeds=seeds,
+        fixed=fixed,
+        row_fixed=rows.fixed,
+        row_overrides=rows.overrides,
+        datasets=datasets,
+        dagger_rows=rows.dagger,
+    )
+
+
+def _swept(where: str, base: DictConfig) -> tuple[list[int], list[str] | None, dict]:
+    """The seeds, the data sets (None if not swept) and the row groups' values (group ->
+    values, in the order written) of the composed config ``base``'s sweep."""
+    params = base.hydra.sweeper.get("params")
+    params = {} if params is None else OmegaConf.to_container(params, resolve=False)
+    values = sweep_values(f"{where}: hydra.sweeper.params", params)
+    try:
+        seeds = [int(s) for s in values.pop("seed", [str(base.seed)])]
+    except ValueError:
+        raise ConfigError(f"{where}: hydra.sweeper.params.seed must be integers") from None
+    datasets = values.pop("dataset", None)
+    if not values or any(k not in ROW_GROUPS for k in values):
+        raise ConfigError(
+            f"{where}: a report needs one or more of {', '.join(ROW_GROUPS)} swept "
+            f"(besides seed and dataset) and nothing else; hydra.sweeper.params sweeps "
+            f"{sorted(values) or 'none'}"
+        )
+    return seeds, datasets, values
+
+
+def _sweep_rows(experiment: str, where: str, base_overrides: list[str], values: dict) -> _Rows:
+    """One row per combination of the swept groups' values (the first group the outer loop),
+    from that row's composed job config (as the sweep composes it): the tags its runs carry."""
+    row_keys = list(values)
+    rows = _Rows({}, {}, {}, {}, [])
+    for combo in itertools.product(*(values[k] for k in row_keys)):
+        choices = [f"{k}={v}" for k, v in zip(row_keys, combo, strict=True)]
+        job = _compose(where, [*base_overrides, *choices])
+        tags = {k: str(job[k][ROW_GROUPS[k]]) for k in row_keys}
+        row = ROW_JOIN.join(tags.values())
+        rows.tags[row] = tags
+        rows.overrides[row] = choices
+        # the other groups' tags as this row's job has them (a variant may set fusion.at)
+        rows.fixed[row] = {
+            g: str(job[g][key])
+            for g, key in ROW_GROUPS.items()
+            if g not in values and g in job and key in job[g]
+        }
+    rows.labels.update({r: _label(experiment, tags) for r, tags in rows.tags.items()})
+    return rows
+
+
+def _add_dagger_rows(rows: _Rows, where: str, base_overrides: list[str]) -> None:
+    """Add the DAgger rows ``dagger1`` .. ``dagger<N>`` (N: ``dagger.iterations`` of the
+    experiment's DAgger config) to ``rows``: the last row's tags plus the iteration."""
+    last = list(rows.tags.values())[-1]
+    dagger = _compose(where, base_overrides, "dagger").dagger
+    for k in range(1, int(dagger.iterations) + 1):
+        row = f"{DAGGER_PREFIX}{k}"
+        rows.tags[row] = {**last, TAG_DAGGER_ITERATION: str(k)}
+        rows.fixed[row] = rows.fixed[ROW_JOIN.join(last.values())]
+        rows.labels[row] = f"+ DAgger, {k} iteration" + ("s" if k > 1 else "")
+        rows.dagger.append(row)
 
 
 def row_fingerprints(
-    grid: dict[str, Any],
+    grid: ExpectedGrid,
     wanted: list[tuple[str, str]],
     budget: str | None,
     conf_dir: Path = CONF_DIR,
@@ -244,15 +297,15 @@ def row_fingerprints(
     ``-``, ``dataset=``), for ``steerlab.runs.fingerprints.results_fingerprint`` (set its ``seed``
     first). A row without overrides (a DAgger row) or a data set that is no ``conf/dataset``
     option is left out."""
-    path = Path(conf_dir) / "experiment" / f"{grid['experiment']}.yaml"
-    base = [f"experiment={grid['experiment']}"]
+    path = Path(conf_dir) / "experiment" / f"{grid.experiment}.yaml"
+    base = [f"experiment={grid.experiment}"]
     if budget not in (None, NO_VALUE):
         base.append(f"budget={budget}")
     datasets = {p.stem for p in (Path(conf_dir) / "dataset").glob("*.yaml")}
     out = {}
     with _compose_api(Path(conf_dir)):
         for row, dataset in wanted:
-            overrides = grid.get("row_overrides", {}).get(row)
+            overrides = grid.row_overrides.get(row)
             if overrides is None or dataset not in datasets:
                 continue
             out[(row, dataset)] = _compose(path.name, [*base, *overrides, f"dataset={dataset}"])
@@ -276,36 +329,34 @@ def _label(experiment: str, tags: dict[str, str]) -> str:
     return LABEL_JOIN.join(COMBINED_LABELS[k].get(v) or v for k, v in tags.items())
 
 
-def as_grid(experiment: str | dict[str, Any]) -> dict[str, Any]:
+def as_grid(experiment: str | ExpectedGrid) -> ExpectedGrid:
     """``experiment``'s grid (``expected_grid``), or ``experiment`` if it is one already."""
     return expected_grid(experiment) if isinstance(experiment, str) else experiment
 
 
-def row_tags(grid: dict[str, Any], row: str) -> dict[str, str]:
+def row_tags(grid: ExpectedGrid, row: str) -> dict[str, str]:
     """The tags a run of grid row ``row`` carries for the swept groups (``{"loss": "mae"}``,
     ``{"fusion": "none", "loss": "mae"}``; a DAgger row's also ``dagger_iteration``:
     ``{"variant": "balanced", "dagger_iteration": "2"}``)."""
-    if "row_tags" in grid:
-        return dict(grid["row_tags"][row])
-    return {grid["row_key"]: row}
+    return dict(grid.row_tags[row])
 
 
-def row_header(grid: dict[str, Any]) -> str:
+def row_header(grid: ExpectedGrid) -> str:
     """The header of a table's row-label column: ``loss``, ``fusion``, ``fusion · loss``."""
-    return LABEL_JOIN.join(grid.get("row_keys") or [grid["row_key"]])
+    return LABEL_JOIN.join(grid.row_keys)
 
 
-def run_label(grid: dict[str, Any], dataset: str, row: str, seed: int) -> str:
+def run_label(grid: ExpectedGrid, dataset: str, row: str, seed: int) -> str:
     """The run name ``steerlab.train`` gives that run: ``<dataset>-<loss>-<fusion>-s<seed>``;
     for a DAgger row, its iteration's (``<that>-dagger<k>``)."""
-    key = {**grid["fixed"], **grid.get("row_fixed", {}).get(row, {}), **row_tags(grid, row)}
+    key = {**grid.fixed, **grid.row_fixed.get(row, {}), **row_tags(grid, row)}
     name = run_name(dataset, key.get("loss", "?"), key.get("fusion", "?"), seed)
     if TAG_DAGGER_ITERATION in key:
         return dagger_run_names(name, int(key[TAG_DAGGER_ITERATION]))
     return name
 
 
-def run_title(grid: dict[str, Any], dataset: str, row: str, seed: int) -> str:
+def run_title(grid: ExpectedGrid, dataset: str, row: str, seed: int) -> str:
     """How a report names that run: ``run_label``, followed by the row's tags that its name
     lacks where the grid sweeps one (``sim-steeringloss2-none-s0 (variant=more_data)``: the
     runs of every variant have that name)."""

@@ -5,9 +5,11 @@ prints (``summary_text``)."""
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from datetime import UTC, datetime
 from pathlib import Path
+
+import pandas as pd
 
 from steerlab.errors import DataError
 from steerlab.reporting.borrowed import fill_reused
@@ -20,7 +22,7 @@ from steerlab.reporting.comparison import (
 )
 from steerlab.reporting.figures import distribution_figure, trace_figure
 from steerlab.reporting.formats import to_csv, to_latex, to_markdown
-from steerlab.reporting.grid import expected_grid
+from steerlab.reporting.grid import ExpectedGrid, expected_grid
 from steerlab.reporting.html import html_dom_ids, html_report
 from steerlab.reporting.mlflow_runs import load_runs, read_predictions, store_uri
 from steerlab.reporting.selection import Problem, Selection, select
@@ -109,22 +111,8 @@ def make_report(
     seeds every row should have, in place of the experiment's and budget's. Raises
     ``DataError`` when the store holds no training run of the experiment (after the
     ``budget``/``datasets`` selection)."""
-    grid = expected_grid(experiment)
     uri = store_uri(tracking_uri)
-    runs = load_runs(uri, grid["mlflow_experiment"])
-    if runs.empty:
-        raise DataError(
-            f"MLflow experiment {grid['mlflow_experiment']!r} in {uri} has no training runs; "
-            f"run python -m steerlab.train -m experiment={experiment} first"
-        )
-    budgets = [budget] if budget is not None else list(runs["budget"].unique())
-    if len(budgets) == 1 and budgets[0] != NO_VALUE:  # the budget may set the seeds
-        grid = expected_grid(experiment, budget=str(budgets[0]))
-    if seeds:
-        chosen = sorted({int(s) for s in seeds})
-        listed = ",".join(str(s) for s in chosen)
-        title = f"{grid['title']} Reported over {len(chosen)} seeds (seeds={listed})."
-        grid = {**grid, "seeds": chosen, "title": title}
+    grid, runs = _grid_and_runs(experiment, uri, budget, seeds)
     sel = fill_reused(select(grid, runs, budget, datasets), uri)
     if sel.runs.empty:
         what = f"budget={sel.budget}" + (f", dataset={','.join(datasets)}" if datasets else "")
@@ -145,19 +133,10 @@ def make_report(
     files = _write_tables(tables, sel, out)
     figures = _draw_figures(uri, sel, out)
     files += list(figures.values())
-    meta = {
-        "MLflow store": uri,
-        "MLflow experiment": grid["mlflow_experiment"],
-        "budget": sel.budget or "-",
-        "data sets": ", ".join(sel.datasets),
-        "expected runs": f"{len(sel.status)} ({len(sel.grid['rows'])} rows x "
-        f"{len(sel.grid['seeds'])} seeds x {len(sel.datasets)} data sets)",
-        "finished": str(int((sel.status["status"] == "finished").sum())),
-        "generated": datetime.now(UTC).strftime("%Y-%m-%d %H:%M UTC"),
-    }
     page = out / "report.html"
     page.write_text(
-        html_report(paper, extended, figures, meta, closed_loop, versus), encoding="utf-8"
+        html_report(paper, extended, figures, _page_meta(uri, sel), closed_loop, versus),
+        encoding="utf-8",
     )
     files.append(page)
     report = Report(sel, paper, extended, figures, files, uri, out, closed_loop=closed_loop)
@@ -166,7 +145,7 @@ def make_report(
         selection = f"budget={sel.budget};datasets={','.join(datasets) if datasets else 'all'}"
         report.summary_run_id = log_summary_run(
             uri,
-            grid["mlflow_experiment"],
+            grid.mlflow_experiment,
             files,
             paper,
             selection,
@@ -176,13 +155,51 @@ def make_report(
     return report
 
 
+def _grid_and_runs(
+    experiment: str, uri: str, budget: str | None, seeds: Sequence[int] | None
+) -> tuple[ExpectedGrid, pd.DataFrame]:
+    """The experiment's grid (with the seeds of the runs' budget when they have one budget, or
+    ``seeds``, said in its title) and its training runs in the store ``uri``; ``DataError``
+    when there are none."""
+    grid = expected_grid(experiment)
+    runs = load_runs(uri, grid.mlflow_experiment)
+    if runs.empty:
+        raise DataError(
+            f"MLflow experiment {grid.mlflow_experiment!r} in {uri} has no training runs; "
+            f"run python -m steerlab.train -m experiment={experiment} first"
+        )
+    budgets = [budget] if budget is not None else list(runs["budget"].unique())
+    if len(budgets) == 1 and budgets[0] != NO_VALUE:  # the budget may set the seeds
+        grid = expected_grid(experiment, budget=str(budgets[0]))
+    if seeds:
+        chosen = sorted({int(s) for s in seeds})
+        listed = ",".join(str(s) for s in chosen)
+        title = f"{grid.title} Reported over {len(chosen)} seeds (seeds={listed})."
+        grid = replace(grid, seeds=chosen, title=title)
+    return grid, runs
+
+
+def _page_meta(uri: str, sel: Selection) -> dict[str, str]:
+    """The facts the HTML page lists above its tables."""
+    return {
+        "MLflow store": uri,
+        "MLflow experiment": sel.grid.mlflow_experiment,
+        "budget": sel.budget or "-",
+        "data sets": ", ".join(sel.datasets),
+        "expected runs": f"{len(sel.status)} ({len(sel.grid.rows)} rows x "
+        f"{len(sel.grid.seeds)} seeds x {len(sel.datasets)} data sets)",
+        "finished": str(int((sel.status["status"] == "finished").sum())),
+        "generated": datetime.now(UTC).strftime("%Y-%m-%d %H:%M UTC"),
+    }
+
+
 def summary_text(report: Report) -> str:
     """What the command prints: the paper table (and the closed-loop table, when there is
     one), what is incomplete, where the files went."""
     sel = report.selection
     n_done = int((sel.status["status"] == "finished").sum())
     lines = [
-        f"{sel.grid['experiment']}: {sel.grid['title']}",
+        f"{sel.grid.experiment}: {sel.grid.title}",
         f"budget {sel.budget or '-'}; {n_done} of {len(sel.status)} expected runs finished "
         f"({report.tracking_uri})",
         "",
@@ -205,6 +222,6 @@ def summary_text(report: Report) -> str:
     if report.summary_run_id:
         lines.append(
             f"MLflow: summary run {report.summary_run_id} ({SUMMARY_RUN_NAME}) in experiment "
-            f"{sel.grid['mlflow_experiment']}"
+            f"{sel.grid.mlflow_experiment}"
         )
     return "\n".join(lines)

@@ -19,7 +19,7 @@ from typing import Any
 import pandas as pd
 
 from steerlab.errors import ConfigError, DataError
-from steerlab.reporting.grid import as_grid, row_tags, run_label, run_title
+from steerlab.reporting.grid import ExpectedGrid, as_grid, row_tags, run_label, run_title
 from steerlab.reporting.paper import order_datasets
 from steerlab.runs.contract import NO_VALUE, TAG_DAGGER_ITERATION
 
@@ -66,7 +66,7 @@ class Selection:
     """The runs of one report: ``runs`` fit the grid (all statuses); ``status`` has one line per
     expected run (``dataset, row, seed, run_name, status, mlflow_status, run_id, runs``)."""
 
-    grid: dict[str, Any]
+    grid: ExpectedGrid
     runs: pd.DataFrame
     status: pd.DataFrame
     datasets: list[str]
@@ -93,7 +93,7 @@ def _budget_counts(runs: pd.DataFrame) -> str:
 
 
 def select(
-    experiment: str | dict[str, Any],
+    experiment: str | ExpectedGrid,
     runs: pd.DataFrame,
     budget: str | None = None,
     datasets: Sequence[str] | None = None,
@@ -105,7 +105,7 @@ def select(
     paper's first). Runs outside the grid and superseded duplicates become notes in ``problems``.
     """
     grid = as_grid(experiment)
-    name = grid["experiment"]
+    name = grid.experiment
     runs = runs.copy()
     runs["budget"] = runs["budget"].fillna(NO_VALUE)
     for tag in LATER_TAGS:
@@ -128,7 +128,7 @@ def select(
                 f"found {_budget_counts(runs)}"
             )
         runs = runs[runs["budget"] == budget]
-    wanted = list(datasets) if datasets else (grid["datasets"] or [])
+    wanted = list(datasets) if datasets else (grid.datasets or [])
     if datasets:
         runs = runs[runs["dataset"].isin(wanted)]
     problems: list[Problem] = []
@@ -154,29 +154,29 @@ def select(
     return Selection(grid, runs.reset_index(drop=True), status, present, budget, problems)
 
 
-def _outside_grid(grid: dict[str, Any], run: Any) -> str:
+def _outside_grid(grid: ExpectedGrid, run: Any) -> str:
     """Why ``run`` is not one of the grid's runs ("" when it is)."""
-    if run.experiment != grid["experiment"]:
-        return f"tag experiment={run.experiment or '(none)'}, not {grid['experiment']}"
-    for key, value in grid["fixed"].items():
+    if run.experiment != grid.experiment:
+        return f"tag experiment={run.experiment or '(none)'}, not {grid.experiment}"
+    for key, value in grid.fixed.items():
         have = getattr(run, key)
         if have != value and not (key in LATER_TAGS and have == NO_VALUE):
             return f"{key}={have}, the experiment fixes {key}={value}"
     iteration = _iteration(getattr(run, TAG_DAGGER_ITERATION))
-    keys = grid.get("row_keys") or [grid["row_key"]]
+    keys = grid.row_keys
     found = {k: getattr(run, k) for k in keys}
     if iteration is not None:
-        if not grid.get("dagger_rows"):
+        if not grid.dagger_rows:
             return f"a DAgger iteration (dagger_iteration={iteration}); the grid has no DAgger rows"
         found[TAG_DAGGER_ITERATION] = iteration
-    if not any(row_tags(grid, r) == found for r in grid["rows"]):
+    if not any(row_tags(grid, r) == found for r in grid.rows):
         why = ", ".join(f"{k}={v}" for k, v in found.items()) + " is not in the grid"
         if iteration == "0":
             why += " (DAgger's iteration 0: expert data only; the variant's row is its own runs)"
         return why
-    if pd.isna(run.seed) or int(run.seed) not in grid["seeds"]:
+    if pd.isna(run.seed) or int(run.seed) not in grid.seeds:
         return f"seed={run.seed} is not in the grid"
-    if grid["datasets"] and run.dataset not in grid["datasets"]:
+    if grid.datasets and run.dataset not in grid.datasets:
         return f"dataset={run.dataset} is not in the grid"
     return ""
 
@@ -186,11 +186,13 @@ def _iteration(value: Any) -> str | None:
     return None if value is None or pd.isna(value) else str(value)
 
 
-def _status(grid: dict, runs: pd.DataFrame, datasets: list[str]) -> tuple[pd.DataFrame, list]:
+def _status(
+    grid: ExpectedGrid, runs: pd.DataFrame, datasets: list[str]
+) -> tuple[pd.DataFrame, list]:
     """One status line per expected run, and a ``duplicate`` note per run chosen among several."""
     lines, notes = [], []
     iterations = runs[TAG_DAGGER_ITERATION].map(_iteration)
-    for dataset, row, seed in itertools.product(datasets, grid["rows"], grid["seeds"]):
+    for dataset, row, seed in itertools.product(datasets, grid.rows, grid.seeds):
         label = run_label(grid, dataset, row, seed)
         keep = (runs["dataset"] == dataset) & (runs["seed"] == seed)
         tags = row_tags(grid, row)
@@ -222,7 +224,7 @@ def _status(grid: dict, runs: pd.DataFrame, datasets: list[str]) -> tuple[pd.Dat
 
 
 def run_status(
-    experiment: str | dict[str, Any],
+    experiment: str | ExpectedGrid,
     runs: pd.DataFrame,
     budget: str | None = None,
     datasets: Sequence[str] | None = None,

@@ -7,12 +7,11 @@ from __future__ import annotations
 import re
 from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import Any
 
 import pandas as pd
 
 from steerlab.reporting.cells import Cell, baseline_cell, grid_cell, paper_text, unit
-from steerlab.reporting.grid import row_header
+from steerlab.reporting.grid import ExpectedGrid, row_header
 from steerlab.reporting.paper import PAPER_METRICS, PAPER_NOTE, dataset_label, published
 from steerlab.reporting.selection import Problem, Selection, select
 
@@ -148,7 +147,7 @@ def slug(text: str) -> str:
 
 
 def paper_table(
-    experiment: str | dict[str, Any],
+    experiment: str | ExpectedGrid,
     runs: pd.DataFrame,
     *,
     budget: str | None = None,
@@ -169,19 +168,19 @@ def build_paper_table(sel: Selection, partial: bool) -> ReportTable:
         for m in PAPER_METRICS
     ]
     rows = []
-    for r in grid["rows"]:
+    for r in grid.rows:
         cells = {}
         for col in cols:
             cell = grid_cell(sel, col.dataset, r, col.metric, partial)
-            cell.paper = published(grid["experiment"], r, col.dataset, col.metric)
+            cell.paper = published(grid.experiment, r, col.dataset, col.metric)
             cells[col.key] = cell
-        rows.append(Row(f"paper-{slug(r)}", r, [grid["labels"][r]], "run", cells))
+        rows.append(Row(f"paper-{slug(r)}", r, [grid.labels[r]], "run", cells))
     base = {c.key: baseline_cell(sel, c.dataset, c.metric) for c in cols}
     rows.append(Row("paper-baseline", "baseline", ["all-zeros baseline"], "baseline", base))
     return ReportTable(
         "paper",
-        grid["experiment"],
-        grid["title"],
+        grid.experiment,
+        grid.title,
         [row_header(grid)],
         cols,
         rows,
@@ -191,7 +190,7 @@ def build_paper_table(sel: Selection, partial: bool) -> ReportTable:
 
 
 def extended_table(
-    experiment: str | dict[str, Any],
+    experiment: str | ExpectedGrid,
     runs: pd.DataFrame,
     *,
     budget: str | None = None,
@@ -209,17 +208,17 @@ def build_extended_table(sel: Selection, partial: bool) -> ReportTable:
     cols = [Column(m, m, METRIC_HEADERS[m]) for m in EXTENDED_METRICS]
     rows = []
     for d in sel.datasets:
-        for r in grid["rows"]:
+        for r in grid.rows:
             cells = {c.key: grid_cell(sel, d, r, c.metric, partial) for c in cols}
-            labels = [dataset_label(d), grid["labels"][r]]
+            labels = [dataset_label(d), grid.labels[r]]
             rows.append(Row(f"extended-{slug(d)}-{slug(r)}", r, labels, "run", cells, d))
         cells = {c.key: baseline_cell(sel, d, c.metric) for c in cols}
         labels = [dataset_label(d), "all-zeros baseline"]
         rows.append(Row(f"extended-{slug(d)}-baseline", "baseline", labels, "baseline", cells, d))
     return ReportTable(
         "extended",
-        grid["experiment"],
-        grid["title"],
+        grid.experiment,
+        grid.title,
         ["data set", row_header(grid)],
         cols,
         rows,

@@ -1,27 +1,31 @@
 """Loading a trained ``SteeringNet`` from a Lightning checkpoint, safely.
 
 ``torch.load(..., weights_only=True)`` unpickles tensors and plain containers only, so a
-checkpoint file cannot run code when it is opened. The network's architecture and the data
-preparation (``preprocess``: crop, input size, interpolation, orientation normalisation, the
-simulator config) come from the checkpoint's hyper-parameters; checkpoints written before
-they were stored fall back to the run folder's ``config.yaml``.
+checkpoint file cannot run code when it is opened. The network's architecture and its frame
+contract (``data.frame_contract.FrameContract``: crop, input size, raw size, colour order,
+interpolation, orientation normalisation, the simulator config) come from the checkpoint's
+hyper-parameters (``net``; ``preprocess``, the contract's ``to_dict``). A checkpoint whose
+``preprocess`` lacks fields gets their defaults (``FrameContract.from_dict``); one without any
+is refused.
 """
 
 from __future__ import annotations
 
 import pickle
+from collections.abc import Mapping
 from pathlib import Path
 
 import torch
-import yaml
 
+from steerlab.data.frame_contract import FrameContract
 from steerlab.errors import ConfigError, is_write_error, write_error
 from steerlab.models import SteeringNet
-from steerlab.sim.config import SimConfig
 
 
-def load_steering_checkpoint(path: str | Path, device: str = "cpu"):
-    """``(SteeringNet in eval mode, preprocess dict)`` of a steerlab training checkpoint."""
+def load_steering_checkpoint(
+    path: str | Path, device: str = "cpu"
+) -> tuple[SteeringNet, FrameContract]:
+    """``(SteeringNet in eval mode, its FrameContract)`` of a steerlab training checkpoint."""
     path = Path(path)
     if not path.is_file():
         raise ConfigError(f"ckpt={path}: no such checkpoint file")
@@ -37,8 +41,28 @@ def load_steering_checkpoint(path: str | Path, device: str = "cpu"):
     net = SteeringNet(**(hp.get("net") or {}))
     state = {k[len("net.") :]: v for k, v in ckpt["state_dict"].items() if k.startswith("net.")}
     net.load_state_dict(state)
-    preprocess = hp.get("preprocess") or _preprocess_from_run_folder(path, net)
-    return net.eval().to(device), preprocess
+    return net.eval().to(device), _contract(path, hp.get("preprocess"), net)
+
+
+def _contract(path: Path, stored: object, net: SteeringNet) -> FrameContract:
+    """The checkpoint's frame contract, checked against its network's input size."""
+    if not isinstance(stored, Mapping) or not stored:
+        raise ConfigError(
+            f"ckpt={path}: the checkpoint records no frame contract (hyper-parameter "
+            "preprocess), so the crop and size of its frames are unknown; save it with "
+            "steerlab.runs.checkpoints.save_steering_checkpoint and a FrameContract"
+        )
+    try:
+        contract = FrameContract.from_dict(stored, net.encoder.input_size)
+    except ConfigError as exc:
+        raise ConfigError(f"ckpt={path}: {exc}") from None
+    if (contract.height, contract.width) != tuple(net.encoder.input_size):
+        h, w = net.encoder.input_size
+        raise ConfigError(
+            f"ckpt={path}: its frame contract's network input is {contract.width}x"
+            f"{contract.height} but the network takes {w}x{h}"
+        )
+    return contract
 
 
 def _refusal(exc: BaseException) -> str:
@@ -58,66 +82,25 @@ def _refusal(exc: BaseException) -> str:
     )
 
 
-def save_steering_checkpoint(net, net_kwargs: dict, preprocess: dict, path: str | Path) -> Path:
+def save_steering_checkpoint(
+    net, net_kwargs: dict, contract: FrameContract | Mapping, path: str | Path
+) -> Path:
     """Save a bare ``SteeringNet`` (built with ``SteeringNet(**net_kwargs)``) as a checkpoint that
     ``load_steering_checkpoint`` reads (drive, export, predict): its weights under ``net.``, and
-    ``net_kwargs`` and ``preprocess`` as the hyper-parameters a training checkpoint has. For
-    networks trained outside steerlab's training job, and for tests and benchmarks."""
+    ``net_kwargs`` and the frame ``contract`` (``to_dict``) as the hyper-parameters a training
+    checkpoint has. A mapping is stored as it is, once ``FrameContract.from_dict`` reads it (an
+    older checkpoint's form). For networks trained outside steerlab's training job, and for
+    tests and benchmarks."""
     path = Path(path)
+    if isinstance(contract, FrameContract):
+        stored = contract.to_dict()
+    else:
+        FrameContract.from_dict(contract, net.encoder.input_size)  # readable, or ConfigError
+        stored = dict(contract)
     state = {f"net.{k}": v for k, v in net.state_dict().items()}
-    hp = {"net": dict(net_kwargs), "preprocess": dict(preprocess)}
+    hp = {"net": dict(net_kwargs), "preprocess": stored}
     torch.save({"state_dict": state, "hyper_parameters": hp}, path)
     return path
-
-
-def preprocess_from_config(cfg: dict, raw_size: tuple[int, int] | None = None) -> dict:
-    """The ``preprocess`` of a run from its resolved config (``config.yaml``'s content, or the
-    training job's ``dataset``/``data``/``fusion`` nodes as plain dicts).
-
-    ``raw_size``: ``(width, height)`` of the training data's raw frames, the size ``crop`` (raw
-    pixels) was given for (``data.sequence.raw_frame_size``); for the simulator it follows from
-    its config when not given."""
-    ds, data = cfg.get("dataset") or {}, cfg.get("data") or {}
-    sim = ds.get("sim") if ds.get("name") == "sim" else None
-    if raw_size is None and sim is not None:
-        raw_size = sim_raw_size(sim)
-    return {
-        "raw_size": None if raw_size is None else [int(raw_size[0]), int(raw_size[1])],
-        "dataset": ds.get("name"),
-        "crop": ds.get("crop"),
-        "height": int(data.get("height", 66)),
-        "width": int(data.get("width", 200)),
-        "interpolation": str(data.get("interpolation", "area")),
-        "orientation_norm": str((cfg.get("fusion") or {}).get("norm", "scale")),
-        "sim": sim,
-    }
-
-
-def sim_raw_size(sim: dict) -> tuple[int, int]:
-    """``(width, height)`` of the frames a simulator config (a ``dataset.sim`` node) renders."""
-    return (int(sim.get("width", SimConfig.width)), int(sim.get("height", SimConfig.height)))
-
-
-def raw_size_of(preprocess: dict) -> tuple[int, int] | None:
-    """``(width, height)`` of the raw frames a checkpoint's ``crop`` (raw pixels) was given for:
-    ``preprocess["raw_size"]``; for a checkpoint written before it was recorded, the simulator
-    config's size when it was trained on the simulator (``dataset: sim``, ``preprocess["sim"]``),
-    else None (unknown)."""
-    size = (preprocess or {}).get("raw_size")
-    if size:
-        return int(size[0]), int(size[1])
-    if (preprocess or {}).get("dataset") == "sim":
-        return sim_raw_size(preprocess.get("sim") or {})
-    return None
-
-
-def _preprocess_from_run_folder(ckpt: Path, net) -> dict:
-    for folder in (ckpt.parent, ckpt.parent.parent):
-        cfg_file = folder / "config.yaml"
-        if cfg_file.is_file():
-            return preprocess_from_config(yaml.safe_load(cfg_file.read_text()) or {})
-    h, w = net.encoder.input_size
-    return {"dataset": None, "crop": None, "height": h, "width": w}
 
 
 def checked_checkpoint_io():

@@ -59,12 +59,21 @@ GRAMMAR = (
 class Param:
     """One searched config key. ``name``: the key (the Optuna parameter's name); ``key``: the
     key as its override writes it (with a ``+``/``++`` prefix, if any); ``labels``: for a
-    categorical, each choice as Hydra's grammar writes it."""
+    categorical, each choice as Hydra's grammar writes it; ``written``: the sweep as the user
+    wrote it (``hydra.sweeper.params.loss.beta='interval(0, 1)'``, or the command line's
+    ``loss.beta=interval(0,1)``), for messages."""
 
     name: str
     key: str
     distribution: BaseDistribution
     labels: tuple[str, ...] = ()
+    written: str = ""
+
+    def values(self) -> list[Any]:
+        """The values that bound the distribution: each choice, or both ends."""
+        if isinstance(self.distribution, CategoricalDistribution):
+            return list(self.distribution.choices)
+        return [self.distribution.low, self.distribution.high]
 
     def override(self, value: Any) -> str:
         """The override that sets this key to ``value`` (one of the distribution's values)."""
@@ -130,7 +139,8 @@ def parse_space(
     for name, (override, where) in entries.items():
         if override.is_sweep_override():
             dist, labels = distribution(override, where)
-            searched.append(Param(name, override.get_key_element(), dist, labels))
+            written = _written(override, where)
+            searched.append(Param(name, override.get_key_element(), dist, labels, written))
         else:
             fixed.append(_plain(override))
     if not searched:
@@ -241,6 +251,12 @@ def _refused(override: Override, where: str | None, why: str) -> ConfigError:
     if where is None:  # a sweep on the command line: named as it was typed
         return ConfigError(f"{override.get_key_element()}={value} {why}")
     return ConfigError(f"{where}={value!r} {why}", where)
+
+
+def _written(override: Override, where: str | None) -> str:
+    if where is None:  # a sweep on the command line: as it was typed
+        return override.input_line or f"{override.get_key_element()}={override.get_value_string()}"
+    return f"hydra.sweeper.{where}={override.get_value_string()!r}"
 
 
 def _plain(override: Override) -> str:

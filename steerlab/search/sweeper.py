@@ -11,8 +11,9 @@ is this class under such a name. Like Hydra's basic sweeper it makes the launche
 Everything the user typed is checked before the first trial: the options when Hydra sets the
 sweeper up, the search space and the config of a trial (composed at one point of the space)
 when the sweep starts. A refusal is one ``steerlab: error:`` line, exit code 2, and no run is
-opened (the multirun's callbacks have prepared the MLflow store by then: its tables and the
-experiment).
+opened. (A command's multirun checks all of it earlier, against its schema, before the MLflow
+store is prepared: the callback ``steerlab.cli.sweep_check.CheckSweep``; these checks are for a
+config without it.)
 """
 
 from __future__ import annotations

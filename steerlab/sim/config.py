@@ -144,139 +144,78 @@ class SimConfig:
     workers: int = 1
 
     def __post_init__(self) -> None:
-        set_ = object.__setattr__
+        """Check every field and normalise it (ints, floats, ``(low, high)`` float pairs), topic
+        by topic; the first invalid field raises ``ConfigError``."""
         check_choice("SimConfig.scenario", self.scenario, SCENARIO_CHOICES)
-        if self.test_hfov_deg_range is not None:
-            set_(
-                self,
-                "test_hfov_deg_range",
-                _check_range("test_hfov_deg_range", self.test_hfov_deg_range, 20, 120, "degrees"),
-            )
+        self._check_held_out_camera()
+        self._check_size()
+        self._check_camera()
+        self._check_vehicle()
+        self._check_driver()
+        self._check_viewpoint()
+        self._set_number("jpeg_quality", 1, 100, "JPEG quality", integer=True)
+        self._set_number("workers", 1, 256, "processes", integer=True)
+
+    def _set_number(self, name: str, lo: float, hi: float, unit: str, integer: bool = False):
+        """Check the number field ``name`` (``_check_number``) and store its normalised value."""
+        value = _check_number(name, getattr(self, name), lo, hi, unit, integer)
+        object.__setattr__(self, name, value)
+
+    def _set_range(self, name: str, lo: float, hi: float, unit: str, optional: bool = False):
+        """Check the ``(low, high)`` field ``name`` (``_check_range``; an ``optional`` one may be
+        None) and store it as a float pair."""
+        value = getattr(self, name)
+        if not (optional and value is None):
+            object.__setattr__(self, name, _check_range(name, value, lo, hi, unit))
+
+    def _check_held_out_camera(self) -> None:
+        """``test_hfov_deg_range`` and ``test_principal_shift_frac`` (both optional)."""
+        self._set_range("test_hfov_deg_range", 20, 120, "degrees", optional=True)
         if self.test_principal_shift_frac is not None:
-            set_(self, "test_principal_shift_frac", _check_shift(self.test_principal_shift_frac))
-        set_(self, "seed", _check_number("seed", self.seed, 0, 2**63 - 1, "integer", True))
+            shift = _check_shift(self.test_principal_shift_frac)
+            object.__setattr__(self, "test_principal_shift_frac", shift)
+
+    def _check_size(self) -> None:
+        """The seed, the sequences per split (at least one in all), frames and frame rate."""
+        self._set_number("seed", 0, 2**63 - 1, "integer", integer=True)
         for name in ("n_train", "n_val", "n_test"):
-            set_(
-                self, name, _check_number(name, getattr(self, name), 0, 100_000, "sequences", True)
-            )
+            self._set_number(name, 0, 100_000, "sequences", integer=True)
         if self.n_train + self.n_val + self.n_test < 1:
             raise ConfigError(
                 "SimConfig.n_train + n_val + n_test must be at least 1 (got 0 sequences)"
             )
-        set_(
-            self,
-            "frames_per_sequence",
-            _check_number(
-                "frames_per_sequence", self.frames_per_sequence, 1, 1_000_000, "frames", True
-            ),
-        )
-        set_(self, "fps", _check_number("fps", self.fps, 1.0, 100.0, "Hz"))
-        set_(self, "width", _check_number("width", self.width, 32, 4096, "pixels", True))
-        set_(self, "height", _check_number("height", self.height, 16, 4096, "pixels", True))
-        set_(
-            self,
-            "hfov_deg_range",
-            _check_range("hfov_deg_range", self.hfov_deg_range, 20, 120, "degrees"),
-        )
-        set_(
-            self,
-            "principal_offset_frac",
-            _check_number(
-                "principal_offset_frac",
-                self.principal_offset_frac,
-                0.0,
-                0.25,
-                "fraction of the image size",
-            ),
-        )
-        set_(
-            self,
-            "mount_height_m_range",
-            _check_range("mount_height_m_range", self.mount_height_m_range, 0.5, 3.0, "metres"),
-        )
-        set_(
-            self,
-            "pitch_deg_range",
-            _check_range(
-                "pitch_deg_range", self.pitch_deg_range, -5, 15, "degrees, positive = down"
-            ),
-        )
-        set_(
-            self, "wheelbase_m", _check_number("wheelbase_m", self.wheelbase_m, 1.0, 6.0, "metres")
-        )
-        set_(
-            self,
-            "steering_ratio",
-            _check_number("steering_ratio", self.steering_ratio, 5.0, 30.0, "wheel/road-wheel"),
-        )
-        if self.speed_mps_range is not None:
-            set_(
-                self,
-                "speed_mps_range",
-                _check_range("speed_mps_range", self.speed_mps_range, 1.0, 40.0, "m/s"),
-            )
-        set_(
-            self,
-            "lateral_accel_mps2_range",
-            _check_range(
-                "lateral_accel_mps2_range", self.lateral_accel_mps2_range, 0.5, 8.0, "m/s^2"
-            ),
-        )
-        set_(
-            self,
-            "steering_noise_deg",
-            _check_number("steering_noise_deg", self.steering_noise_deg, 0.0, 20.0, "degrees"),
-        )
-        set_(
-            self,
-            "recoveries_per_min",
-            _check_number("recoveries_per_min", self.recoveries_per_min, 0.0, 60.0, "per minute"),
-        )
-        set_(
-            self,
-            "recovery_yaw_rate_deg_s_range",
-            _check_range(
-                "recovery_yaw_rate_deg_s_range",
-                self.recovery_yaw_rate_deg_s_range,
-                0.0,
-                45.0,
-                "deg/s",
-            ),
-        )
-        set_(
-            self,
-            "recovery_duration_s_range",
-            _check_range(
-                "recovery_duration_s_range", self.recovery_duration_s_range, 0.1, 10.0, "seconds"
-            ),
-        )
-        set_(
-            self,
-            "viewpoint_copies",
-            _check_number(
-                "viewpoint_copies", self.viewpoint_copies, 0, 10, "copies per train sequence", True
-            ),
-        )
-        set_(
-            self,
-            "viewpoint_shift_m_range",
-            _check_range(
-                "viewpoint_shift_m_range", self.viewpoint_shift_m_range, 0.0, 3.0, "metres, |shift|"
-            ),
-        )
-        set_(
-            self,
-            "viewpoint_yaw_deg_range",
-            _check_range(
-                "viewpoint_yaw_deg_range", self.viewpoint_yaw_deg_range, 0.0, 20.0, "degrees, |yaw|"
-            ),
-        )
-        set_(
-            self,
-            "jpeg_quality",
-            _check_number("jpeg_quality", self.jpeg_quality, 1, 100, "JPEG quality", True),
-        )
-        set_(self, "workers", _check_number("workers", self.workers, 1, 256, "processes", True))
+        self._set_number("frames_per_sequence", 1, 1_000_000, "frames", integer=True)
+        self._set_number("fps", 1.0, 100.0, "Hz")
+
+    def _check_camera(self) -> None:
+        """Image size, field of view, principal point, mount height and pitch."""
+        self._set_number("width", 32, 4096, "pixels", integer=True)
+        self._set_number("height", 16, 4096, "pixels", integer=True)
+        self._set_range("hfov_deg_range", 20, 120, "degrees")
+        self._set_number("principal_offset_frac", 0.0, 0.25, "fraction of the image size")
+        self._set_range("mount_height_m_range", 0.5, 3.0, "metres")
+        self._set_range("pitch_deg_range", -5, 15, "degrees, positive = down")
+
+    def _check_vehicle(self) -> None:
+        """Wheelbase, steering ratio, cruise speeds (optional) and comfortable lateral
+        acceleration."""
+        self._set_number("wheelbase_m", 1.0, 6.0, "metres")
+        self._set_number("steering_ratio", 5.0, 30.0, "wheel/road-wheel")
+        self._set_range("speed_mps_range", 1.0, 40.0, "m/s", optional=True)
+        self._set_range("lateral_accel_mps2_range", 0.5, 8.0, "m/s^2")
+
+    def _check_driver(self) -> None:
+        """The expert's steering noise and its perturbation (recovery) episodes."""
+        self._set_number("steering_noise_deg", 0.0, 20.0, "degrees")
+        self._set_number("recoveries_per_min", 0.0, 60.0, "per minute")
+        self._set_range("recovery_yaw_rate_deg_s_range", 0.0, 45.0, "deg/s")
+        self._set_range("recovery_duration_s_range", 0.1, 10.0, "seconds")
+
+    def _check_viewpoint(self) -> None:
+        """The viewpoint augmentation: copies, |shift| and |yaw| ranges."""
+        self._set_number("viewpoint_copies", 0, 10, "copies per train sequence", integer=True)
+        self._set_range("viewpoint_shift_m_range", 0.0, 3.0, "metres, |shift|")
+        self._set_range("viewpoint_yaw_deg_range", 0.0, 20.0, "degrees, |yaw|")
 
     @classmethod
     def smoke(cls, **overrides) -> SimConfig:

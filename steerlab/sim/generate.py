@@ -56,7 +56,7 @@ from steerlab.sim.config import DEFAULT_CROP, SIM_VERSION, SimConfig
 from steerlab.sim.expert import ExpertDriver
 from steerlab.sim.render import Pose
 from steerlab.sim.viewpoint import draw_viewpoint, viewpoint_frames
-from steerlab.sim.world import SimWorld, sequence_seed
+from steerlab.sim.world import STATE_COLUMNS, SimWorld, sequence_seed
 
 DATASET_FILE = "dataset.yaml"
 SPLIT_NAMES = ("train", "val", "test")
@@ -87,16 +87,7 @@ def simulate_sequence(
         "applied_steering_deg",
         "perturbation_deg",
         "recovery",
-        "lateral_offset_m",
-        "heading_error_deg",
-        "road_curvature_1pm",
-        "s_m",
-        "x_m",
-        "y_m",
-        "heading_deg",
-        "planned_offset_m",
-        "path_error_m",
-        "collision",
+        *STATE_COLUMNS,
     ]
     cols: dict[str, list] = {k: [] for k in names}
     poses: list[Pose] = []

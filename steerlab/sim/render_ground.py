@@ -68,7 +68,7 @@ class GroundShader:
         s_car: float | None,
     ) -> None:
         """Ground colours into ``out`` (3, Hb, W), in place."""
-        look, f32 = self.look, _F32
+        f32 = _F32
         c, s = f32(math.cos(psi)), f32(math.sin(psi))
         xw = L.fwd * c - L.right * s + f32(x)
         yw = L.fwd * s + L.right * c + f32(y)
@@ -77,57 +77,9 @@ class GroundShader:
         ad = np.abs(d)
         hd = footprint(d) * f32(0.5)
         inv = f32(0.5) / hd
-        sec = self.section
-        road = box(ad, hd, inv, -sec.asphalt_half_m, sec.asphalt_half_m)
-        paved = box(ad, hd, inv, -sec.shoulder_half_m, sec.shoulder_half_m)
-        lw = rd.LINE_WIDTH_M / 2
-        edge = box(ad, hd, inv, sec.edge_line_m - lw, sec.edge_line_m + lw)
-        side = self.side_roads(xw, yw, hd, inv, s_car)
-        if side is not None:
-            road = np.maximum(road, side)
-            paved = np.maximum(paved, side)
-            edge *= _F32(1) - side
-        centre = box(d, hd, inv, -lw, lw)
-        centre *= dash(arc, footprint(arc) * f32(0.5))
-        mark = np.minimum((edge + centre) * f32(look.marking_wear), f32(1))
-        # World-anchored textures: one 4-channel lookup (grain x2, patches x2).
-        if look.texture_strength > 0:
-            k = f32(1.0 / GROUND_TEXEL_M)
-            tex = cv2.remap(
-                self.tex,
-                wrap(xw * k + self.tex_off[0], GROUND_TEXTURE_SIZE),
-                wrap(yw * k + self.tex_off[1], GROUND_TEXTURE_SIZE),
-                cv2.INTER_LINEAR,
-                borderMode=cv2.BORDER_WRAP,
-            )
-            n_asph = tex[..., 0] * L.fade_fine
-            n_grass = tex[..., 1] * L.fade_fine
-            m1 = tex[..., 2] * L.fade_coarse
-            m2 = tex[..., 3] * f32(look.texture_strength)
-            shade_a = f32(1.0) + f32(0.10) * n_asph + f32(0.07) * m1 + f32(0.04) * m2
-            shade_g = f32(1.0) + f32(0.18) * n_grass + f32(0.1) * m1
-            shade_v = f32(1.0) + f32(0.12) * n_grass
-            mix = np.clip(f32(0.5) + f32(0.35) * m2 + f32(0.25) * m1, f32(0), f32(1))
-        else:
-            shade_a = np.ones_like(d)
-            shade_g = shade_v = shade_a
-            mix = np.full_like(d, f32(0.5))
-        if look.track_darkness > 0:
-            t1 = (ad - f32(sec.lane_centre_m - 0.8)) * f32(1 / 0.35)
-            t2 = (ad - f32(sec.lane_centre_m + 0.8)) * f32(1 / 0.35)
-            dark = f32(look.track_darkness / max(look.asphalt[0], 0.05))
-            shade_a = shade_a - dark * (np.exp(-t1 * t1) + np.exp(-t2 * t2))
-        # Light: shadows of trees (world-anchored patches) and of obstacles.
-        lit = None
-        if look.tree_shadows > 0 and look.texture_strength > 0:
-            cover = np.clip((tex[..., 3] - f32(1.2 - 1.6 * look.tree_shadows)) * f32(1.5), 0, 1)
-            cover *= np.clip((ad - f32(sec.lane_width_m * 0.3)) * f32(0.25), 0, 1)
-            lit = f32(1) - f32(look.shadow_darkness) * cover
-        if self.scene is not None and self.scene.obstacles and look.shadow_darkness > 0:
-            shade = self.obstacle_shadows(xw, yw, s_car)
-            if shade is not None:
-                dark = f32(1) - f32(look.shadow_darkness) * shade
-                lit = dark if lit is None else lit * dark
+        road, paved, mark = self._coverage(xw, yw, d, arc, ad, hd, inv, s_car)
+        tex, shade_a, shade_g, shade_v, mix = self._texture_shades(L, xw, yw, d, ad)
+        lit = self._light(tex, xw, yw, ad, s_car)
         # Each pixel mixes five palette colours; fog and hood are precomputed in keep/over.
         base = (f32(1) - mark) * L.keep
         if lit is not None:
@@ -152,6 +104,74 @@ class GroundShader:
             if mirror is not None:
                 plane += mirror * self.sky_colour[ch]
             plane += L.over[ch]
+
+    def _coverage(self, xw, yw, d, arc, ad, hd, inv, s_car: float | None):
+        """How much of each pixel is asphalt (side roads included), paved (asphalt and
+        shoulder) and marking (worn edge lines and the dashed centre line), each (Hb, W)."""
+        f32, sec = _F32, self.section
+        road = box(ad, hd, inv, -sec.asphalt_half_m, sec.asphalt_half_m)
+        paved = box(ad, hd, inv, -sec.shoulder_half_m, sec.shoulder_half_m)
+        lw = rd.LINE_WIDTH_M / 2
+        edge = box(ad, hd, inv, sec.edge_line_m - lw, sec.edge_line_m + lw)
+        side = self.side_roads(xw, yw, hd, inv, s_car)
+        if side is not None:
+            road = np.maximum(road, side)
+            paved = np.maximum(paved, side)
+            edge *= _F32(1) - side
+        centre = box(d, hd, inv, -lw, lw)
+        centre *= dash(arc, footprint(arc) * f32(0.5))
+        mark = np.minimum((edge + centre) * f32(self.look.marking_wear), f32(1))
+        return road, paved, mark
+
+    def _texture_shades(self, L: RenderLayers, xw, yw, d, ad):
+        """The world-anchored texture (one 4-channel lookup: grain x2, patches x2; None without
+        texture), the shading of asphalt (with tyre tracks), grass and verge, and the mix of the
+        two grass colours, each (Hb, W)."""
+        look, f32, tex = self.look, _F32, None
+        if look.texture_strength > 0:
+            k = f32(1.0 / GROUND_TEXEL_M)
+            tex = cv2.remap(
+                self.tex,
+                wrap(xw * k + self.tex_off[0], GROUND_TEXTURE_SIZE),
+                wrap(yw * k + self.tex_off[1], GROUND_TEXTURE_SIZE),
+                cv2.INTER_LINEAR,
+                borderMode=cv2.BORDER_WRAP,
+            )
+            n_asph = tex[..., 0] * L.fade_fine
+            n_grass = tex[..., 1] * L.fade_fine
+            m1 = tex[..., 2] * L.fade_coarse
+            m2 = tex[..., 3] * f32(look.texture_strength)
+            shade_a = f32(1.0) + f32(0.10) * n_asph + f32(0.07) * m1 + f32(0.04) * m2
+            shade_g = f32(1.0) + f32(0.18) * n_grass + f32(0.1) * m1
+            shade_v = f32(1.0) + f32(0.12) * n_grass
+            mix = np.clip(f32(0.5) + f32(0.35) * m2 + f32(0.25) * m1, f32(0), f32(1))
+        else:
+            shade_a = np.ones_like(d)
+            shade_g = shade_v = shade_a
+            mix = np.full_like(d, f32(0.5))
+        if look.track_darkness > 0:
+            sec = self.section
+            t1 = (ad - f32(sec.lane_centre_m - 0.8)) * f32(1 / 0.35)
+            t2 = (ad - f32(sec.lane_centre_m + 0.8)) * f32(1 / 0.35)
+            dark = f32(look.track_darkness / max(look.asphalt[0], 0.05))
+            shade_a = shade_a - dark * (np.exp(-t1 * t1) + np.exp(-t2 * t2))
+        return tex, shade_a, shade_g, shade_v, mix
+
+    def _light(self, tex, xw, yw, ad, s_car: float | None) -> np.ndarray | None:
+        """The share of the light each ground point gets (Hb, W): shadows of trees
+        (world-anchored patches of ``tex``) and of obstacles; None when nothing shades it."""
+        look, f32, sec = self.look, _F32, self.section
+        lit = None
+        if look.tree_shadows > 0 and look.texture_strength > 0:
+            cover = np.clip((tex[..., 3] - f32(1.2 - 1.6 * look.tree_shadows)) * f32(1.5), 0, 1)
+            cover *= np.clip((ad - f32(sec.lane_width_m * 0.3)) * f32(0.25), 0, 1)
+            lit = f32(1) - f32(look.shadow_darkness) * cover
+        if self.scene is not None and self.scene.obstacles and look.shadow_darkness > 0:
+            shade = self.obstacle_shadows(xw, yw, s_car)
+            if shade is not None:
+                dark = f32(1) - f32(look.shadow_darkness) * shade
+                lit = dark if lit is None else lit * dark
+        return lit
 
     def side_roads(self, xw, yw, hd, inv, s_car: float | None) -> np.ndarray | None:
         """Coverage (Hb, W) of the side roads near the car, or None if there are none."""

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import cv2
 import numpy as np
@@ -62,57 +63,110 @@ def build_layers(
     ``light``: the look's brightness times tint (RGB); ``max_hill_rad``: the highest
     elevation of the hill profiles (rows above it show no hills).
     """
-    intr = rig.intrinsics
-    w, h = intr.width, intr.height
-    p = math.radians(rig.pitch_deg)
-    cp, sp = math.cos(p), math.sin(p)
-    xn = (np.arange(w, dtype=np.float64) - intr.cx) / intr.fx
-    yn = (np.arange(h, dtype=np.float64) - intr.cy) / intr.fy
-    XN, YN = np.meshgrid(xn, yn)
-    # Ray of each pixel in car axes (forward, right, up); see CameraRig.car_to_camera.
-    dfwd = cp - YN * sp
-    dright = XN
-    dup = -sp - YN * cp
-    norm = np.sqrt(dfwd**2 + dright**2 + dup**2)
-    elev_all = np.arctan2(dup, np.hypot(dfwd, dright))
+    w, h = rig.intrinsics.width, rig.intrinsics.height
+    rays = _pixel_rays(rig)
     haze = np.asarray(look.sky_horizon, np.float64) * light
-
     # Ground rows: no roll, so whether a ray meets the ground depends on its row only.
-    ground_rows = np.nonzero(dup[:, 0] < -1e-9)[0]
+    ground_rows = np.nonzero(rays.up[:, 0] < -1e-9)[0]
     r0 = int(ground_rows[0]) if ground_rows.size else h
     alpha, hood_rgb = hood_overlay(rig, look, light, w, h)
     full_rows = np.nonzero(alpha.min(axis=1) >= 0.999)[0]
     full_rows = full_rows[full_rows >= r0]
     r1 = int(full_rows[0]) if full_rows.size else h
+    sky = _sky_layers(rig, look, light, max_hill_rad, rays, r0, haze, alpha, hood_rgb)
+    ground = _ground_layers(rig, look, rays, slice(r0, r1), haze, alpha, hood_rgb)
+    f32 = np.float32
+    return RenderLayers(
+        r0=r0,
+        r1=r1,
+        **ground,
+        sky_rows=r0,
+        **sky,
+        ray_fwd=rays.fwd.astype(f32),
+        ray_right=rays.right.astype(f32),
+        ray_up=rays.up.astype(f32),
+        ray_norm=rays.norm.astype(f32),
+        hood_alpha=alpha.astype(f32),
+        hood_over=np.ascontiguousarray(np.moveaxis(hood_rgb * alpha[..., None], -1, 0), dtype=f32),
+    )
 
-    # Sky: gradient by elevation, clouds, hills.
+
+class _Rays(NamedTuple):
+    """Every pixel's ray (H, W) in car axes (forward, right, up; not normalised), its length
+    and its elevation (rad)."""
+
+    fwd: np.ndarray
+    right: np.ndarray
+    up: np.ndarray
+    norm: np.ndarray
+    elev: np.ndarray
+
+
+def _pixel_rays(rig: CameraRig) -> _Rays:
+    """The ray of each pixel in car axes; see ``CameraRig.car_to_camera``."""
+    intr = rig.intrinsics
+    p = math.radians(rig.pitch_deg)
+    cp, sp = math.cos(p), math.sin(p)
+    xn = (np.arange(intr.width, dtype=np.float64) - intr.cx) / intr.fx
+    yn = (np.arange(intr.height, dtype=np.float64) - intr.cy) / intr.fy
+    XN, YN = np.meshgrid(xn, yn)
+    dfwd = cp - YN * sp
+    dright = XN
+    dup = -sp - YN * cp
+    norm = np.sqrt(dfwd**2 + dright**2 + dup**2)
+    elev_all = np.arctan2(dup, np.hypot(dfwd, dright))
+    return _Rays(dfwd, dright, dup, norm, elev_all)
+
+
+def _sky_layers(rig, look, light, max_hill_rad, rays: _Rays, r0, haze, alpha, hood_rgb) -> dict:
+    """The ``RenderLayers`` fields of the sky (rows ``0:r0``): the lit gradient by elevation
+    under the hood (``background``, the whole image), the cloud plane and the hills."""
+    f32 = np.float32
+    elev_all, dfwd, dright = rays.elev, rays.fwd, rays.right
     zen = np.asarray(look.sky_zenith, np.float64) * light
     t = np.clip(elev_all / math.radians(35.0), 0.0, 1.0)[..., None] ** 0.6
     sky = haze * (1 - t) + zen * t
     background = sky * (1 - alpha[..., None]) + hood_rgb * alpha[..., None]
-    up_c = np.maximum(dup[:r0], 0.02)
+    up_c = np.maximum(rays.up[:r0], 0.02)
     cloud_rgb = (np.asarray(look.sky_horizon) * 0.1 + 0.9) * light
     cloud_diff = np.moveaxis(cloud_rgb - sky[:r0], -1, 0)
-    low_rows = np.nonzero(elev_all[:r0].min(axis=1) <= max_hill_rad + 2.0 / intr.fy)[0]
+    low_rows = np.nonzero(elev_all[:r0].min(axis=1) <= max_hill_rad + 2.0 / rig.intrinsics.fy)[0]
     hill_rows = int(low_rows[0]) if (low_rows.size and look.hills) else r0
     e_far = math.exp(-9000.0 / look.fog_distance_m)
     e_near = math.exp(-3000.0 / look.fog_distance_m)
     hazy = np.asarray(look.sky_horizon)
     far_col = (hazy * (1 - e_far) + np.asarray(look.hills_far) * e_far) * light
     near_col = (hazy * (1 - e_near) + np.asarray(look.hills_near) * e_near) * light
+    return {
+        "background": np.ascontiguousarray(np.moveaxis(background, -1, 0), dtype=f32),
+        "cloud_f": (dfwd[:r0] / up_c * _CLOUD_HEIGHT_M).astype(f32),
+        "cloud_r": (dright[:r0] / up_c * _CLOUD_HEIGHT_M).astype(f32),
+        "cloud_fade": np.clip((elev_all[:r0] - 0.03) / 0.25, 0, 1).astype(f32),
+        "cloud_diff": np.ascontiguousarray(cloud_diff, dtype=f32),
+        "hill_rows": hill_rows,
+        "az_off": np.arctan2(dright, dfwd)[hill_rows:r0].astype(f32),
+        "elev": elev_all[hill_rows:r0].astype(f32),
+        "far_col": far_col.astype(f32),
+        "near_col": near_col.astype(f32),
+    }
 
-    # Ground geometry (rays capped at _MAX_RANGE_M; beyond that it is all haze).
-    sl = slice(r0, r1)
+
+def _ground_layers(rig, look, rays: _Rays, sl: slice, haze, alpha, hood_rgb) -> dict:
+    """The ``RenderLayers`` fields of the ground rows ``sl``: the ground point of each ray
+    (capped at ``_MAX_RANGE_M``; beyond that it is all haze), its footprint's texture fades,
+    fog and hood (``keep``, ``over``) and a wet road's reflection."""
+    f32 = np.float32
+    dup = rays.up
     tg = rig.height_m / np.maximum(-dup[sl], 1e-12)
-    tg = np.minimum(tg, _MAX_RANGE_M / norm[sl])
-    gf, gr = tg * dfwd[sl], tg * dright[sl]
-    dist = tg * norm[sl]
-    if gf.shape[0] >= 2 and w >= 2:
+    tg = np.minimum(tg, _MAX_RANGE_M / rays.norm[sl])
+    gf, gr = tg * rays.fwd[sl], tg * rays.right[sl]
+    dist = tg * rays.norm[sl]
+    if gf.shape[0] >= 2 and rig.intrinsics.width >= 2:
         across = np.hypot(np.gradient(gf, axis=1), np.gradient(gr, axis=1))
         along = np.hypot(np.gradient(gf, axis=0), np.gradient(gr, axis=0))
         fp = np.sqrt(across * along)  # ground footprint of a pixel (m)
     else:
-        fp = dist / intr.fx
+        fp = dist / rig.intrinsics.fx
     strength = look.texture_strength
     fade_fine = np.clip(1.0 - fp / (3.0 * GROUND_TEXEL_M), 0, 1) * strength
     fade_coarse = np.clip(1.0 - fp / 5.0, 0, 1) * strength
@@ -120,39 +174,19 @@ def build_layers(
     a = alpha[sl]
     reflect = None
     if look.wetness > 0:
-        grazing = np.exp(-np.maximum(-elev_all[sl], 0.0) / 0.05)
+        grazing = np.exp(-np.maximum(-rays.elev[sl], 0.0) / 0.05)
         reflect = (look.wetness * (0.06 + 0.55 * grazing)).astype(np.float32)
     keep = (1 - fog) * (1 - a)
     over = haze * (fog * (1 - a))[..., None] + hood_rgb[sl] * a[..., None]
-    f32 = np.float32
-    return RenderLayers(
-        background=np.ascontiguousarray(np.moveaxis(background, -1, 0), dtype=f32),
-        r0=r0,
-        r1=r1,
-        fwd=(gf + rig.forward_m).astype(f32),
-        right=gr.astype(f32),
-        keep=keep.astype(f32),
-        over=np.ascontiguousarray(np.moveaxis(over, -1, 0), dtype=f32),
-        fade_fine=fade_fine.astype(f32),
-        fade_coarse=fade_coarse.astype(f32),
-        sky_rows=r0,
-        cloud_f=(dfwd[:r0] / up_c * _CLOUD_HEIGHT_M).astype(f32),
-        cloud_r=(dright[:r0] / up_c * _CLOUD_HEIGHT_M).astype(f32),
-        cloud_fade=np.clip((elev_all[:r0] - 0.03) / 0.25, 0, 1).astype(f32),
-        cloud_diff=np.ascontiguousarray(cloud_diff, dtype=f32),
-        hill_rows=hill_rows,
-        az_off=np.arctan2(dright, dfwd)[hill_rows:r0].astype(f32),
-        elev=elev_all[hill_rows:r0].astype(f32),
-        far_col=far_col.astype(f32),
-        near_col=near_col.astype(f32),
-        ray_fwd=dfwd.astype(f32),
-        ray_right=dright.astype(f32),
-        ray_up=dup.astype(f32),
-        ray_norm=norm.astype(f32),
-        hood_alpha=alpha.astype(f32),
-        hood_over=np.ascontiguousarray(np.moveaxis(hood_rgb * alpha[..., None], -1, 0), dtype=f32),
-        reflect=reflect,
-    )
+    return {
+        "fwd": (gf + rig.forward_m).astype(f32),
+        "right": gr.astype(f32),
+        "keep": keep.astype(f32),
+        "over": np.ascontiguousarray(np.moveaxis(over, -1, 0), dtype=f32),
+        "fade_fine": fade_fine.astype(f32),
+        "fade_coarse": fade_coarse.astype(f32),
+        "reflect": reflect,
+    }
 
 
 def hood_overlay(

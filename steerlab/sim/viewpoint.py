@@ -34,25 +34,13 @@ import math
 import numpy as np
 
 from steerlab.sim.render import Pose
-from steerlab.sim.world import SimWorld
+from steerlab.sim.world import STATE_COLUMNS, SimWorld
 
 #: Mixed into each copy's seed so that its draws are independent of the sequence's own.
 VIEWPOINT_SEED_TAG = 0x76696577  # "view"
 
 #: frames.csv columns a copy takes from its shifted pose (the others are the driven frame's).
-POSE_COLUMNS = (
-    "steering_deg",
-    "lateral_offset_m",
-    "heading_error_deg",
-    "road_curvature_1pm",
-    "s_m",
-    "x_m",
-    "y_m",
-    "heading_deg",
-    "planned_offset_m",
-    "path_error_m",
-    "collision",
-)
+POSE_COLUMNS = ("steering_deg", *STATE_COLUMNS)
 #: Columns only copies have.
 VIEWPOINT_COLUMNS = ("viewpoint_shift_m", "viewpoint_yaw_deg")
 

@@ -42,6 +42,19 @@ END_MARGIN_M = 300.0
 #: ... or when the car is this far from the road centreline (m).
 LOST_OFFSET_M = 40.0
 _BRAKE_COMFORT_MPS2 = 1.5
+#: the ``frames.csv`` columns of a state (``WorldState.columns``), in the file's order
+STATE_COLUMNS = (
+    "lateral_offset_m",
+    "heading_error_deg",
+    "road_curvature_1pm",
+    "s_m",
+    "x_m",
+    "y_m",
+    "heading_deg",
+    "planned_offset_m",
+    "path_error_m",
+    "collision",
+)
 
 
 def sequence_seed(master_seed: int, split: str, index: int) -> int:
@@ -90,8 +103,9 @@ class WorldState:
         return Pose(self.x_m, self.y_m, self.heading_rad)
 
     def columns(self) -> dict[str, float | int]:
-        """The state's ``frames.csv`` columns (``steerlab.sim.generate``): where the car is on
-        the road and its pose, in the data sets' units (heading in degrees, collision 0/1)."""
+        """The state's ``frames.csv`` columns (``steerlab.sim.generate``; ``STATE_COLUMNS``):
+        where the car is on the road and its pose, in the data sets' units (heading in
+        degrees, collision 0/1)."""
         return {
             "lateral_offset_m": self.lateral_offset_m,
             "heading_error_deg": self.heading_error_deg,
@@ -165,23 +179,8 @@ class SimWorld:
             if road is not None
             else rd.generate_road(r_road, self.road_length_m, profile=sc.profile)
         )
-        held_out = self.test_rig and cfg.has_test_rig
-        self.rig = rig or sample_rig(
-            r_rig,
-            cfg.width,
-            cfg.height,
-            cfg.test_hfov_deg_range if held_out and cfg.test_hfov_deg_range else cfg.hfov_deg_range,
-            cfg.principal_offset_frac,
-            cfg.mount_height_m_range,
-            cfg.pitch_deg_range,
-            principal_shift_frac=cfg.test_principal_shift_frac if held_out else None,
-        )
-        if appearance is not None:
-            self.appearance = appearance
-        elif sc.weather is None:
-            self.appearance = sample_appearance(r_look)
-        else:
-            self.appearance = sample_weather_appearance(r_look, sc.weather, sc.tree_shadows)
+        self.rig = rig or self._draw_rig(r_rig)
+        self.appearance = appearance if appearance is not None else self._draw_look(r_look)
         speed_range = cfg.speed_mps_range or sc.speed_mps_range
         self.scene = scene or self._make_scene(r_scene, r_section, speed_range[1])
         self._renderer: Renderer | None = None
@@ -191,7 +190,41 @@ class SimWorld:
         self.cruise_base = float(r_speed.uniform(lo, hi))
         self._cruise_wander = 0.0
         self.lat_accel = float(r_speed.uniform(*cfg.lateral_accel_mps2_range))
-        # Initial pose.
+        return self._start(r_init, lateral_offset_m, heading_error_deg, speed_mps)
+
+    def _draw_rig(self, r_rig: np.random.Generator) -> CameraRig:
+        """The episode's camera, from the config's ranges (its held-out test camera for a
+        ``test_rig`` world, when it has one)."""
+        cfg = self.config
+        held_out = self.test_rig and cfg.has_test_rig
+        return sample_rig(
+            r_rig,
+            cfg.width,
+            cfg.height,
+            cfg.test_hfov_deg_range if held_out and cfg.test_hfov_deg_range else cfg.hfov_deg_range,
+            cfg.principal_offset_frac,
+            cfg.mount_height_m_range,
+            cfg.pitch_deg_range,
+            principal_shift_frac=cfg.test_principal_shift_frac if held_out else None,
+        )
+
+    def _draw_look(self, r_look: np.random.Generator) -> Appearance:
+        """The episode's look: the classic sampler, or the scenario's weather and tree
+        shadows."""
+        sc = self.scenario
+        if sc.weather is None:
+            return sample_appearance(r_look)
+        return sample_weather_appearance(r_look, sc.weather, sc.tree_shadows)
+
+    def _start(
+        self,
+        r_init: np.random.Generator,
+        lateral_offset_m: float | None,
+        heading_error_deg: float | None,
+        speed_mps: float | None,
+    ) -> WorldState:
+        """Put the car at the episode's start (the offsets drawn from ``r_init`` where not
+        given), with the wheel where the expert would hold it; the first state."""
         off = (
             lateral_offset_m
             if lateral_offset_m is not None

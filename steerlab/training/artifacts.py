@@ -11,6 +11,7 @@ import numpy as np
 from omegaconf import DictConfig, OmegaConf
 
 from steerlab.data.datamodule import SteeringDataModule
+from steerlab.data.frame_contract import FrameContract
 from steerlab.display.plots import plot_prediction_trace, plot_steering_distribution
 from steerlab.evaluation.driving import drive_metrics, format_text, run_closed_loop
 from steerlab.evaluation.predictions import (
@@ -126,14 +127,16 @@ def write_artifacts(
 def drive_after_training(
     cfg: DictConfig,
     module: SteeringModule,
+    contract: FrameContract,
     out_dir: Path,
     name: str,
     mlflow: SteerlabMLFlowLogger | None,
 ) -> dict[str, float]:
-    """Closed-loop driving of the tested (best) weights; metrics ``drive/...`` into the run."""
+    """Closed-loop driving of the tested (best) weights with the data's frame ``contract``;
+    metrics ``drive/...`` into the run."""
     cl = OmegaConf.to_container(cfg.closed_loop, resolve=True)
     t0 = time.perf_counter()
-    report = run_closed_loop(module.net, module.hparams.preprocess, cl, out_dir / "drive", name)
+    report = run_closed_loop(module.net, contract, cl, out_dir / "drive", name)
     metrics = drive_metrics(report)
     if mlflow is not None:
         mlflow.log_metrics(metrics)

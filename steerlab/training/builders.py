@@ -21,11 +21,12 @@ from mlflow import MlflowClient
 from omegaconf import DictConfig, OmegaConf
 
 from steerlab.data.datamodule import SteeringDataModule
+from steerlab.data.frame_contract import FrameContract
 from steerlab.data.sources import DatasetSource
 from steerlab.errors import ConfigError, check_choice, config_scope
 from steerlab.models import FUSIONS
 from steerlab.registry.sources import source_from_config
-from steerlab.runs.checkpoints import checked_checkpoint_io, preprocess_from_config
+from steerlab.runs.checkpoints import checked_checkpoint_io
 from steerlab.runs.contract import (
     CHOICE_TAGS,
     TAG_CONFIG_FINGERPRINT,
@@ -110,20 +111,19 @@ def data_scope() -> AbstractContextManager[None]:
 
 
 def build_datamodule(cfg: DictConfig, source: DatasetSource) -> SteeringDataModule:
+    """The datamodule of ``cfg.data`` over ``source``; it builds the run's frame contract when
+    it reads the data (``SteeringDataModule.contract``), with ``dataset.sim`` for the
+    simulator (the camera the closed loop drives with)."""
+    sim = cfg.dataset.get("sim") if cfg.dataset.get("name") == "sim" else None
     with data_scope():
         return SteeringDataModule(
             source,
             cache_dir=cfg.paths.cache_dir,
             orientation_norm=cfg.fusion.norm,
             progress=source.progress,
+            sim_config=None if sim is None else OmegaConf.to_container(sim, resolve=True),
             **OmegaConf.to_container(cfg.data, resolve=True),
         )
-
-
-def preprocess_info(cfg: DictConfig) -> dict:
-    """What the checkpoint must remember of the data: see ``SteeringModule``'s ``preprocess``."""
-    nodes = ("dataset", "data", "fusion")
-    return preprocess_from_config({k: OmegaConf.to_container(cfg[k], resolve=True) for k in nodes})
 
 
 #: where ``SteeringModule``'s parameters (its error keys) are in the config
@@ -140,7 +140,9 @@ MODULE_KEYS = {
 }
 
 
-def build_module(cfg: DictConfig) -> SteeringModule:
+def build_module(cfg: DictConfig, contract: FrameContract) -> SteeringModule:
+    """The ``SteeringModule`` of the config; its checkpoints store ``contract`` (the data's
+    frame contract, as ``SteeringModule``'s ``preprocess``: ``FrameContract.to_dict``)."""
     model = OmegaConf.to_container(cfg.model, resolve=True)
     net = {
         **model["net"],
@@ -155,17 +157,9 @@ def build_module(cfg: DictConfig) -> SteeringModule:
             optimizer=model.get("optimizer"),
             scheduler=model.get("scheduler"),
             eval_context=cfg.data.eval_context,
-            preprocess=preprocess_info(cfg),
+            preprocess=contract.to_dict(),
             channels_last=bool(cfg.get("compute", {}).get("channels_last", False)),
         )
-
-
-def preprocess_raw_size(dm: SteeringDataModule, module: SteeringModule) -> list[int] | None:
-    """``[width, height]`` of the training data's raw frames (the simulator's from its config)."""
-    size = dm.cache.raw_frame_size()
-    if size is None:
-        return module.hparams.preprocess.get("raw_size")
-    return [int(size[0]), int(size[1])]
 
 
 # --------------------------------------------------------------------------- Lightning

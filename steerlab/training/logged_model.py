@@ -1,11 +1,12 @@
 """A training run's tested network as an MLflow model (``log_model: true``, the default): a
-pyfunc (``steerlab.inference.pyfunc``) with a signature, an input example, the frame
-preparation in its metadata, linked to the run and to its test metrics; ``register_as=NAME``
-also registers it as a new version of the registered model ``NAME``.
+pyfunc (``steerlab.inference.pyfunc``) that takes raw camera frames, with a signature and an
+input example of that raw form, the frame contract in its metadata, linked to the run and to
+its test metrics; ``register_as=NAME`` also registers it as a new version of the registered
+model ``NAME``.
 
     model = mlflow.pyfunc.load_model("models:/NAME/1")
     camera = np.array([fx, fy, cx, cy, width, height])  # raw pixels; orientation nets only
-    degrees = model.predict({"frames": frames_nhwc_uint8, "camera": camera})
+    degrees = model.predict({"frames": raw_rgb_frames_nhwc_uint8, "camera": camera})
 """
 
 from __future__ import annotations
@@ -26,10 +27,10 @@ from mlflow.tracking._tracking_service.utils import _use_tracking_uri
 from mlflow.types import Schema, TensorSpec
 
 import steerlab
-from steerlab.data.camera import Crop, Intrinsics
+from steerlab.data.frame_contract import FrameContract
 from steerlab.inference import pyfunc
 from steerlab.models import SteeringNet
-from steerlab.runs.checkpoints import raw_size_of, save_steering_checkpoint
+from steerlab.runs.checkpoints import save_steering_checkpoint
 from steerlab.runs.contract import LOGGED_MODEL_NAME, TAG_LOGGED_MODEL_ID, mlflow_metric_name
 
 log = logging.getLogger("steerlab.train")
@@ -54,9 +55,11 @@ class LoggedSteeringModel:
         return f"models:/{self.registered_name}/{self.registered_version}"
 
 
-def model_signature(net: SteeringNet, height: int, width: int) -> ModelSignature:
-    """The pyfunc's signature: ``frames`` (N, H, W, 3) uint8 and, for a network fed orientation
-    maps, ``camera`` (6,) float64; out (N,) float64 degrees."""
+def model_signature(net: SteeringNet, contract: FrameContract) -> ModelSignature:
+    """The pyfunc's signature: ``frames`` (N, H, W, 3) uint8 raw camera frames at the contract's
+    ``raw_size`` (-1 where it is unknown) and, for a network fed orientation maps, ``camera``
+    (6,) float64; out (N,) float64 degrees."""
+    width, height = contract.raw_size or (-1, -1)
     specs = [TensorSpec(np.dtype(np.uint8), (-1, height, width, 3), pyfunc.FRAMES)]
     if net.uses_orientations:
         specs.append(TensorSpec(np.dtype(np.float64), (len(pyfunc.CAMERA_FIELDS),), pyfunc.CAMERA))
@@ -64,24 +67,24 @@ def model_signature(net: SteeringNet, height: int, width: int) -> ModelSignature
     return ModelSignature(inputs=Schema(specs), outputs=out)
 
 
-def model_metadata(net: SteeringNet, preprocess: dict) -> dict[str, Any]:
-    """The model's MLflow metadata: how a raw frame becomes an input, units, the network."""
+def model_metadata(net: SteeringNet, contract: FrameContract) -> dict[str, Any]:
+    """The model's MLflow metadata: what a raw frame is, what the model does to it, units, the
+    network."""
+    raw = contract.raw_size
+    size = "H, W" if raw is None else f"{raw[1]}, {raw[0]}"
+    camera = f"; {pyfunc.CAMERA}: {', '.join(pyfunc.CAMERA_FIELDS)} of the raw camera"
     return {
         "steerlab_version": steerlab.__version__,
         "input": (
-            f"{pyfunc.FRAMES}: (N, {preprocess.get('height')}, {preprocess.get('width')}, 3) "
-            "uint8 RGB, one recording's frames in time order, prepared as 'preprocess' says "
-            "(crop in raw pixels of raw_size, then resize); LSTM state carried from zero"
-            + (
-                f"; {pyfunc.CAMERA}: {', '.join(pyfunc.CAMERA_FIELDS)} of the raw camera"
-                if net.uses_orientations
-                else ""
-            )
+            f"{pyfunc.FRAMES}: (N, {size}, 3) uint8 {contract.color}, raw camera frames of one "
+            "recording in time order; the model applies 'preprocess' (the frame contract: crop "
+            f"{contract.crop_text()}, resize to {contract.width}x{contract.height}); LSTM state "
+            "carried from zero" + (camera if net.uses_orientations else "")
         ),
         "output": "steering-wheel angle per frame, degrees",
         "fusion": net.encoder.fusion,
         # JSON-safe: MLflow writes the metadata into the MLmodel YAML
-        "preprocess": json.loads(json.dumps(preprocess, default=str)),
+        "preprocess": json.loads(json.dumps(contract.to_dict(), default=str)),
     }
 
 
@@ -109,17 +112,17 @@ def log_steering_model(
     run_id: str,
     net: SteeringNet,
     net_kwargs: dict,
-    preprocess: dict,
+    contract: FrameContract,
     example_frames: np.ndarray,
     example_camera: np.ndarray | None = None,
     register_as: str | None = None,
     metrics_step: int = 0,
 ) -> LoggedSteeringModel:
-    """Log ``net`` (its weights as a steerlab checkpoint, its ``preprocess``) as the pyfunc
+    """Log ``net`` (its weights and frame ``contract`` as a steerlab checkpoint) as the pyfunc
     model of the run ``run_id``; the run's metrics logged at ``metrics_step`` (the test
-    metrics') are linked to the model. ``example_frames``: a few (N, H, W, 3) uint8 inputs
-    (and the camera) as the input example. ``register_as``: also register it under that name."""
-    h, w = int(preprocess.get("height", 66)), int(preprocess.get("width", 200))
+    metrics') are linked to the model. ``example_frames``: a few (N, H, W, 3) uint8 RGB raw
+    camera frames (and the raw camera) as the input example. ``register_as``: also register it
+    under that name."""
     example: dict[str, np.ndarray] = {pyfunc.FRAMES: np.ascontiguousarray(example_frames)}
     if net.uses_orientations:
         example[pyfunc.CAMERA] = np.asarray(example_camera, dtype=np.float64)
@@ -127,7 +130,7 @@ def log_steering_model(
     # what it was, unset included (setting back mlflow.get_tracking_uri() would make MLflow's
     # default store, ./mlruns, that of whatever runs next)
     with tempfile.TemporaryDirectory() as tmp, _use_tracking_uri(tracking_uri):
-        ckpt = save_steering_checkpoint(net, net_kwargs, preprocess, Path(tmp) / "model.ckpt")
+        ckpt = save_steering_checkpoint(net, net_kwargs, contract, Path(tmp) / "model.ckpt")
         # made here, in the run's experiment: Model.log would make it in the fluent API's
         # experiment (Default, artifacts under ./mlruns)
         client = mlflow.MlflowClient(tracking_uri)
@@ -146,9 +149,9 @@ def log_steering_model(
             name=LOGGED_MODEL_NAME,
             python_model=str(MODEL_CODE),  # models from code: nothing pickled
             artifacts={"checkpoint": str(ckpt)},
-            signature=model_signature(net, h, w),
+            signature=model_signature(net, contract),
             input_example=example,
-            metadata=model_metadata(net, preprocess),
+            metadata=model_metadata(net, contract),
             pip_requirements=pip_requirements(),
             registered_model_name=register_as,
             run_id=run_id,
@@ -172,40 +175,23 @@ def metric_step(client: Any, run_id: str, metric: str) -> int:
     return int(history[-1].step) if history else 0
 
 
-def raw_camera(network: dict, crop: Crop, raw_size: tuple[int, int]) -> np.ndarray:
-    """The ``camera`` input (``fx, fy, cx, cy, width, height`` of the raw image) of a sequence
-    whose frame cache holds the intrinsics ``network`` of its cropped, resized frames: the
-    crop and resize undone (``Crop.apply_to`` and ``Intrinsics.resize`` inverted)."""
-    net = Intrinsics(**network)
-    width, height = raw_size
-    r0, r1, c0, c1 = crop.bounds(height, width)
-    cropped = net.resize(c1 - c0, r1 - r0)
-    fields = (cropped.fx, cropped.fy, cropped.cx + c0, cropped.cy + r0, width, height)
-    return np.asarray(fields, dtype=np.float64)
-
-
 def log_run_model(cfg, module, dm, mlflow_logger) -> LoggedSteeringModel | None:
     """Log the run's tested network (``module.net``: the best checkpoint's weights once it
-    was tested) as its MLflow model (``log_model``; ``register_as``), its example the first
-    frames of the first test sequence; tag the run with the model id and print where it is."""
+    was tested) with the data's frame contract (``dm.contract``) as its MLflow model
+    (``log_model``; ``register_as``), its example the first raw frames of the first test
+    sequence and its camera; tag the run with the model id and print where it is."""
     if not cfg.get("log_model", True) or mlflow_logger is None:
         return None
-    cache, pre = dm.cache, dict(module.hparams.preprocess)
-    ids = dm.split_ids("test") or dm.split_ids("val") or dm.split_ids("train")
-    seq = cache.sequences[ids[0]]
-    frames = np.asarray(cache.frames[seq.start : seq.start + min(2, seq.length)])
-    camera = None
-    if module.net.uses_orientations:
-        raw = raw_size_of(pre) or tuple(seq.raw_size or (0, 0))
-        camera = raw_camera(seq.intrinsics, Crop(**(pre.get("crop") or {})), raw)
+    frames, intrinsics = dm.raw_example(frames=2)
+    camera = pyfunc.camera_array(intrinsics) if module.net.uses_orientations else None
     client = mlflow_logger.experiment
     logged = log_steering_model(
         mlflow_logger._tracking_uri,
         mlflow_logger.run_id,
         module.net,
         dict(module.hparams.net or {}),
-        pre,
-        frames.transpose(0, 2, 3, 1),
+        dm.contract,
+        frames,
         camera,
         register_as=cfg.get("register_as"),
         metrics_step=metric_step(client, mlflow_logger.run_id, "test/acc@5"),

@@ -3,7 +3,9 @@ write the artifacts, and (``closed_loop.enabled``) drive it in the simulator.
 
 The order of everything that draws random numbers is fixed (seed, module, data), so a
 deterministic run (``trainer.precision=32-true trainer.deterministic=true``) reproduces its
-metrics. ``run_state.json`` follows the run (``steerlab.runs.resume``)."""
+metrics. Reading the data draws none; it comes before the module, whose checkpoint stores the
+data's frame contract (``SteeringDataModule.contract``, built where the raw frames' size is
+known). ``run_state.json`` follows the run (``steerlab.runs.resume``)."""
 
 from __future__ import annotations
 
@@ -38,7 +40,6 @@ from steerlab.training.builders import (
     build_trainer,
     data_scope,
     find_resume,
-    preprocess_raw_size,
     reusable_run,
     split_datasets,
     training_run_tags,
@@ -71,18 +72,8 @@ def train(cfg: DictConfig, init_weights: str | Path | None = None) -> dict[str, 
     out_dir = Path(cfg.paths.output_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
 
-    source = build_source(cfg)
-    dm = build_datamodule(cfg, source)
-    module = build_module(cfg)
-    if init_weights is not None:
-        load_weights(module, init_weights)
+    source, dm, module = data_and_module(cfg, init_weights)
     name = config_run_name(cfg, source.name)
-    # the data first: a data set with problems stops the run before any MLflow run exists
-    with data_scope():
-        dm.prepare_data()
-        dm.setup("fit")
-    # the raw frame size the crop was given for, known once the data is read
-    module.hparams.preprocess["raw_size"] = preprocess_raw_size(dm, module)
     t_data = time.perf_counter() - t0
     frames = float(dm.split_steering("train").size)  # labelled training frames
 
@@ -106,24 +97,7 @@ def train(cfg: DictConfig, init_weights: str | Path | None = None) -> dict[str, 
         )
         log_dataset_inputs(mlflow.experiment, mlflow.run_id, split_datasets(source, dm))
     try:
-        trainer.fit(
-            module,
-            datamodule=dm,
-            ckpt_path=point.checkpoint if point is not None else None,
-            weights_only=True,  # a checkpoint cannot run code when it is resumed from
-        )
-        t_fit = time.perf_counter() - t0 - t_data
-        metrics = {k: float(v) for k, v in trainer.callback_metrics.items()}
-        metrics["data/train_frames"] = frames
-        best = best_checkpoint(trainer)
-        if cfg.get("test", True):
-            metrics.update(evaluate_best(trainer, module, dm, best.path if best else None))
-        if trainer.is_global_zero:
-            write_artifacts(cfg, module, dm, metrics, out_dir, name, mlflow, best)
-            if cfg.get("test", True):  # the tested weights, linked to the test metrics
-                log_run_model(cfg, module, dm, mlflow)
-            if cfg.closed_loop.enabled:
-                metrics.update(drive_after_training(cfg, module, out_dir, name, mlflow))
+        metrics, t_fit = fit_and_test(cfg, trainer, module, dm, point, out_dir, name, mlflow)
     except BaseException:
         if trainer.is_global_zero:
             write_run_state(out_dir, status="failed")
@@ -136,6 +110,49 @@ def train(cfg: DictConfig, init_weights: str | Path | None = None) -> dict[str, 
         write_run_state(out_dir, status="finished")
     log.info("data %.1fs, fit %.1fs, total %.1fs", t_data, t_fit, total)
     return metrics
+
+
+def data_and_module(cfg: DictConfig, init_weights: str | Path | None = None):
+    """``(source, datamodule, module)``: the data read first (a data set with problems stops
+    the run before any MLflow run exists), then the module with the data's frame contract
+    (reading the data draws no random numbers: the module's initialisation is the same)."""
+    source = build_source(cfg)
+    dm = build_datamodule(cfg, source)
+    with data_scope():
+        dm.prepare_data()
+        dm.setup("fit")
+    module = build_module(cfg, dm.contract)
+    if init_weights is not None:
+        load_weights(module, init_weights)
+    return source, dm, module
+
+
+def fit_and_test(
+    cfg, trainer, module, dm, point, out_dir: Path, name: str, mlflow
+) -> tuple[dict[str, float], float]:
+    """Fit (from ``point`` when resuming), test the best checkpoint, write and log the
+    artifacts and the model, drive (``closed_loop.enabled``); the metrics and the seconds of
+    the fit."""
+    t0 = time.perf_counter()
+    trainer.fit(
+        module,
+        datamodule=dm,
+        ckpt_path=point.checkpoint if point is not None else None,
+        weights_only=True,  # a checkpoint cannot run code when it is resumed from
+    )
+    t_fit = time.perf_counter() - t0
+    metrics = {k: float(v) for k, v in trainer.callback_metrics.items()}
+    metrics["data/train_frames"] = float(dm.split_steering("train").size)
+    best = best_checkpoint(trainer)
+    if cfg.get("test", True):
+        metrics.update(evaluate_best(trainer, module, dm, best.path if best else None))
+    if trainer.is_global_zero:
+        write_artifacts(cfg, module, dm, metrics, out_dir, name, mlflow, best)
+        if cfg.get("test", True):  # the tested weights, linked to the test metrics
+            log_run_model(cfg, module, dm, mlflow)
+        if cfg.closed_loop.enabled:
+            metrics.update(drive_after_training(cfg, module, dm.contract, out_dir, name, mlflow))
+    return metrics, t_fit
 
 
 def reused_metrics(cfg: DictConfig, run) -> dict[str, float]:

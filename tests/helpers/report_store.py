@@ -23,7 +23,7 @@ import numpy as np
 from mlflow import MlflowClient
 from mlflow.entities import Metric, Param, RunTag
 
-from steerlab.reporting.grid import expected_grid
+from steerlab.reporting.grid import ExpectedGrid, expected_grid
 from steerlab.runs.contract import (
     MODEL_POLICY,
     TAG_COMMAND,
@@ -52,7 +52,7 @@ MINUTE_MS = 60_000
 _TEMPLATE: list[Path] = []
 
 
-def grid_of(experiment: str) -> dict:
+def grid_of(experiment: str) -> ExpectedGrid:
     """``expected_grid(experiment)``, composed once per test process (each call gets a copy):
     the report library's functions take the grid in place of the experiment's name, and
     composing it costs a Hydra composition per row (about a second for table 1)."""
@@ -60,7 +60,7 @@ def grid_of(experiment: str) -> dict:
 
 
 @functools.cache
-def _composed_grid(experiment: str) -> dict:
+def _composed_grid(experiment: str) -> ExpectedGrid:
     return expected_grid(experiment)
 
 

@@ -7,8 +7,10 @@ from pathlib import Path
 
 import torch
 
+from steerlab.data.camera import Crop
+from steerlab.data.frame_contract import FrameContract
 from steerlab.models import SteeringNet
-from steerlab.runs.checkpoints import preprocess_from_config, save_steering_checkpoint
+from steerlab.runs.checkpoints import save_steering_checkpoint
 from steerlab.sim import SimConfig, recommended_crop
 
 #: a small network: fast to export and to step
@@ -21,21 +23,22 @@ def tiny_net(fusion: str) -> SteeringNet:
     return SteeringNet(fusion=fusion, **NET).eval()
 
 
-def save_tiny_checkpoint(path, fusion: str, preprocess: dict) -> SteeringNet:
-    """Save ``tiny_net(fusion)`` with ``preprocess``; returns the network."""
+def save_tiny_checkpoint(path, fusion: str, preprocess: FrameContract | dict) -> SteeringNet:
+    """Save ``tiny_net(fusion)`` with its frame contract ``preprocess`` (a ``FrameContract``, or
+    a checkpoint's stored ``preprocess`` dict, as an older checkpoint holds it); returns the
+    network."""
     net = tiny_net(fusion)
     save_steering_checkpoint(net, {"fusion": fusion, **NET}, preprocess, path)
     return net
 
 
-def sim_trained_preprocess(width: int = 320, height: int = 160) -> dict:
-    """The ``preprocess`` the training job records for simulator frames of ``width`` x
-    ``height`` (the simulator's recommended crop, a 66x200 input, ``raw_size`` [width,
-    height]): the main job's checkpoint at the default 320x160."""
+def sim_trained_preprocess(width: int = 320, height: int = 160) -> FrameContract:
+    """The frame contract the training job builds for simulator frames of ``width`` x
+    ``height`` (the simulator's recommended crop, a 66x200 input, ``raw_size`` (width,
+    height)): the main job's checkpoint at the default 320x160."""
     sim = {"width": width, "height": height}
-    dataset = {"name": "sim", "sim": sim, "crop": recommended_crop(SimConfig(**sim))}
-    cfg = {"dataset": dataset, "data": {"height": 66, "width": 200}}
-    return preprocess_from_config(cfg, raw_size=(width, height))
+    crop = Crop(**recommended_crop(SimConfig(**sim)))
+    return FrameContract(crop, 66, 200, raw_size=(width, height), dataset="sim", sim=sim)
 
 
 class TinyCheckpoints:
@@ -46,10 +49,14 @@ class TinyCheckpoints:
         self.folder = Path(folder)
         self._saved: dict[tuple[str, str], Path] = {}
 
-    def get(self, fusion: str, preprocess: dict | None = None) -> tuple[Path, SteeringNet]:
-        """``preprocess`` defaults to ``sim_trained_preprocess()`` (320x160 simulator frames)."""
+    def get(
+        self, fusion: str, preprocess: FrameContract | dict | None = None
+    ) -> tuple[Path, SteeringNet]:
+        """``preprocess`` (a ``FrameContract`` or a stored ``preprocess`` dict) defaults to
+        ``sim_trained_preprocess()`` (320x160 simulator frames)."""
         preprocess = sim_trained_preprocess() if preprocess is None else preprocess
-        key = (fusion, json.dumps(preprocess, sort_keys=True))
+        stored = preprocess.to_dict() if isinstance(preprocess, FrameContract) else preprocess
+        key = (fusion, json.dumps(stored, sort_keys=True))
         if key not in self._saved:
             path = self.folder / f"{fusion}_{len(self._saved)}.ckpt"
             save_tiny_checkpoint(path, fusion, preprocess)

@@ -1,0 +1,134 @@
+"""The command line, checked before Hydra composes it (``scaffold.command``): Hydra's flags, and
+the option chosen for every config group, the optional ones included, against the files there
+are. Hydra skips an ``optional`` default whose file is missing without a word (``optional
+budget: null``, ``optional experiment: null``: ``budget=decisiv`` would run the default
+budget), so each ``group=option`` (a sweep ``group=a,b`` or ``choice(a,b)``: each option) of
+the command line must name a ``<group>/<option>.yaml`` of the command's config folder::
+
+    steerlab: error: budget='decisiv' is not valid; choose one of: decisive, paper, smoke, standard
+
+A group the command's config does not have (``loss=mae`` for ``drive``) is named with the
+groups it has. Hydra's own groups (``hydra/launcher=...``: their options are plugins too) are
+Hydra's to check; its message is made one line too (``steerlab.cli.composition``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import functools
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import yaml
+from hydra._internal.utils import get_args_parser
+from hydra.core.override_parser.overrides_parser import OverridesParser
+from hydra.core.override_parser.types import Override, ValueType
+from hydra.errors import HydraException
+
+from steerlab.errors import ConfigError, check_choice
+
+
+@dataclass(frozen=True)
+class Default:
+    """A config group of a command's defaults list: its default ``option`` (None: none) and
+    whether it is ``optional`` (a missing file is skipped)."""
+
+    option: str | None
+    optional: bool
+
+
+def parse_command_line(argv: Sequence[str], command: str) -> argparse.Namespace:
+    """``argv`` as Hydra's own argument parser reads it; a bad flag is a ``ConfigError`` (one
+    line, where argparse prints its usage and exits)."""
+    parser = get_args_parser()
+
+    def refuse(message: str) -> None:
+        raise ConfigError(
+            f"{message}; usage: python -m steerlab.{command} [-m] [--cfg job|hydra|all] "
+            "[group=option ...] [key=value ...] (--help: the options)"
+        )
+
+    parser.error = refuse  # type: ignore[method-assign]
+    return parser.parse_args(list(argv))
+
+
+def check_command_line(argv: Sequence[str], command: str, config_dir: Path) -> None:
+    """Raise ``ConfigError`` for a bad Hydra flag or a group option ``argv`` names that
+    ``config_dir`` does not have (see the module docstring)."""
+    args = parse_command_line(argv, command)
+    if args.config_path or args.config_dir:  # other config folders: Hydra's to check
+        return
+    defaults = command_defaults(config_dir, args.config_name or command)
+    parser = OverridesParser.create()
+    for text in args.overrides:
+        try:
+            override = parser.parse_override(text)
+        except HydraException:  # bad syntax: the composition's message names it
+            continue
+        check_group_override(override, defaults, config_dir, args.config_name or command)
+
+
+def check_group_override(
+    override: Override, defaults: dict[str, Default], config_dir: Path, command: str
+) -> None:
+    """Raise ``ConfigError`` unless each option ``override`` gives a config group exists."""
+    group = override.key_or_group
+    if "." in group or group.split("/")[0] == "hydra" or override.is_delete():
+        return
+    options = group_options(config_dir, group)
+    if not options:
+        return  # not a config group: a key
+    if group not in defaults and not (override.is_add() or override.is_force_add()):
+        groups = ", ".join(sorted(g for g in defaults if g.split("/")[0] != "hydra"))
+        raise ConfigError(
+            f"{override.input_line}: {command} has no config group {group}; its groups: {groups}"
+        )
+    default = defaults.get(group, Default(None, True))
+    for value in _chosen(override):
+        if value is None and (default.optional or default.option is None):
+            continue
+        check_choice(group, value, options)
+
+
+def _chosen(override: Override) -> list[Any]:
+    """The options an override chooses: one, or each of a sweep's (none for ``glob``)."""
+    kind = override.value_type
+    if kind == ValueType.ELEMENT:
+        value = override.value()
+        return [value if value is None else str(value)]
+    if kind in (ValueType.SIMPLE_CHOICE_SWEEP, ValueType.CHOICE_SWEEP, ValueType.RANGE_SWEEP):
+        return list(override.sweep_string_iterator())
+    return []
+
+
+def group_options(config_dir: Path, group: str) -> list[str]:
+    """The options of config group ``group`` in ``config_dir`` (its ``*.yaml``), sorted."""
+    folder = config_dir / group
+    return sorted(p.stem for p in folder.glob("*.yaml")) if folder.is_dir() else []
+
+
+@functools.cache
+def command_defaults(config_dir: Path, config_name: str) -> dict[str, Default]:
+    """The config groups of ``config_dir/<config_name>.yaml``'s defaults list (and of the
+    configs it extends, ``dagger.yaml``'s ``- train``): group -> ``Default``."""
+    out: dict[str, Default] = {}
+    path = config_dir / f"{config_name}.yaml"
+    if not path.is_file():
+        return out
+    entries = (yaml.safe_load(path.read_text()) or {}).get("defaults") or []
+    for entry in entries:
+        if isinstance(entry, str):
+            if entry != "_self_":
+                out.update(command_defaults(config_dir, entry))
+            continue
+        if not isinstance(entry, dict) or len(entry) != 1:
+            continue
+        ((head, option),) = entry.items()
+        words = str(head).split()
+        group = words[-1].split("@")[0].lstrip("/")
+        before = out.get(group)
+        optional = "optional" in words or (before is not None and before.optional)
+        out[group] = Default(None if option is None else str(option), optional)
+    return out
