@@ -9,7 +9,8 @@ with the metrics (``drive/<scenario>/<metric>``, ``drive/overall/<metric>``,
 as one JSON object::
 
     {"scenarios": {name: {"km", "interventions", "interventions_per_km", "autonomy",
-                          "mean_abs_lateral_m", "max_abs_lateral_m", "collisions", ...}},
+                          "mean_abs_lateral_m", "max_abs_lateral_m", "collisions", ...,
+                          "autonomy_ci95": [lo, hi], "interventions_per_km_ci95": [lo, hi]}},
      "overall": {...}, "baselines": {"expert": {...}, "zero": {...}},
      "baseline_scenarios": {"expert": {name: {...}}, "zero": {name: {...}}}}
 """

@@ -12,6 +12,8 @@ from helpers.commands import one_error_line, run_command
 from steerlab.display.video import mp4_frame_count
 
 SCHEMA_KEYS = {
+    "autonomy_ci95",
+    "interventions_per_km_ci95",
     "km",
     "interventions",
     "interventions_per_km",
@@ -70,7 +72,14 @@ def test_training_with_closed_loop_logs_drive_metrics(trained):
 def test_drive_json_report_video_and_mlflow_run(trained, tmp_path):
     root, ckpt = trained
     proc = run_command(
-        "drive", tmp_path, f"ckpt={ckpt}", "debug=smoke", "output=json", root=root, timeout=300
+        "drive",
+        tmp_path,
+        f"ckpt={ckpt}",
+        "debug=smoke",
+        "closed_loop.episodes=2",  # 2 roads per scenario: an interval over roads
+        "output=json",
+        root=root,
+        timeout=300,
     )
     assert proc.returncode == 0, proc.stderr[-3000:]
     lines = [ln for ln in proc.stdout.splitlines() if ln.strip()]
@@ -84,8 +93,11 @@ def test_drive_json_report_video_and_mlflow_run(trained, tmp_path):
         report["baselines"]["zero"],
     ):
         assert set(block) >= SCHEMA_KEYS
+        for metric in ("autonomy", "interventions_per_km"):  # 95 %, bootstrapped over roads
+            lo, hi = block[f"{metric}_ci95"]
+            assert lo <= block[metric] <= hi
     assert report["baselines"]["expert"]["interventions"] == 0
-    assert report["overall"]["km"] == pytest.approx(0.24, abs=0.01)
+    assert report["overall"]["km"] == pytest.approx(0.48, abs=0.02)
     out = next(root.glob("outputs/drive/*/"))
     video = out / "drive_obstacles.mp4"
     assert video.read_bytes()[4:8] == b"ftyp"
@@ -102,6 +114,10 @@ def test_drive_json_report_video_and_mlflow_run(trained, tmp_path):
     assert train.data.tags["best_checkpoint"] == str(ckpt)
     assert run.data.tags["loss"] == train.data.tags["loss"]
     assert run.data.metrics["drive/overall/km"] == pytest.approx(report["overall"]["km"])
+    lo, hi = report["scenarios"]["rural"]["autonomy_ci95"]
+    assert run.data.metrics["drive/rural/autonomy_ci95_lo"] == pytest.approx(lo)
+    assert run.data.metrics["drive/rural/autonomy_ci95_hi"] == pytest.approx(hi)
+    assert "drive/overall/interventions_per_km_ci95_hi" in run.data.metrics
 
 
 @pytest.mark.parametrize(
@@ -121,3 +137,57 @@ def test_bad_drive_options_get_one_clear_message(tiny_checkpoints, cli, args, ex
 def test_missing_checkpoint(tmp_path, cli):
     proc = cli("drive", f"ckpt={tmp_path}/none.ckpt", "mlflow=false")
     one_error_line(proc, f"ckpt={tmp_path}/none.ckpt")
+
+
+# --------------------------------------------------------------------------- baselines kept
+def _drive(tiny_checkpoints, out: Path, cache: Path | None, **options) -> tuple[dict, str]:
+    """A short drive of a tiny checkpoint (2 roads of 40 m per scenario): the printed report
+    and ``episodes.csv``."""
+    from steerlab.evaluation.driving import REPORT_KEYS, run_closed_loop
+    from steerlab.runs.checkpoints import load_steering_checkpoint
+
+    net, contract = load_steering_checkpoint(tiny_checkpoints.get("none")[0])
+    cl = {
+        "scenarios": ["rural", "obstacles"],
+        "episodes": 2,
+        "distance_m": 40.0,
+        "video": None,
+        "baseline_cache": None if cache is None else str(cache),
+        **options,
+    }
+    report = run_closed_loop(net, contract, cl, out)
+    return {k: report[k] for k in REPORT_KEYS}, (out / "episodes.csv").read_text()
+
+
+def test_the_baselines_are_driven_once_per_road_set_and_read_back_the_same(
+    tiny_checkpoints, tmp_path, monkeypatch
+):
+    from steerlab.evaluation import driving
+
+    driven: list[str] = []
+    real = driving.drive_episode
+
+    def counting(world, policy, *args, **kwargs):
+        driven.append(policy.name)
+        return real(world, policy, *args, **kwargs)
+
+    monkeypatch.setattr(driving, "drive_episode", counting)
+    cache = tmp_path / "cache"
+    first = _drive(tiny_checkpoints, tmp_path / "a", cache)
+    assert sorted(driven) == sorted(["model", "expert", "zero"] * 4)
+    assert len(list(cache.glob("*.json"))) == 2  # one road set per scenario
+    assert not list(cache.glob("*.tmp"))  # written atomically: nothing half-written left
+    driven.clear()
+    second = _drive(tiny_checkpoints, tmp_path / "b", cache)
+    assert driven == ["model"] * 4  # the expert and zero steering read from the cache
+    assert second == first  # the same report and episodes, to the last bit
+    driven.clear()
+    assert _drive(tiny_checkpoints, tmp_path / "c", None) == first  # as driving them
+    assert len(driven) == 12
+    overall = first[0]["overall"]
+    for metric in ("autonomy", "interventions_per_km"):
+        lo, hi = overall[f"{metric}_ci95"]
+        assert lo <= overall[metric] <= hi
+    driven.clear()  # another road set (3 roads) is driven, not read
+    _drive(tiny_checkpoints, tmp_path / "d", cache, scenarios=["rural"], episodes=3)
+    assert driven.count("expert") == 3 and len(list(cache.glob("*.json"))) == 3

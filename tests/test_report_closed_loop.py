@@ -359,3 +359,40 @@ def test_no_closed_loop_table_without_drive_metrics(tmp_path, mlflow_store):
     assert ids["tables"] == ["paper-table", "comparison-table", "extended-table"]
     assert ids["sections"] == ["comparison"]
     assert "Closed-loop table:" not in summary_text(report)
+
+
+def with_intervals(run: dict) -> dict[str, float]:
+    """``metrics`` plus the drives' 95 % intervals over roads: autonomy [A - 3 - s, A + 2] %,
+    interventions/km [R - 0.5, R + 1]; zero steering's autonomy [25, 35] %."""
+    m = metrics(run)
+    s = run["seed"]
+    autonomy, per_km = m["drive/overall/autonomy"], m["drive/overall/interventions_per_km"]
+    bounds = {
+        "drive/overall/autonomy_ci95": (autonomy - 0.03 - 0.01 * s, autonomy + 0.02),
+        "drive/overall/interventions_per_km_ci95": (per_km - 0.5, per_km + 1.0),
+        "drive/zero/overall/autonomy_ci95": (0.25, 0.35),
+    }
+    for name, (lo, hi) in bounds.items():
+        m[f"{name}_lo"], m[f"{name}_hi"] = lo, hi
+    return m
+
+
+def test_closed_loop_table_shows_the_intervals_over_roads_when_logged(tmp_path, mlflow_store):
+    grid = {"fusion": FUSIONS, "seed": [0, 1, 2]}
+    fill_store(mlflow_store, "camera_shift", grid, with_intervals, predictions=False)
+    t = closed_loop_table(grid_of("camera_shift"), load_runs(mlflow_store, "camera_shift"))
+    header = t.header()[1:]
+    i = header.index("whiteness (deg/s)")
+    assert header[i + 1 : i + 4] == [
+        "autonomy 95% CI (%)",
+        "interventions/km 95% CI",
+        "autonomy highway (%)",
+    ]
+    # conv4 (f = 2): autonomy 82, 84, 86 %: lower bounds 79, 80, 81 (mean 80), upper 84, 86, 88
+    cells = t.row("conv4").cells
+    assert cells["overall:autonomy"].text == "84.0 ± 2.0 (n=3)"
+    assert cells["overall:autonomy_ci95"].text == "[80.0, 86.0] (n=3)"
+    # interventions/km 2, 2.25, 2.5: [1.75, 3.25]
+    assert cells["overall:interventions_per_km_ci95"].text == "[1.75, 3.25] (n=3)"
+    assert t.row("zero").cells["overall:autonomy_ci95"].text == "[25.0, 35.0] (n=9)"
+    assert t.row("expert").cells["overall:autonomy_ci95"].text == "-"  # none logged

@@ -9,6 +9,7 @@ max_path_error_m: 1.0   # intervention when the car is farther than this from th
 takeover_s: 3.0         # seconds the virtual driver steers after an intervention
 context: null           # reset the LSTM state every N frames; null = carry it (streaming)
 baselines: true         # drive the expert and zero steering on the same roads too
+baseline_cache: ${paths.cache_dir}/drive_baselines   # their drives, kept per road set (null = drive every time)
 video: obstacles        # scenario whose first episode is written as MP4 (null = no video)
 video_max_frames: 600   # frames of the video at most (10 Hz)
 device: cpu             # torch device of the model (cuda for a GPU)

@@ -143,6 +143,7 @@ class ClosedLoop:
     takeover_s: NonNegative
     context: AtLeastOne | None
     baselines: bool
+    baseline_cache: FilePath | None  # the baselines' drives kept per road set
     video: Scenario | None
     video_max_frames: Count
     device: str

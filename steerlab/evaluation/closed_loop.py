@@ -248,6 +248,20 @@ def drive_episode(
     )
 
 
+def rates_of_sums(interventions, elapsed_s, km) -> tuple[np.ndarray, np.ndarray]:
+    """``interventions_per_km`` and ``autonomy`` from summed interventions, seconds and km (a
+    ratio of sums; numbers or arrays of the same shape): ``interventions / km`` and PilotNet's
+    ``max(0, 1 - interventions x 6 s / elapsed)``; nan where ``km`` or ``elapsed_s`` is 0.
+    ``summarise`` and the bootstrap over roads (``drive_intervals``) both use it."""
+    n, t, d = (np.asarray(v, dtype=float) for v in (interventions, elapsed_s, km))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        per_km = np.where(d > 0, n / np.where(d > 0, d, 1.0), np.nan)
+        autonomy = np.where(
+            t > 0, np.maximum(0.0, 1.0 - n * PENALTY_S / np.where(t > 0, t, 1.0)), np.nan
+        )
+    return per_km, autonomy
+
+
 def summarise(results: list[EpisodeResult]) -> dict[str, float]:
     """The metrics of the module docstring over several episodes (sums and frame-weighted
     means)."""
@@ -262,11 +276,12 @@ def summarise(results: list[EpisodeResult]) -> dict[str, float]:
     rates = np.concatenate(
         [(np.diff(r.command_deg) / r.dt_s)[r.in_control[1:] & r.in_control[:-1]] for r in results]
     )
+    per_km, autonomy = rates_of_sums(n_int, elapsed, km)
     return {
         "km": km,
         "interventions": float(n_int),
-        "interventions_per_km": n_int / km if km > 0 else float("nan"),
-        "autonomy": max(0.0, 1.0 - n_int * PENALTY_S / elapsed) if elapsed > 0 else float("nan"),
+        "interventions_per_km": float(per_km),
+        "autonomy": float(autonomy),
         "mean_abs_lateral_m": float(errors.mean()) if errors.size else float("nan"),
         "max_abs_lateral_m": float(errors.max()) if errors.size else float("nan"),
         "collisions": float(collisions),

@@ -10,13 +10,19 @@ the same held-out roads, write the artifacts, and report (``steerlab.drive``, an
 ``trajectory_<scenario>.png`` (top-down). The report::
 
     {"scenarios": {name: {"km", "interventions", "interventions_per_km", "autonomy",
-                          "mean_abs_lateral_m", "max_abs_lateral_m", "collisions", ...}},
+                          "mean_abs_lateral_m", "max_abs_lateral_m", "collisions", ...,
+                          "autonomy_ci95": [lo, hi], "interventions_per_km_ci95": [lo, hi]}},
      "overall": {...}, "baselines": {"expert": {...}, "zero": {...}},
      "baseline_scenarios": {"expert": {name: {...}}, "zero": {name: {...}}}}
 
+Every block has the 95 % intervals bootstrapped over its roads (``drive_intervals``). The
+expert's and zero steering's drives are kept per road set (``baseline_cache``,
+``closed_loop.baseline_cache``) and read back on the same roads.
+
 ``drive_metrics`` flattens it into the metric names of ``steerlab.runs.contract
 .drive_metric_name`` (``drive/<scenario>/<metric>``, ``drive/overall/<metric>``,
-``drive/expert/...``, ``drive/zero/...``); ``log_drive_run`` logs them, with the artifacts, as
+``drive/expert/...``, ``drive/zero/...``; an interval's bounds ``<metric>_ci95_lo`` and
+``_hi``, ``drive_interval_names``); ``log_drive_run`` logs them, with the artifacts, as
 the MLflow run of ``steerlab.drive``.
 """
 
@@ -37,6 +43,7 @@ from steerlab.display.plots import plot_trajectory
 from steerlab.display.text_table import text_table
 from steerlab.display.video import DriveVideo
 from steerlab.errors import ConfigError, check_choice
+from steerlab.evaluation.baseline_cache import load, road_set_key, save
 from steerlab.evaluation.closed_loop import (
     METRIC_KEYS,
     EpisodeResult,
@@ -49,13 +56,18 @@ from steerlab.evaluation.closed_loop import (
     drive_world,
     summarise,
 )
+from steerlab.evaluation.drive_intervals import road_intervals
 from steerlab.runs.contract import (
+    DRIVE_INTERVAL_METRICS,
     DRIVE_OVERALL,
     INHERITED_TAGS,
+    MODEL_POLICY,
     TAG_CHECKPOINT,
     TAG_COMMAND,
     TAG_OUTPUT_DIR,
     TAG_TRAIN_RUN_ID,
+    drive_interval_key,
+    drive_interval_names,
     drive_metric_name,
     drive_run_name,
 )
@@ -105,6 +117,7 @@ class DriveOptions:
     video_max_frames: int
     rule: InterventionRule
     seed: int
+    baseline_cache: str | None = None
 
     @classmethod
     def from_config(cls, cl: dict) -> DriveOptions:
@@ -127,7 +140,17 @@ class DriveOptions:
             float(cl.get("max_path_error_m", 1.0)), float(cl.get("takeover_s", 3.0))
         )
         frames = int(cl.get("video_max_frames", 600))
-        return cls(scenarios, episodes, distance, video_sc, frames, rule, int(cl.get("seed", 0)))
+        cache = cl.get("baseline_cache")
+        return cls(
+            scenarios,
+            episodes,
+            distance,
+            video_sc,
+            frames,
+            rule,
+            int(cl.get("seed", 0)),
+            baseline_cache=None if cache is None else str(cache),
+        )
 
 
 def run_closed_loop(
@@ -156,8 +179,15 @@ def run_closed_loop(
     frames = 0
     for sc in opts.scenarios:
         config = SimConfig.from_dict({**base.to_dict(), "scenario": sc})
-        for ep in range(opts.episodes):
-            frames += _drive_episodes(opts, config, sc, ep, policies, results, out_dir, artifacts)
+        seeds = [drive_seed(opts.seed, sc, ep) for ep in range(opts.episodes)]
+        key = road_set_key(config, seeds, opts.distance_m, opts.rule)
+        kept = _kept_baselines(opts, key, [p.name for p in policies[1:]])
+        for ep, seed in enumerate(seeds):
+            road = _Road(sc, ep, seed, config, kept)
+            frames += _drive_episodes(opts, road, policies, results, out_dir, artifacts)
+        if kept is None and opts.baseline_cache and len(policies) > 1:
+            episodes = {p.name: results[p.name][sc] for p in policies[1:]}
+            save(opts.baseline_cache, key, episodes)
     elapsed = time.perf_counter() - t0
     report = _report(results, model.name, [p.name for p in policies[1:]], opts.scenarios)
     report_path = out_dir / "report.json"
@@ -169,43 +199,60 @@ def run_closed_loop(
     return report
 
 
+@dataclass(frozen=True)
+class _Road:
+    """Episode ``ep`` of scenario ``sc``: its seed and config, and the baselines' episodes of
+    the scenario's road set when the cache has them (None: drive them)."""
+
+    sc: str
+    ep: int
+    seed: int
+    config: SimConfig
+    kept: dict[str, list[EpisodeResult]] | None
+
+
+def _kept_baselines(opts: DriveOptions, key: dict, names: list[str]) -> dict | None:
+    """The cached baseline episodes of a road set (``baseline_cache``), or None."""
+    if not opts.baseline_cache or not names:
+        return None
+    kept = load(opts.baseline_cache, key, names)
+    if kept is not None:
+        log.info(
+            "%s: the baselines' drives read from %s", key["sim"]["scenario"], opts.baseline_cache
+        )
+    return kept
+
+
 def _drive_episodes(
     opts: DriveOptions,
-    config: SimConfig,
-    sc: str,
-    ep: int,
+    road: _Road,
     policies: list,
     results: dict,
     out_dir: Path,
     artifacts: list[Path],
 ) -> int:
-    """Episode ``ep`` of scenario ``sc`` driven by each policy on the same road (the model's
-    video and the trajectory plot of episode 0); the model's frames."""
+    """``road`` driven by each policy (a baseline's episode read from the cache when kept),
+    the model's video and the trajectory plot of episode 0; the model's frames."""
     model = policies[0]
-    seed = drive_seed(opts.seed, sc, ep)
+    sc, ep = road.sc, road.ep
     on_road: dict[str, EpisodeResult] = {}
     frames = 0
+    shown = None  # the model's world: the road and scene the plot draws
     for policy in policies:
-        world = drive_world(config, seed, opts.distance_m)
-        video = None
-        if policy is model and sc == opts.video and ep == 0:
-            video = _open_video(out_dir / f"drive_{sc}.mp4", world)
-
-        def on_frame(i, image, info, video=video, limit=opts.video_max_frames):
-            if video is not None and i < limit:
-                video.add(image, info)
-
-        res = drive_episode(
-            world, policy, opts.distance_m, opts.rule, on_frame=on_frame if video else None
-        )
-        if video is not None:
-            artifacts.append(video.close())
+        if policy is not model and road.kept is not None:
+            res = road.kept[policy.name][ep]
+        else:
+            world = drive_world(road.config, road.seed, opts.distance_m)
+            shown = shown or world
+            res = _drive_one(
+                opts, world, policy, out_dir if policy is model else None, road, artifacts
+            )
         frames += res.time_s.size if policy is model else 0
         results[policy.name].setdefault(sc, []).append(res)
         on_road[policy.name] = res
     if ep == 0:
         path = plot_trajectory(
-            world,
+            shown,
             on_road,
             out_dir / f"trajectory_{sc}.png",
             title=f"{sc}: episode 0 (x: lane departure, o: collision)",
@@ -220,18 +267,43 @@ def _drive_episodes(
     return frames
 
 
+def _drive_one(opts: DriveOptions, world, policy, video_dir: Path | None, road: _Road, artifacts):
+    """One policy's drive of ``world``; the video of the model's first episode of the video
+    scenario (``video_dir``: the model's out folder)."""
+    video = None
+    if video_dir is not None and road.sc == opts.video and road.ep == 0:
+        video = _open_video(video_dir / f"drive_{road.sc}.mp4", world)
+
+    def on_frame(i, image, info, video=video, limit=opts.video_max_frames):
+        if video is not None and i < limit:
+            video.add(image, info)
+
+    res = drive_episode(
+        world, policy, opts.distance_m, opts.rule, on_frame=on_frame if video else None
+    )
+    if video is not None:
+        artifacts.append(video.close())
+    return res
+
+
 def _report(results: dict, model: str, baselines: list[str], scenarios: list[str]) -> dict:
-    """The report of the module docstring from the episodes' results."""
+    """The report of the module docstring from the episodes' results, each block with its
+    intervals bootstrapped over roads (``drive_intervals``)."""
+    summaries = {p: _summaries(results[p], scenarios) for p in (model, *baselines)}
     return {
-        "scenarios": {sc: summarise(results[model][sc]) for sc in scenarios},
-        "overall": summarise([r for sc in scenarios for r in results[model][sc]]),
-        "baselines": {
-            p: summarise([r for sc in scenarios for r in results[p][sc]]) for p in baselines
-        },
-        "baseline_scenarios": {
-            p: {sc: summarise(results[p][sc]) for sc in scenarios} for p in baselines
-        },
+        "scenarios": summaries[model][0],
+        "overall": summaries[model][1],
+        "baselines": {p: summaries[p][1] for p in baselines},
+        "baseline_scenarios": {p: summaries[p][0] for p in baselines},
     }
+
+
+def _summaries(by_sc: dict, scenarios: list[str]) -> tuple[dict, dict]:
+    """One policy's ``summarise`` per scenario and overall, with the intervals."""
+    iv = road_intervals({sc: by_sc[sc] for sc in scenarios})
+    per_sc = {sc: {**summarise(by_sc[sc]), **iv[sc]} for sc in scenarios}
+    overall = {**summarise([r for sc in scenarios for r in by_sc[sc]]), **iv[DRIVE_OVERALL]}
+    return per_sc, overall
 
 
 def _open_video(path: Path, world) -> DriveVideo:
@@ -259,6 +331,8 @@ def json_ready(obj: Any) -> Any:
     """``obj`` with every non-finite float replaced by None (JSON has no NaN)."""
     if isinstance(obj, dict):
         return {k: json_ready(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [json_ready(v) for v in obj]
     if isinstance(obj, float) and not math.isfinite(obj):
         return None
     return obj
@@ -273,14 +347,28 @@ def drive_metrics(report: dict) -> dict[str, float]:
     non-finite values left out."""
     out = {}
     for sc, m in report["scenarios"].items():
-        out.update({drive_metric_name(k, sc): v for k, v in m.items()})
-    out.update({drive_metric_name(k): v for k, v in report["overall"].items()})
+        out.update(_block_metrics(m, sc, MODEL_POLICY))
+    out.update(_block_metrics(report["overall"], DRIVE_OVERALL, MODEL_POLICY))
     for p, m in report["baselines"].items():
-        out.update({drive_metric_name(k, DRIVE_OVERALL, p): v for k, v in m.items()})
+        out.update(_block_metrics(m, DRIVE_OVERALL, p))
     for p, by_sc in report["baseline_scenarios"].items():
         for sc, m in by_sc.items():
-            out.update({drive_metric_name(k, sc, p): v for k, v in m.items()})
+            out.update(_block_metrics(m, sc, p))
     return {k: float(v) for k, v in out.items() if math.isfinite(float(v))}
+
+
+def _block_metrics(block: dict, scenario: str, policy: str) -> dict[str, float]:
+    """One report block's metrics by name; an interval ``[lo, hi]`` as its two bounds
+    (``drive_interval_names``)."""
+    intervals = {drive_interval_key(m): m for m in DRIVE_INTERVAL_METRICS}
+    out = {}
+    for k, v in block.items():
+        if k in intervals:
+            names = drive_interval_names(intervals[k], scenario, policy)
+            out.update({n: b for n, b in zip(names, v, strict=True) if b is not None})
+        else:
+            out[drive_metric_name(k, scenario, policy)] = v
+    return out
 
 
 #: the console table's columns: (report key, header, format)
@@ -288,7 +376,9 @@ TEXT_COLUMNS = (
     ("km", "km", "{:.2f}"),
     ("interventions", "interv.", "{:.0f}"),
     ("interventions_per_km", "/km", "{:.2f}"),
+    ("interventions_per_km_ci95", "/km 95% CI", "{:.2f}"),
     ("autonomy", "autonomy", "{:.1%}"),
+    ("autonomy_ci95", "autonomy 95% CI", "{:.1%}"),
     ("mean_abs_lateral_m", "mean |lat| m", "{:.3f}"),
     ("max_abs_lateral_m", "max |lat| m", "{:.2f}"),
     ("collisions", "collisions", "{:.0f}"),
@@ -302,11 +392,18 @@ def format_text(report: dict) -> str:
     rows.append(("model: overall", report["overall"]))
     for p, m in report["baselines"].items():
         rows.append((f"{p}: overall", m))
-    body = [
-        [name, *(("-" if not math.isfinite(m[k]) else f.format(m[k])) for k, _, f in TEXT_COLUMNS)]
-        for name, m in rows
-    ]
+    body = [[name, *(_cell(m.get(k), f) for k, _, f in TEXT_COLUMNS)] for name, m in rows]
     return text_table(["policy: scenario", *(c[1] for c in TEXT_COLUMNS)], body)
+
+
+def _cell(value, form: str) -> str:
+    """A number, or an interval ``[lo, hi]`` as ``lo-hi``, in ``form``; ``-`` when unknown."""
+    if isinstance(value, (list, tuple)):
+        bounds = [_cell(v, form) for v in value]
+        return "-" if "-" in bounds else "-".join(bounds).replace("%-", "-")
+    if value is None or not math.isfinite(value):
+        return "-"
+    return form.format(value)
 
 
 def log_drive_run(

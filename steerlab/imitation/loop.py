@@ -289,10 +289,10 @@ def _iteration(
     previous = _best_checkpoint(state, i - 1) if i > 0 else None
     if i > 0:
         beta = beta_at(i, opts.beta_decay)
-        net, preprocess = load_steering_checkpoint(previous)
+        net, contract = load_steering_checkpoint(previous)
         tmp = state.data_dir(i, tmp=True)
         log.info("DAgger iteration %d: driving with beta = %.3f", i, beta)
-        stats = collect_drives(net, preprocess, spec, tmp, i, beta)
+        stats = collect_drives(net, contract, spec, tmp, i, beta)
         os.replace(tmp, state.data_dir(i))
         collected = int(stats["frames"])
         log.info(

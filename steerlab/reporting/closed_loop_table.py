@@ -8,9 +8,10 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 
+import numpy as np
 import pandas as pd
 
-from steerlab.reporting.cells import Cell, grid_cell, stats_cell, values
+from steerlab.reporting.cells import Cell, fmt, grid_cell, is_percent, stats_cell, values
 from steerlab.reporting.grid import ExpectedGrid, row_header
 from steerlab.reporting.mlflow_runs import WALL_TIME
 from steerlab.reporting.paper import dataset_label
@@ -20,6 +21,8 @@ from steerlab.runs.contract import (
     BASELINE_POLICIES,
     DRIVE_OVERALL,
     MODEL_POLICY,
+    drive_interval_key,
+    drive_interval_names,
     drive_metric_name,
     mlflow_metric_name,
     parse_drive_metric_name,
@@ -45,6 +48,14 @@ CLOSED_LOOP_DRIVE = (
     ("collisions", "collisions"),
     ("whiteness_deg_s", "whiteness (deg/s)"),
 )
+#: the 95 % intervals bootstrapped over roads (``drive_interval_names``), shown over all
+#: scenarios when the runs logged them: (metric, header)
+CLOSED_LOOP_INTERVALS = (
+    ("autonomy", "autonomy 95% CI (%)"),
+    ("interventions_per_km", "interventions/km 95% CI"),
+)
+#: the key suffix of an interval column (``drive_interval_key``)
+_CI = drive_interval_key("")
 #: the last column: minutes from the start of the command to the end of the run
 #: (``runs.WALL_TIME``), no reference values
 WALL_TIME_COLUMN = ("run:wall_time", WALL_TIME, "wall time (min)")
@@ -68,7 +79,10 @@ CLOSED_LOOP_NOTE = (
     "k (time/dagger_wall_s: iteration 0 and the drives that collected the data included). "
     "Reference rows: the expert driver and zero steering on the same roads "
     "(drive/expert, drive/zero), the all-zeros baseline on the test split (baseline_zero); "
-    "each averaged over all finished runs."
+    "each averaged over all finished runs. 95% CI (when the drives logged it): each run's 95 % "
+    "interval of its overall autonomy and interventions/km, bootstrapped over its roads "
+    "(resampled within each scenario), as [mean lower bound, mean upper bound] over the "
+    "seeds: how far one run's number could move on other roads of the same count."
 )
 
 
@@ -124,20 +138,48 @@ def closed_loop_table(
     return build_closed_loop_table(select(experiment, runs, budget, datasets), partial)
 
 
-def _columns(scenarios: list[str]) -> list[tuple[Column, dict[str, str]]]:
+def _columns(scenarios: list[str], intervals: bool) -> list[tuple[Column, dict[str, str]]]:
     """Each column, with its metric in each reference row (``{row key: steerlab name}``); a
-    grid row's cell is the column's own metric."""
+    grid row's cell is the column's own metric. ``intervals``: the 95 % interval columns
+    (their metric is the interval's own metric, for its unit; their cells ``_interval_cell``)."""
     specs = [
         (Column(key, metric, header), {"baseline": f"baseline_zero/{metric}"})
         for key, metric, header in CLOSED_LOOP_OPEN
     ]
     drive = [(m, h, DRIVE_OVERALL) for m, h in CLOSED_LOOP_DRIVE]
+    drive += [(m, h, DRIVE_OVERALL, True) for m, h in CLOSED_LOOP_INTERVALS if intervals]
     drive += [("autonomy", f"autonomy {sc} (%)", sc) for sc in scenarios]
-    for m, header, where in drive:
+    for m, header, where, *interval in drive:
         refs = {p: drive_metric_name(m, where, p) for p in BASELINE_POLICIES}
-        specs.append((Column(f"{where}:{m}", drive_metric_name(m, where), header), refs))
+        key = f"{where}:{drive_interval_key(m) if interval else m}"
+        specs.append((Column(key, drive_metric_name(m, where), header), refs))
     specs.append((Column(*WALL_TIME_COLUMN), {}))
     return specs
+
+
+def _logged_intervals(runs: pd.DataFrame) -> bool:
+    """Whether any of ``runs`` logged the overall autonomy's interval."""
+    col = mlflow_metric_name(drive_interval_names("autonomy")[0])
+    return col in runs and bool(pd.to_numeric(runs[col], errors="coerce").notna().any())
+
+
+def _interval_cell(column: Column, runs: pd.DataFrame, policy: str, status: Cell) -> Cell:
+    """``[lo, hi] (n=k)``: the means over ``runs`` of each run's interval bounds of the
+    column's metric (``policy``'s), in its displayed unit; ``status`` is the metric's own cell
+    (``k/n seeds``, ``missing`` are kept)."""
+    if status.status not in ("ok", "partial", "ref"):
+        return status
+    where = parse_drive_metric_name(column.metric)
+    names = drive_interval_names(where.metric, where.scenario, policy)
+    scale = 100.0 if is_percent(column.metric) else 1.0
+    bounds = [[v * scale for v in values(runs, "", n)] for n in names]
+    if not bounds[0] or len(bounds[0]) != len(bounds[1]):
+        return Cell("-", "empty" if status.status == "ok" else status.status)
+    lo, hi = (float(np.mean(b)) for b in bounds)
+    text = f"[{fmt(column.metric, lo)}, {fmt(column.metric, hi)}] (n={len(bounds[0])})"
+    if status.status == "partial":
+        text += status.text[status.text.rindex(" [") :]
+    return Cell(text, status.status, n=len(bounds[0]), expected=status.expected)
 
 
 def build_closed_loop_table(sel: Selection, partial: bool) -> ReportTable | None:
@@ -145,23 +187,30 @@ def build_closed_loop_table(sel: Selection, partial: bool) -> ReportTable | None
     if not has_drive_metrics(sel.runs):
         return None
     grid = sel.grid
-    specs = _columns(driven_scenarios(sel.runs))
+    specs = _columns(driven_scenarios(sel.runs), _logged_intervals(sel.runs))
     cols = [c for c, _ in specs]
     drove = sel.runs[_drove(sel.runs)]
     rows = []
     for d in [d for d in sel.datasets if (drove["dataset"] == d).any()]:
         for r in grid.rows:
-            cells = {c.key: grid_cell(sel, d, r, c.metric, partial, prefix="") for c in cols}
+            cells = {}
+            for c in cols:
+                cells[c.key] = grid_cell(sel, d, r, c.metric, partial, prefix="")
+                if c.key.endswith(_CI):
+                    chosen = sel.chosen(d, r)
+                    cells[c.key] = _interval_cell(c, chosen, MODEL_POLICY, cells[c.key])
             labels = [dataset_label(d), grid.labels[r]]
             rows.append(Row(f"closed_loop-{slug(d)}-{slug(r)}", r, labels, "run", cells, d))
         done = sel.chosen(d)
         for ref, label in REFERENCES:
-            cells = {
-                c.key: stats_cell(c.metric, values(done, "", refs[ref]), "ref", 0)
-                if ref in refs
-                else Cell("-", "ref")
-                for c, refs in specs
-            }
+            cells = {}
+            for c, refs in specs:
+                cell = Cell("-", "ref")
+                if ref in refs:
+                    cell = stats_cell(c.metric, values(done, "", refs[ref]), "ref", 0)
+                    if c.key.endswith(_CI) and cell.n:
+                        cell = _interval_cell(c, done, ref, cell)
+                cells[c.key] = cell
             row_id = f"closed_loop-{slug(d)}-{ref}"
             rows.append(Row(row_id, ref, [dataset_label(d), label], "baseline", cells, d))
     return ReportTable(

@@ -8,7 +8,8 @@ module: no Lightning, no torch; OmegaConf only).
 * the run's config: resolved (``resolved_config``) and as MLflow params (``logged_params``);
 * metric names: how a steerlab metric is stored in MLflow (``mlflow_metric_name``: MLflow
   metric names may not contain '@', so ``val/acc@5`` is stored as ``val/acc_at_5``), and the
-  closed-loop metric names (``drive_metric_name`` / ``parse_drive_metric_name``);
+  closed-loop metric names (``drive_metric_name`` / ``parse_drive_metric_name``, the
+  intervals' ``drive_interval_names``);
 * the experiment kind tag (``TAG_EXPERIMENT_KIND``) and the logged model's name;
 * checkpoint files of a training run (``CHECKPOINT_DIR``, ``LAST_CHECKPOINT``,
   ``BEST_CHECKPOINT``).
@@ -180,6 +181,30 @@ def parse_drive_metric_name(name: str) -> DriveMetric | None:
     if len(parts) == 4 and parts[1] != MODEL_POLICY:
         return DriveMetric(parts[1], parts[2], parts[3])
     return None
+
+
+#: the closed-loop metrics the drive report gives a 95 % interval, bootstrapped over roads
+#: (``steerlab.evaluation.drive_intervals``)
+DRIVE_INTERVAL_METRICS = ("autonomy", "interventions_per_km")
+#: the bounds of an interval, as the suffixes of its MLflow names
+DRIVE_INTERVAL_BOUNDS = ("lo", "hi")
+
+
+def drive_interval_key(metric: str) -> str:
+    """The drive report's key of ``metric``'s 95 % interval ``[lo, hi]`` (in the metric's own
+    units): ``autonomy`` -> ``autonomy_ci95``."""
+    return f"{metric}_ci95"
+
+
+def drive_interval_names(
+    metric: str, scenario: str = DRIVE_OVERALL, policy: str = MODEL_POLICY
+) -> tuple[str, str]:
+    """The metric names of the interval's bounds (``drive_metric_name`` of
+    ``<metric>_ci95_lo`` and ``_hi``): ``drive/rural/autonomy_ci95_lo``,
+    ``drive/rural/autonomy_ci95_hi``; ``drive/zero/overall/interventions_per_km_ci95_lo``."""
+    key = drive_interval_key(metric)
+    lo, hi = (drive_metric_name(f"{key}_{b}", scenario, policy) for b in DRIVE_INTERVAL_BOUNDS)
+    return lo, hi
 
 
 # --------------------------------------------------------------------------- cost

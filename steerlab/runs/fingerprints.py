@@ -55,6 +55,7 @@ NOT_RESULTS = (
     "closed_loop.video",
     "closed_loop.video_max_frames",
     "closed_loop.device",
+    "closed_loop.baseline_cache",  # where the baselines' drives are kept, not what they are
 )
 #: the data sets whose data folder does not name the data (generated from their own config)
 GENERATED_DATASETS = ("sim",)
