@@ -54,9 +54,10 @@ def find_conf_dir() -> Path:
     )
 
 
-def group_options(group: str) -> list[str]:
-    """The options of config group ``group`` (``<CONF_DIR>/<group>/*.yaml``), sorted."""
-    return sorted(p.stem for p in (find_conf_dir() / group).glob("*.yaml"))
+def group_options(group: str, config_dir: Path | None = None) -> list[str]:
+    """The options of config group ``group`` (``<config_dir>/<group>/*.yaml``; ``CONF_DIR`` by
+    default), sorted; none for a group that has no folder there."""
+    return sorted(p.stem for p in ((config_dir or find_conf_dir()) / group).glob("*.yaml"))
 
 
 def __getattr__(name: str):

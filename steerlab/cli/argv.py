@@ -27,6 +27,7 @@ from hydra.core.override_parser.overrides_parser import OverridesParser
 from hydra.core.override_parser.types import Override, ValueType
 from hydra.errors import HydraException
 
+from steerlab import group_options
 from steerlab.errors import ConfigError, check_choice
 
 
@@ -77,7 +78,7 @@ def check_group_override(
     group = override.key_or_group
     if "." in group or group.split("/")[0] == "hydra" or override.is_delete():
         return
-    options = group_options(config_dir, group)
+    options = group_options(group, config_dir)
     if not options:
         return  # not a config group: a key
     if group not in defaults and not (override.is_add() or override.is_force_add()):
@@ -101,12 +102,6 @@ def _chosen(override: Override) -> list[Any]:
     if kind in (ValueType.SIMPLE_CHOICE_SWEEP, ValueType.CHOICE_SWEEP, ValueType.RANGE_SWEEP):
         return list(override.sweep_string_iterator())
     return []
-
-
-def group_options(config_dir: Path, group: str) -> list[str]:
-    """The options of config group ``group`` in ``config_dir`` (its ``*.yaml``), sorted."""
-    folder = config_dir / group
-    return sorted(p.stem for p in folder.glob("*.yaml")) if folder.is_dir() else []
 
 
 @functools.cache

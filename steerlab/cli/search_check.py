@@ -22,8 +22,7 @@ from collections.abc import Callable, Sequence
 
 from omegaconf import DictConfig, OmegaConf
 
-from steerlab import CONF_DIR
-from steerlab.cli.argv import group_options
+from steerlab import group_options
 from steerlab.cli.composition import HYDRA_ERRORS, composition_error
 from steerlab.cli.schema import check, checked_data, schema_of
 from steerlab.cli.typecheck import field_type
@@ -40,11 +39,11 @@ TrialConfig = Callable[[Sequence[str]], DictConfig]
 def check_search_space(space: SearchSpace, trial_config: TrialConfig, config_name: str) -> None:
     """Raise ``ConfigError`` for the first part of ``space`` no trial of which could run."""
     first = space.first_point()
-    groups = [p for p in space.params if group_options(CONF_DIR, _key(p))]
+    groups = [p for p in space.params if group_options(_key(p))]
     for param in groups:
         for value in param.values():
             try:
-                check_choice(_key(param), value, group_options(CONF_DIR, _key(param)))
+                check_choice(_key(param), value, group_options(_key(param)))
             except ConfigError as exc:
                 raise _in_space(param, exc) from None
     points = [({}, first)] + [

@@ -66,10 +66,7 @@ def raw_frames_prediction(
         )
     _check_pixels(frames)
     step = _step(net, contract, camera)
-    out = np.empty(len(frames), dtype=np.float64)
-    for i, rgb in enumerate(frames):
-        out[i] = step(rgb)
-    return out
+    return np.fromiter((step(rgb) for rgb in frames), dtype=np.float64, count=len(frames))
 
 
 def prepared_frames_prediction(
@@ -89,11 +86,9 @@ def prepared_frames_prediction(
         )
     _check_pixels(frames)
     step = _step(net, contract, camera)
-    out = np.empty(len(frames), dtype=np.float64)
-    chw = np.ascontiguousarray(frames.transpose(0, 3, 1, 2))
-    for i in range(len(chw)):
-        out[i] = step.step_input(torch.from_numpy(chw[i : i + 1]))
-    return out
+    chw = torch.from_numpy(np.ascontiguousarray(frames.transpose(0, 3, 1, 2)))
+    degrees = (step.step_input(chw[i : i + 1]) for i in range(len(chw)))
+    return np.fromiter(degrees, dtype=np.float64, count=len(chw))
 
 
 def _check_pixels(frames: np.ndarray) -> None:
