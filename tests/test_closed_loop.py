@@ -156,8 +156,10 @@ def test_collision_counts_as_an_intervention_and_the_car_is_put_past_the_obstacl
     scene = Scene(road, CrossSection(3.5), [box], design_speed_mps=20.0)
     world = SimWorld(SimConfig(), seed=0, road_length_m=900.0)
     world.reset(lateral_offset_m=0.0, heading_error_deg=0.0, scene=scene)
-    # a lenient lane rule so that the obstacle, not the path, triggers the intervention
-    res = drive_episode(world, ZeroPolicy(), 300.0, InterventionRule(max_path_error_m=10.0))
+    # a lenient lane rule so that the obstacle, not the path, triggers the intervention; 250 m:
+    # the takeover hands back mid-way through the return to the lane, and zero steering then
+    # drifts off along that heading (10 m off the path 150 m later)
+    res = drive_episode(world, ZeroPolicy(), 250.0, InterventionRule(max_path_error_m=10.0))
     assert [k for _, k in res.events] == ["collision"]
     m = res.metrics()
     assert m["collisions"] == 1 and m["lane_departures"] == 0

@@ -1,5 +1,6 @@
 """``python -m steerlab.drive`` and training with ``closed_loop.enabled``, as a user runs them
-(slow: a smoke training first); the drive command's refusals (in process, a tiny checkpoint)."""
+(slow: a smoke training first); the drive command's refusals (in process, a tiny checkpoint);
+the baselines kept per road set; the same report whatever ``closed_loop.workers`` is."""
 
 from __future__ import annotations
 
@@ -126,6 +127,8 @@ def test_drive_json_report_video_and_mlflow_run(trained, tmp_path):
         (["closed_loop.scenarios=[moon]"], "closed_loop.scenarios"),
         (["closed_loop.video=urban"], "closed_loop.video"),
         (["closed_loop.distance_m=0"], "closed_loop.distance_m"),
+        (["closed_loop.workers=0"], "closed_loop.workers"),
+        (["closed_loop.workers=abc"], "closed_loop.workers"),
     ],
 )
 def test_bad_drive_options_get_one_clear_message(tiny_checkpoints, cli, args, expected):
@@ -191,3 +194,40 @@ def test_the_baselines_are_driven_once_per_road_set_and_read_back_the_same(
     driven.clear()  # another road set (3 roads) is driven, not read
     _drive(tiny_checkpoints, tmp_path / "d", cache, scenarios=["rural"], episodes=3)
     assert driven.count("expert") == 3 and len(list(cache.glob("*.json"))) == 3
+
+
+# --------------------------------------------------------------------------- workers
+@pytest.mark.slow  # about 30 s on 2 cores: the worker processes import torch and steerlab
+def test_the_report_is_the_same_whatever_the_number_of_workers(
+    tiny_checkpoints, tmp_path, monkeypatch
+):
+    """Two roads per scenario driven in this process and by two worker processes: the same
+    report.json and episodes.csv to the byte, and the same files (the video and the plots are
+    written by the worker that drives their road)."""
+    from steerlab.evaluation import driving
+
+    driven: list[str] = []
+    real = driving.drive_episode
+
+    def counting(world, policy, *args, **kwargs):
+        driven.append(policy.name)
+        return real(world, policy, *args, **kwargs)
+
+    monkeypatch.setattr(driving, "drive_episode", counting)  # seen in this process only
+    options = {"distance_m": 30.0, "video": "obstacles", "video_max_frames": 10}
+    _drive(tiny_checkpoints, tmp_path / "one", None, workers=1, **options)
+    assert len(driven) == 12  # 2 scenarios x 2 roads x 3 policies, here
+    driven.clear()
+    _drive(tiny_checkpoints, tmp_path / "two", None, workers=2, **options)
+    assert driven == []  # every road driven by a worker
+    files = [
+        "drive_obstacles.mp4",
+        "episodes.csv",
+        "report.json",
+        "trajectory_obstacles.png",
+        "trajectory_rural.png",
+    ]
+    for folder in ("one", "two"):
+        assert sorted(p.name for p in (tmp_path / folder).iterdir()) == files
+    for name in ("report.json", "episodes.csv"):
+        assert (tmp_path / "one" / name).read_bytes() == (tmp_path / "two" / name).read_bytes()

@@ -44,6 +44,7 @@ def test_what_cannot_change_results_is_not_fingerprinted(composed):
         "fusion=none",
         "task_name=elsewhere",
         "compute.threads=1",
+        "closed_loop.workers=4",
         "run_name=mine",
         "reuse=false",
         "trainer.log_every_n_steps=1",

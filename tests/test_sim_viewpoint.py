@@ -182,7 +182,7 @@ def test_copies_only_in_train_with_the_documented_columns(datasets):
     assert info["splits"] == {"train": 6, "val": 1, "test": 1}
     assert info["viewpoint_copies"] == {"copies_per_train_sequence": 2, "driven_train_sequences": 2}
     assert info["config"]["viewpoint_copies"] == 2 and "viewpoint copies" in info["label"]
-    # the copy's label is the driven label plus the pure-pursuit change: not the same numbers
+    # the copy's label is the driven label plus the expert's change: not the same numbers
     with open(root / "train" / "seq_0000_v1" / "frames.csv", newline="") as fh:
         copy = list(csv.DictReader(fh))
     with open(root / "train" / "seq_0000" / "frames.csv", newline="") as fh:

@@ -127,7 +127,7 @@ def test_last_checkpoint_holds_the_last_epoch_and_best_the_best_one(sim_root, tm
 
 
 @pytest.mark.slow
-def test_mlflow_run_records_params_metrics_and_artifacts(sim_root, tmp_path):
+def test_mlflow_run_records_params_metrics_and_artifacts(sim_root, tmp_path, capsys):
     cfg = compose_cfg(tmp_path, ["fusion=conv3", "loss=steeringloss2", f"dataset.root={sim_root}"])
     train(cfg)
     client = mlflow.MlflowClient(f"sqlite:///{tmp_path}/mlflow.db")
@@ -153,8 +153,20 @@ def test_mlflow_run_records_params_metrics_and_artifacts(sim_root, tmp_path):
         "test/rmse",
         "test/acc_at_5_y0-5",
         "baseline_zero/test/acc_at_5",
+        # the simulator writes the expert's noise-free command: the ceiling and the gap
+        "baseline_ceiling/test/acc_at_5",
+        "baseline_ceiling/test/mae",
+        "gap_closed/test/acc_at_5",
+        "gap_closed/test/mae",
     ):
         assert key in run.data.metrics, key
+    assert 0 <= run.data.metrics["baseline_ceiling/test/acc_at_5"] <= 1
+    out = capsys.readouterr().out
+    assert re.search(r"^expert ceiling +\d+\.\d%", out, re.MULTILINE), out
+    assert "share of the gap from the all-zeros baseline to the expert ceiling closed" in out
+    per_sequence = (Path(cfg.paths.output_dir) / "per_sequence_test.csv").read_text()
+    assert per_sequence.splitlines()[0].endswith(",scenario")
+    assert per_sequence.splitlines()[1].endswith(",rural")  # dataset.sim.scenario's default
     history = client.get_metric_history(run.info.run_id, "val/acc_at_5")
     assert len(history) >= 1
     arts = {

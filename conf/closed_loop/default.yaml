@@ -13,6 +13,8 @@ baseline_cache: ${paths.cache_dir}/drive_baselines   # their drives, kept per ro
 video: obstacles        # scenario whose first episode is written as MP4 (null = no video)
 video_max_frames: 600   # frames of the video at most (10 Hz)
 device: cpu             # torch device of the model (cuda for a GPU)
+workers: 1              # processes driving the roads in parallel (each a copy of the model on one
+                        # thread); the report is the same for any number (docs/closed-loop.md)
 # SimConfig overrides for driving (e.g. {test_hfov_deg_range: [85, 90]}); by default the
 # simulator config the model was trained on (or steerlab's defaults for other data sets)
 sim: {}

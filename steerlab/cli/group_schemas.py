@@ -147,6 +147,7 @@ class ClosedLoop:
     video: Scenario | None
     video_max_frames: Count
     device: str
+    workers: AtLeastOne  # processes driving the roads (the report is the same)
     sim: SimConfig  # overrides of the simulator config driven in
 
 

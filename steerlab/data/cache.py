@@ -13,8 +13,10 @@ bad frames are left out and each sequence is split at them into segments named
 
 Files: ``frames.npy`` (N, 3, H, W) uint8, channel order RGB (a slot per frame the reader listed;
 slots of dropped frames are never read); ``index.json`` (segments: name, split, start, length,
-first_frame, network intrinsics; the problems skipped); ``labels.npz`` (steering_deg per frame,
-NaN where unlabelled; timestamps_s; per-segment orientation maps, radians).
+first_frame, network intrinsics, the reader's metadata of its sequence; the problems skipped);
+``labels.npz`` (steering_deg per frame, NaN where unlabelled; timestamps_s; per-segment
+orientation maps, radians; ``expert_deg`` per frame, NaN where a frame has none, only when some
+sequence has the column).
 """
 
 from __future__ import annotations
@@ -26,7 +28,7 @@ import os
 import shutil
 import uuid
 from concurrent.futures import ThreadPoolExecutor
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import cv2
@@ -45,7 +47,7 @@ from steerlab.data.sequence import SPLITS, Sequence
 from steerlab.data.validate import all_problems, flagged_frames, read_checked_image
 from steerlab.errors import ConfigError, check_choice, is_write_error, write_error
 
-CACHE_VERSION = 3
+CACHE_VERSION = 4
 INTERPOLATIONS = {"area": cv2.INTER_AREA, "linear": cv2.INTER_LINEAR}
 
 
@@ -59,6 +61,7 @@ class SequenceEntry:
     labelled: bool
     first_frame: int = 0  # index of the segment's first frame in the reader's sequence
     raw_size: list[int] | None = None  # [width, height] of the raw images the crop applies to
+    metadata: dict = field(default_factory=dict)  # the reader's ``Sequence.metadata`` (JSON)
 
 
 @dataclass
@@ -73,6 +76,9 @@ class FrameCache:
     sequences: list[SequenceEntry]
     skipped: list[str]  # the problems whose frames were dropped (on_bad_frame=skip)
     dropped_frames: int
+    #: (N,) float32, the expert's noise-free command per frame, NaN where a frame has none;
+    #: None when no sequence had one (``Sequence.expert_deg``)
+    expert_deg: np.ndarray | None = None
 
     @classmethod
     def open(cls, path: Path) -> FrameCache:
@@ -89,7 +95,17 @@ class FrameCache:
             sequences=[SequenceEntry(**s) for s in index["sequences"]],
             skipped=index.get("skipped", []),
             dropped_frames=int(index.get("dropped_frames", 0)),
+            expert_deg=labels.get("expert_deg"),
         )
+
+    def expert_of(self, sid: int, frames: np.ndarray) -> np.ndarray:
+        """The expert's command (deg) of ``frames`` (frame numbers in the reader's sequence, as
+        the evaluation predictions name them) of segment ``sid``; NaN where there is none."""
+        frames = np.asarray(frames, dtype=np.int64)
+        if self.expert_deg is None:
+            return np.full(frames.shape, np.nan, dtype=np.float32)
+        entry = self.sequences[sid]
+        return self.expert_deg[entry.start + frames - entry.first_frame]
 
     def raw_frame_size(self) -> tuple[int, int] | None:
         """``(width, height)`` of the raw images when every sequence shares it (the size a crop
@@ -235,7 +251,7 @@ def _write_cache(
         out / "frames.npy", mode="w+", dtype=np.uint8, shape=(total, 3, height, width)
     )
     _reserve_disk_space(out / "frames.npy")
-    steering, stamps, starts, jobs = _labels_and_jobs(sequences, total)
+    steering, expert, stamps, starts, jobs = _labels_and_jobs(sequences, total)
     flagged = flagged_frames(scan.problems)
 
     def work(job: tuple[int, Sequence, int]) -> Problem | None:
@@ -259,7 +275,10 @@ def _write_cache(
     entries, maps = _segment_entries(sequences, segments, starts, height, width)
     dropped = total - sum(s.stop - s.start for s in segments)
     maps_arr = np.stack(maps) if maps else np.zeros((0, 2, height, width), np.float32)
-    np.savez(out / "labels.npz", steering_deg=steering, timestamps_s=stamps, maps_rad=maps_arr)
+    labels = {"steering_deg": steering, "timestamps_s": stamps, "maps_rad": maps_arr}
+    if expert is not None:
+        labels["expert_deg"] = expert
+    np.savez(out / "labels.npz", **labels)
     index = {
         "version": CACHE_VERSION,
         "sequences": entries,
@@ -270,20 +289,25 @@ def _write_cache(
 
 
 def _labels_and_jobs(sequences: list[Sequence], total: int):
-    """Per frame slot: the steering labels (NaN where unlabelled) and timestamps; each
-    sequence's first slot; the decoding jobs ``(slot, sequence, frame)``."""
+    """Per frame slot: the steering labels (NaN where unlabelled), the expert's commands (NaN
+    where none; None when no sequence has them) and timestamps; each sequence's first slot;
+    the decoding jobs ``(slot, sequence, frame)``."""
     steering = np.full(total, np.nan, dtype=np.float32)
+    has_expert = any(seq.expert_deg is not None for seq in sequences)
+    expert = np.full(total, np.nan, dtype=np.float32) if has_expert else None
     stamps = np.zeros(total, dtype=np.float64)
     starts, jobs, start = [], [], 0
     for seq in sequences:
         n = len(seq)
         if seq.steering_deg is not None:
             steering[start : start + n] = seq.steering_deg
+        if expert is not None and seq.expert_deg is not None:
+            expert[start : start + n] = seq.expert_deg
         stamps[start : start + n] = seq.timestamps_s
         starts.append(start)
         jobs += [(start + j, seq, j) for j in range(n)]
         start += n
-    return steering, stamps, starts, jobs
+    return steering, expert, stamps, starts, jobs
 
 
 def _segment_entries(sequences, segments, starts, height: int, width: int):
@@ -308,6 +332,7 @@ def _segment_entries(sequences, segments, starts, height: int, width: int):
             labelled=seq.labelled,
             first_frame=seg.start,
             raw_size=[seq.intrinsics.width, seq.intrinsics.height],
+            metadata=json.loads(json.dumps(seq.metadata, default=str)),
         )
         entries.append(entry.__dict__)
         maps.append(seq_maps[seg.index])

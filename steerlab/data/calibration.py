@@ -14,12 +14,23 @@ import yaml
 from steerlab.data.camera import Intrinsics
 from steerlab.errors import DataError
 
+#: the keys of a calibration YAML that describe the camera; any other key is metadata
+#: (``read_calibration_file``; e.g. the simulator's ``mount:`` and ``sim:`` blocks)
+CAMERA_KEYS = ("fx", "fy", "cx", "cy", "width", "height", "distortion")
+
 
 def read_calibration(path: Path) -> tuple[Intrinsics, np.ndarray | None]:
     """Intrinsics and optional distortion coefficients from a calibration YAML.
 
     Raises ``DataError`` naming the file; readers turn it into a ``Problem`` of the sequence.
     """
+    intr, dist, _ = read_calibration_file(path)
+    return intr, dist
+
+
+def read_calibration_file(path: Path) -> tuple[Intrinsics, np.ndarray | None, dict]:
+    """``read_calibration`` and the file's other keys (not ``CAMERA_KEYS``), as a dict:
+    what a writer added with ``write_calibration(..., **extra)``."""
     try:
         data = yaml.safe_load(Path(path).read_text())
     except FileNotFoundError:
@@ -61,7 +72,7 @@ def read_calibration(path: Path) -> tuple[Intrinsics, np.ndarray | None]:
             )
         if not np.any(dist):
             dist = None
-    return intr, dist
+    return intr, dist, {str(k): v for k, v in data.items() if k not in CAMERA_KEYS}
 
 
 def write_calibration(

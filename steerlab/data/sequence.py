@@ -21,6 +21,11 @@ class Sequence:
     ground truth). ``extras`` holds optional per-frame signals (``speed_mps``, ``throttle``,
     ``brake``), each an array as long as the sequence. ``sources`` optionally names, per frame,
     the ``file:line`` that listed it, so a problem with its image can point at that line.
+    ``expert_deg`` is optional too: per frame, the noise-free command of the expert that
+    drove the recording (the simulator writes it; NaN where a frame has none), what the
+    ceiling row of the test scores is made of. ``metadata``: what the recording says about
+    itself beyond its camera (the folder format: the calibration file's other keys, e.g. the
+    simulator's ``sim:`` block with its ``scenario``).
     """
 
     name: str
@@ -33,6 +38,8 @@ class Sequence:
     distortion: np.ndarray | None = None
     extras: dict[str, np.ndarray] = field(default_factory=dict)
     sources: list[str] | None = None
+    expert_deg: np.ndarray | None = None
+    metadata: dict = field(default_factory=dict)
 
     def __len__(self) -> int:
         return len(self.image_paths)

@@ -93,7 +93,8 @@ class Policy(Protocol):
 
 
 class ExpertPolicy:
-    """The simulator's noise-free expert (pure pursuit along the planned path)."""
+    """The simulator's noise-free expert (it follows the planned path:
+    ``steerlab.sim.expert.path_following_wheel_deg``)."""
 
     name = "expert"
     needs_images = False

@@ -17,7 +17,9 @@ the same held-out roads, write the artifacts, and report (``steerlab.drive``, an
 
 Every block has the 95 % intervals bootstrapped over its roads (``drive_intervals``). The
 expert's and zero steering's drives are kept per road set (``baseline_cache``,
-``closed_loop.baseline_cache``) and read back on the same roads.
+``closed_loop.baseline_cache``) and read back on the same roads. ``closed_loop.workers`` > 1
+drives the roads (each with all its policies, its video and plot) in that many processes
+(``drive_pool``); the report is the same for any number.
 
 ``drive_metrics`` flattens it into the metric names of ``steerlab.runs.contract
 .drive_metric_name`` (``drive/<scenario>/<metric>``, ``drive/overall/<metric>``,
@@ -29,6 +31,7 @@ the MLflow run of ``steerlab.drive``.
 from __future__ import annotations
 
 import csv
+import functools
 import json
 import logging
 import math
@@ -57,6 +60,7 @@ from steerlab.evaluation.closed_loop import (
     summarise,
 )
 from steerlab.evaluation.drive_intervals import road_intervals
+from steerlab.evaluation.drive_pool import drive_roads
 from steerlab.runs.contract import (
     DRIVE_INTERVAL_METRICS,
     DRIVE_OVERALL,
@@ -118,6 +122,7 @@ class DriveOptions:
     rule: InterventionRule
     seed: int
     baseline_cache: str | None = None
+    workers: int = 1
 
     @classmethod
     def from_config(cls, cl: dict) -> DriveOptions:
@@ -141,6 +146,9 @@ class DriveOptions:
         )
         frames = int(cl.get("video_max_frames", 600))
         cache = cl.get("baseline_cache")
+        workers = int(cl.get("workers", 1))
+        if workers < 1:
+            raise ConfigError(f"closed_loop.workers={workers} must be >= 1 (processes)")
         return cls(
             scenarios,
             episodes,
@@ -150,6 +158,7 @@ class DriveOptions:
             rule,
             int(cl.get("seed", 0)),
             baseline_cache=None if cache is None else str(cache),
+            workers=workers,
         )
 
 
@@ -158,7 +167,9 @@ def run_closed_loop(
 ) -> dict:
     """Drive ``net`` (its frame ``contract``, the checkpoint's) as configured by ``cl`` (the
     ``closed_loop`` config node); write the artifacts into ``out_dir``; return the report
-    (module docstring) with ``artifacts``."""
+    (module docstring) with ``artifacts``. ``closed_loop.workers`` > 1 drives the roads in
+    that many processes (``drive_pool``: from a script, call this under
+    ``if __name__ == "__main__":``)."""
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     opts = DriveOptions.from_config(cl)
@@ -173,23 +184,29 @@ def run_closed_loop(
     policies = [model]
     if cl.get("baselines", True):
         policies += [ExpertPolicy(), ZeroPolicy()]
+    baselines = [p.name for p in policies[1:]]
     results: dict[str, dict[str, list[EpisodeResult]]] = {p.name: {} for p in policies}
     artifacts: list[Path] = []
     t0 = time.perf_counter()
     frames = 0
-    for sc in opts.scenarios:
-        config = SimConfig.from_dict({**base.to_dict(), "scenario": sc})
-        seeds = [drive_seed(opts.seed, sc, ep) for ep in range(opts.episodes)]
-        key = road_set_key(config, seeds, opts.distance_m, opts.rule)
-        kept = _kept_baselines(opts, key, [p.name for p in policies[1:]])
-        for ep, seed in enumerate(seeds):
-            road = _Road(sc, ep, seed, config, kept)
-            frames += _drive_episodes(opts, road, policies, results, out_dir, artifacts)
-        if kept is None and opts.baseline_cache and len(policies) > 1:
-            episodes = {p.name: results[p.name][sc] for p in policies[1:]}
-            save(opts.baseline_cache, key, episodes)
+    roads, unkept = _roads(opts, base, baselines)
+    work = functools.partial(_drive_road, opts, out_dir)
+    for road, driven in zip(roads, drive_roads(work, roads, policies, opts.workers), strict=True):
+        frames += driven.frames
+        for p, res in driven.on_road.items():
+            results[p].setdefault(road.sc, []).append(res)
+        artifacts += driven.artifacts
+        log.info(
+            "%s episode %d: %s",
+            road.sc,
+            road.ep,
+            ", ".join(f"{p}: {len(r.events)} interventions" for p, r in driven.on_road.items()),
+        )
+        key = unkept.get(road.sc)
+        if key is not None and road.ep == opts.episodes - 1:  # the scenario's last road
+            save(opts.baseline_cache, key, {p: results[p][road.sc] for p in baselines})
     elapsed = time.perf_counter() - t0
-    report = _report(results, model.name, [p.name for p in policies[1:]], opts.scenarios)
+    report = _report(results, model.name, baselines, opts.scenarios)
     report_path = out_dir / "report.json"
     report_path.write_text(json.dumps(json_ready(report), indent=2, allow_nan=False) + "\n")
     artifacts.append(report_path)
@@ -202,13 +219,40 @@ def run_closed_loop(
 @dataclass(frozen=True)
 class _Road:
     """Episode ``ep`` of scenario ``sc``: its seed and config, and the baselines' episodes of
-    the scenario's road set when the cache has them (None: drive them)."""
+    this road when the cache has them (None: drive them)."""
 
     sc: str
     ep: int
     seed: int
     config: SimConfig
-    kept: dict[str, list[EpisodeResult]] | None
+    kept: dict[str, EpisodeResult] | None
+
+
+@dataclass(frozen=True)
+class _Driven:
+    """A road's drives (policy name -> episode, in the policies' order), the files written
+    (the model's video, the trajectory plot) and the model's frames."""
+
+    on_road: dict[str, EpisodeResult]
+    artifacts: list[Path]
+    frames: int
+
+
+def _roads(opts: DriveOptions, base: SimConfig, baselines: list[str]) -> tuple[list, dict]:
+    """Every road to drive, scenario by scenario (``_Road``), and the road-set key of each
+    scenario whose baselines are driven and then kept (``closed_loop.baseline_cache``)."""
+    roads, unkept = [], {}
+    for sc in opts.scenarios:
+        config = SimConfig.from_dict({**base.to_dict(), "scenario": sc})
+        seeds = [drive_seed(opts.seed, sc, ep) for ep in range(opts.episodes)]
+        key = road_set_key(config, seeds, opts.distance_m, opts.rule)
+        kept = _kept_baselines(opts, key, baselines)
+        if kept is None and opts.baseline_cache and baselines:
+            unkept[sc] = key
+        for ep, seed in enumerate(seeds):
+            mine = None if kept is None else {p: eps[ep] for p, eps in kept.items()}
+            roads.append(_Road(sc, ep, seed, config, mine))
+    return roads, unkept
 
 
 def _kept_baselines(opts: DriveOptions, key: dict, names: list[str]) -> dict | None:
@@ -223,48 +267,33 @@ def _kept_baselines(opts: DriveOptions, key: dict, names: list[str]) -> dict | N
     return kept
 
 
-def _drive_episodes(
-    opts: DriveOptions,
-    road: _Road,
-    policies: list,
-    results: dict,
-    out_dir: Path,
-    artifacts: list[Path],
-) -> int:
+def _drive_road(opts: DriveOptions, out_dir: Path, policies: list, road: _Road) -> _Driven:
     """``road`` driven by each policy (a baseline's episode read from the cache when kept),
-    the model's video and the trajectory plot of episode 0; the model's frames."""
+    the model's video and the trajectory plot of episode 0 (in this process or a worker of
+    ``drive_pool``)."""
     model = policies[0]
-    sc, ep = road.sc, road.ep
     on_road: dict[str, EpisodeResult] = {}
-    frames = 0
+    artifacts: list[Path] = []
     shown = None  # the model's world: the road and scene the plot draws
     for policy in policies:
         if policy is not model and road.kept is not None:
-            res = road.kept[policy.name][ep]
+            res = road.kept[policy.name]
         else:
             world = drive_world(road.config, road.seed, opts.distance_m)
             shown = shown or world
             res = _drive_one(
                 opts, world, policy, out_dir if policy is model else None, road, artifacts
             )
-        frames += res.time_s.size if policy is model else 0
-        results[policy.name].setdefault(sc, []).append(res)
         on_road[policy.name] = res
-    if ep == 0:
+    if road.ep == 0:
         path = plot_trajectory(
             shown,
             on_road,
-            out_dir / f"trajectory_{sc}.png",
-            title=f"{sc}: episode 0 (x: lane departure, o: collision)",
+            out_dir / f"trajectory_{road.sc}.png",
+            title=f"{road.sc}: episode 0 (x: lane departure, o: collision)",
         )
         artifacts.append(path)
-    log.info(
-        "%s episode %d: %s",
-        sc,
-        ep,
-        ", ".join(f"{p}: {len(r.events)} interventions" for p, r in on_road.items()),
-    )
-    return frames
+    return _Driven(on_road, artifacts, int(on_road[model.name].time_s.size))
 
 
 def _drive_one(opts: DriveOptions, world, policy, video_dir: Path | None, road: _Road, artifacts):

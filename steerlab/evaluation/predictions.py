@@ -1,4 +1,5 @@
-"""Per-frame predictions of a run, the all-zeros baseline and the end-of-run results table."""
+"""Per-frame predictions of a run, the all-zeros baseline, the expert ceiling and the end-of-run
+results table."""
 
 from __future__ import annotations
 
@@ -34,9 +35,14 @@ def write_per_sequence_csv(
     intrinsics: dict[str, dict],
     out: Path,
     tolerance_deg: float = 5.0,
+    scenarios: dict[str, str | None] | None = None,
 ) -> Path:
     """One line per sequence: frames, mean error (bias), MAE, accuracy, and the network-size
-    intrinsics of its camera, so camera-dependent errors are visible at a glance."""
+    intrinsics of its camera, so camera-dependent errors are visible at a glance; and a last
+    column ``scenario`` (the world it was recorded in, empty where unknown) when ``scenarios``
+    names one for some sequence."""
+    scenarios = scenarios or {}
+    with_scenario = any(scenarios.get(name) for name, *_ in rows)
     with open(out, "w", newline="") as fh:
         w = csv.writer(fh)
         w.writerow(
@@ -49,6 +55,7 @@ def write_per_sequence_csv(
                 "fx",
                 "cx",
                 "cy",
+                *(["scenario"] if with_scenario else []),
             ]
         )
         for name, _, target, pred in rows:
@@ -69,6 +76,7 @@ def write_per_sequence_csv(
                     len(err),
                     *scores,
                     *(f"{k[c]:.2f}" if c in k else "" for c in ("fx", "cx", "cy")),
+                    *([scenarios.get(name) or ""] if with_scenario else []),
                 ]
             )
     return Path(out)
@@ -87,6 +95,14 @@ def compute_metrics(pred: np.ndarray, target: np.ndarray) -> dict[str, float]:
 def zero_baseline(target: np.ndarray) -> dict[str, float]:
     """Metrics of a model that always predicts 0 degrees (straight ahead)."""
     return compute_metrics(np.zeros_like(target), target)
+
+
+def expert_ceiling(expert: np.ndarray, target: np.ndarray) -> dict[str, float]:
+    """Metrics of the expert's noise-free command (``expert``, deg, per frame) as the prediction
+    of the label ``target`` (that command plus the driver's noise, rate-limited): what a model
+    that reads each frame's state exactly scores (``runs.contract.CEILING_REFERENCE``: a
+    reference, not a strict bound)."""
+    return compute_metrics(expert, target)
 
 
 def results_table(

@@ -12,7 +12,7 @@ intervention rule of the closed loop stays active (``InterventionRule``): a car 
 the planned path is put back and driven by the expert for ``takeover_s``, so a drive goes on.
 
 **The record**: every frame the car visited, labelled with ``steering_deg`` = the noise-free
-expert's command for that state (pure pursuit along the planned path,
+expert's command for that state (following the planned path,
 ``SimWorld.expert_steering``), written in the folder format as sequences of
 ``<out_dir>/d<road>_<scenario>_p<piece>/``. A drive is cut into pieces at each intervention
 (the car jumps back onto the path there, so no clip spans the jump); pieces shorter than

@@ -15,6 +15,7 @@ from steerlab.data.sources import (
     UdacitySource,
 )
 from steerlab.errors import ConfigError, check_choice, key_scope
+from steerlab.sim.config import SIM_VERSION
 from steerlab.sim.source import SimSource
 
 #: ``dataset.name`` -> source class
@@ -26,6 +27,16 @@ SOURCES: dict[str, type[DatasetSource]] = {
     "udacity": UdacitySource,
     "udacity_sim": UdacitySimSource,
 }
+
+
+#: the generator version of each data set steerlab generates: a new version makes other data,
+#: so a run on the old data is another result (``runs.fingerprints.results_fingerprint``)
+GENERATOR_VERSIONS = {"sim": SIM_VERSION}
+
+
+def generator_version(dataset_name: object) -> int | None:
+    """The version of the generator of data set ``dataset_name``; None: not generated."""
+    return GENERATOR_VERSIONS.get(str(dataset_name))
 
 
 def source_from_config(dataset: dict) -> DatasetSource:

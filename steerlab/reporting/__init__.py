@@ -39,7 +39,9 @@ Rules (they never average silently over what happened to finish):
 * Columns: the data sets present in the runs (or those asked for with ``dataset=``), the paper's
   data sets first; beside each paper-table cell the paper's published value (``-`` for a data
   set the paper does not have, e.g. ``sim``). The all-zeros baseline row averages
-  ``baseline_zero/test/*`` over all the finished runs of each data set.
+  ``baseline_zero/test/*`` over all the finished runs of each data set; the expert ceiling row
+  below it, ``baseline_ceiling/test/*`` (the expert's noise-free command against the label:
+  simulator data only), exists only when some of those runs logged it.
 * ``budget=None`` accepts the runs of a single budget; when the experiment holds runs of several
   budgets (tags ``smoke``, ``standard``, ``paper``, ``-``) it stops and asks for one: averaging
   over budgets would mix models trained for different lengths.
@@ -57,7 +59,9 @@ Rules (they never average silently over what happened to finish):
   the autonomy of each driven scenario and the wall time (minutes, ``runs.WALL_TIME``: from
   MLflow's run times; a DAgger row's from the start of its DAgger run), with the same cell
   rules; reference rows: the expert driver, zero steering (``drive/expert/...``,
-  ``drive/zero/...``) and the all-zeros baseline.
+  ``drive/zero/...``), the all-zeros baseline and, where logged, the expert ceiling; where the
+  runs logged it, a column of the share of the zero-to-ceiling gap closed on test acc@5
+  (``gap_closed/test/acc@5``).
 
 Files written to ``out``: ``paper_table.{md,tex,csv}``, ``extended_table.{md,tex,csv}``,
 ``closed_loop_table.{md,tex,csv}`` (only when there is one; CSV in long form: one line per cell

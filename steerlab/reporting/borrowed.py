@@ -9,6 +9,7 @@ from __future__ import annotations
 import pandas as pd
 from mlflow import MlflowClient
 
+from steerlab.registry.sources import generator_version
 from steerlab.reporting.grid import row_fingerprints, run_title
 from steerlab.reporting.mlflow_runs import load_runs
 from steerlab.reporting.selection import Problem, Selection
@@ -36,7 +37,7 @@ def fill_reused(sel: Selection, tracking_uri: str) -> Selection:
         if cfg is None:
             continue
         cfg.seed = int(line["seed"])
-        fingerprint = results_fingerprint(cfg)
+        fingerprint = results_fingerprint(cfg, generator_version(cfg.dataset.get("name")))
         run = finished_run_with(client, fingerprint)
         if run is None:
             continue

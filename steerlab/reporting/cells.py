@@ -11,7 +11,12 @@ import pandas as pd
 
 from steerlab.reporting.mlflow_runs import WALL_TIME
 from steerlab.reporting.selection import Selection
-from steerlab.runs.contract import mlflow_metric_name, parse_drive_metric_name
+from steerlab.runs.contract import (
+    ZERO_REFERENCE,
+    mlflow_metric_name,
+    parse_drive_metric_name,
+    split_metric_name,
+)
 
 #: units of the closed-loop metrics (``steerlab.evaluation.closed_loop.METRIC_KEYS``) as displayed
 DRIVE_UNITS = {
@@ -123,6 +128,18 @@ def grid_cell(
     return cell
 
 
-def baseline_cell(sel: Selection, dataset: str, metric: str) -> Cell:
-    """The all-zeros baseline (``baseline_zero/test/<metric>``) over the data set's runs."""
-    return stats_cell(metric, values(sel.chosen(dataset), "baseline_zero/test", metric), "ref", 0)
+def baseline_cell(
+    sel: Selection, dataset: str, metric: str, reference: str = ZERO_REFERENCE
+) -> Cell:
+    """A reference row's cell over the data set's runs: the all-zeros baseline
+    (``baseline_zero/test/<metric>``) or the expert ceiling (``reference="ceiling"``:
+    ``baseline_ceiling/test/<metric>``)."""
+    name = split_metric_name(metric, reference=reference)
+    return stats_cell(metric, values(sel.chosen(dataset), "", name), "ref", 0)
+
+
+def has_metric(runs: pd.DataFrame, names: list[str]) -> bool:
+    """Whether any of ``runs`` has a value of any of the metrics ``names`` (steerlab names):
+    e.g. a reference row that older runs did not log (``baseline_ceiling/test/acc@5``)."""
+    cols = [mlflow_metric_name(n) for n in names]
+    return any(pd.to_numeric(runs[c], errors="coerce").notna().any() for c in cols if c in runs)

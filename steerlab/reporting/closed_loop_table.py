@@ -1,8 +1,10 @@
 """The closed-loop table: per grid row the open-loop accuracy and MAE beside how the model drove
 (autonomy, interventions/km, lateral error, collisions, whiteness, the autonomy of each driven
-scenario) and what it cost (wall time), with the expert driver, zero steering and the all-zeros
-baseline as reference rows. The closed-loop metric names are the run contract's
-(``drive_metric_name``)."""
+scenario) and what it cost (wall time), with the expert driver, zero steering, the all-zeros
+baseline and (where the runs logged it) the expert ceiling as reference rows; where the runs
+logged it, the share of the zero-to-ceiling gap each model closes on test acc@5. The metric
+names are the run contract's (``drive_metric_name``, ``split_metric_name``,
+``gap_metric_name``)."""
 
 from __future__ import annotations
 
@@ -11,7 +13,15 @@ from collections.abc import Sequence
 import numpy as np
 import pandas as pd
 
-from steerlab.reporting.cells import Cell, fmt, grid_cell, is_percent, stats_cell, values
+from steerlab.reporting.cells import (
+    Cell,
+    fmt,
+    grid_cell,
+    has_metric,
+    is_percent,
+    stats_cell,
+    values,
+)
 from steerlab.reporting.grid import ExpectedGrid, row_header
 from steerlab.reporting.mlflow_runs import WALL_TIME
 from steerlab.reporting.paper import dataset_label
@@ -19,13 +29,18 @@ from steerlab.reporting.selection import Selection, select
 from steerlab.reporting.tables import Column, ReportTable, Row, slug
 from steerlab.runs.contract import (
     BASELINE_POLICIES,
+    CEILING_REFERENCE,
     DRIVE_OVERALL,
     MODEL_POLICY,
+    REFERENCE_LABELS,
+    ZERO_REFERENCE,
     drive_interval_key,
     drive_interval_names,
     drive_metric_name,
+    gap_metric_name,
     mlflow_metric_name,
     parse_drive_metric_name,
+    split_metric_name,
 )
 
 #: the metric whose presence makes a closed-loop table (``steerlab.train`` with
@@ -33,12 +48,15 @@ from steerlab.runs.contract import (
 DRIVE_MARKER = drive_metric_name("autonomy")
 #: the simulator's driving scenarios in the order of ``conf/closed_loop/default.yaml``
 DRIVE_SCENARIOS = ("highway", "rural", "urban", "obstacles")
-#: the open-loop columns: (key, metric (steerlab name), header)
+#: the open-loop columns: (key, split, metric, header)
 CLOSED_LOOP_OPEN = (
-    ("val:acc@5", "val/acc@5", "val acc@5 (%)"),
-    ("test:acc@5", "test/acc@5", "test acc@5 (%)"),
-    ("test:mae", "test/mae", "test MAE (deg)"),
+    ("val:acc@5", "val", "acc@5", "val acc@5 (%)"),
+    ("test:acc@5", "test", "acc@5", "test acc@5 (%)"),
+    ("test:mae", "test", "mae", "test MAE (deg)"),
 )
+#: the share of the zero-to-ceiling gap closed on test acc@5 (``gap_metric_name``), shown
+#: after the open-loop columns when the runs logged it: (key, metric, header)
+GAP_COLUMN = ("test:gap_closed", gap_metric_name("acc@5"), "test acc@5 gap closed (%)")
 #: the closed-loop columns over all scenarios: (metric, header)
 CLOSED_LOOP_DRIVE = (
     ("autonomy", "autonomy (%)"),
@@ -59,11 +77,16 @@ _CI = drive_interval_key("")
 #: the last column: minutes from the start of the command to the end of the run
 #: (``runs.WALL_TIME``), no reference values
 WALL_TIME_COLUMN = ("run:wall_time", WALL_TIME, "wall time (min)")
+#: the reference rows: (row key, label); ``baseline`` and ``ceiling`` are the open-loop
+#: references on the test split (``OPEN_LOOP_REFERENCES``), the ceiling only where logged
 REFERENCES = (
     ("expert", "expert driver"),
     ("zero", "zero steering"),
-    ("baseline", "all-zeros baseline"),
+    ("baseline", REFERENCE_LABELS[ZERO_REFERENCE]),
+    ("ceiling", REFERENCE_LABELS[CEILING_REFERENCE]),
 )
+#: the open-loop reference of each of those rows
+_OPEN_LOOP_REFS = {"baseline": ZERO_REFERENCE, "ceiling": CEILING_REFERENCE}
 CLOSED_LOOP_NOTE = (
     "Cells: mean ± std over seeds (sample std, ddof=1; no std when n=1), n = values averaged; "
     "'k/n seeds': only k of the n expected runs finished; 'missing': no run (see the list). "
@@ -78,11 +101,14 @@ CLOSED_LOOP_NOTE = (
     "that needed it); for a DAgger row from the start of the DAgger run to the end of iteration "
     "k (time/dagger_wall_s: iteration 0 and the drives that collected the data included). "
     "Reference rows: the expert driver and zero steering on the same roads "
-    "(drive/expert, drive/zero), the all-zeros baseline on the test split (baseline_zero); "
-    "each averaged over all finished runs. 95% CI (when the drives logged it): each run's 95 % "
-    "interval of its overall autonomy and interventions/km, bootstrapped over its roads "
-    "(resampled within each scenario), as [mean lower bound, mean upper bound] over the "
-    "seeds: how far one run's number could move on other roads of the same count."
+    "(drive/expert, drive/zero), the all-zeros baseline on the test split (baseline_zero), "
+    "and where the runs logged it the expert ceiling: the expert's noise-free command scored "
+    "against the label on the same test frames (baseline_ceiling); each averaged over all "
+    "finished runs. Gap closed (when logged): (model - all-zeros) / (ceiling - all-zeros) of "
+    "each run's test acc@5, in %, mean over seeds. 95% CI (when the drives logged it): "
+    "each run's 95 % interval of its overall autonomy and interventions/km, bootstrapped "
+    "over its roads (resampled within each scenario), as [mean lower bound, mean upper "
+    "bound] over the seeds: how far one run's number could move on other roads of the same count."
 )
 
 
@@ -132,20 +158,34 @@ def closed_loop_table(
     run), ``whiteness (deg/s)``, ``autonomy <scenario> (%)`` of each driven scenario and
     ``wall time (min)`` (``runs.WALL_TIME``) (mean ± std over seeds, the paper table's cell
     rules); then the reference rows ``expert driver``
-    (``drive/expert/...``), ``zero steering`` (``drive/zero/...``) and the open-loop
-    ``all-zeros baseline`` (``baseline_zero/...``), each over all finished runs.
+    (``drive/expert/...``), ``zero steering`` (``drive/zero/...``), the open-loop
+    ``all-zeros baseline`` (``baseline_zero/...``) and, when the data set's runs logged it, the
+    ``expert ceiling`` (``baseline_ceiling/...``), each over all finished runs. When the runs
+    logged it, ``test acc@5 gap closed (%)`` (``gap_closed/test/acc@5``) follows the open-loop
+    columns (no reference values).
     """
     return build_closed_loop_table(select(experiment, runs, budget, datasets), partial)
 
 
-def _columns(scenarios: list[str], intervals: bool) -> list[tuple[Column, dict[str, str]]]:
+def _columns(
+    scenarios: list[str], intervals: bool, gap: bool = False
+) -> list[tuple[Column, dict[str, str]]]:
     """Each column, with its metric in each reference row (``{row key: steerlab name}``); a
     grid row's cell is the column's own metric. ``intervals``: the 95 % interval columns
-    (their metric is the interval's own metric, for its unit; their cells ``_interval_cell``)."""
+    (their metric is the interval's own metric, for its unit; their cells ``_interval_cell``).
+    ``gap``: the gap-closed column (no reference values)."""
     specs = [
-        (Column(key, metric, header), {"baseline": f"baseline_zero/{metric}"})
-        for key, metric, header in CLOSED_LOOP_OPEN
+        (
+            Column(key, split_metric_name(metric, split), header),
+            {
+                row: split_metric_name(metric, split, reference=r)
+                for row, r in _OPEN_LOOP_REFS.items()
+            },
+        )
+        for key, split, metric, header in CLOSED_LOOP_OPEN
     ]
+    if gap:
+        specs.append((Column(*GAP_COLUMN), {}))
     drive = [(m, h, DRIVE_OVERALL) for m, h in CLOSED_LOOP_DRIVE]
     drive += [(m, h, DRIVE_OVERALL, True) for m, h in CLOSED_LOOP_INTERVALS if intervals]
     drive += [("autonomy", f"autonomy {sc} (%)", sc) for sc in scenarios]
@@ -187,8 +227,10 @@ def build_closed_loop_table(sel: Selection, partial: bool) -> ReportTable | None
     if not has_drive_metrics(sel.runs):
         return None
     grid = sel.grid
-    specs = _columns(driven_scenarios(sel.runs), _logged_intervals(sel.runs))
+    gap = has_metric(sel.runs, [GAP_COLUMN[1]])
+    specs = _columns(driven_scenarios(sel.runs), _logged_intervals(sel.runs), gap)
     cols = [c for c, _ in specs]
+    ceiling = [refs["ceiling"] for _, refs in specs if "ceiling" in refs]
     drove = sel.runs[_drove(sel.runs)]
     rows = []
     for d in [d for d in sel.datasets if (drove["dataset"] == d).any()]:
@@ -203,6 +245,8 @@ def build_closed_loop_table(sel: Selection, partial: bool) -> ReportTable | None
             rows.append(Row(f"closed_loop-{slug(d)}-{slug(r)}", r, labels, "run", cells, d))
         done = sel.chosen(d)
         for ref, label in REFERENCES:
+            if ref == "ceiling" and not has_metric(done, ceiling):
+                continue  # runs from before the ceiling, or data without the expert's command
             cells = {}
             for c, refs in specs:
                 cell = Cell("-", "ref")

@@ -1,6 +1,9 @@
 """The report's tables (``ReportTable``): the paper's table (test accuracy at 5 deg and SD per data
 set, the published value beside each) and the extended table (accuracy at 1..5 deg, MAE, RMSE,
-the |label|-bucket accuracies); the closed-loop table is in ``closed_loop_table``."""
+the |label|-bucket accuracies); the closed-loop table is in ``closed_loop_table``. Below the
+grid rows: the all-zeros baseline, and the expert ceiling where the runs logged it
+(``baseline_ceiling/test/...``: the simulator's data; older runs and real data sets have none,
+and then the table has no such row)."""
 
 from __future__ import annotations
 
@@ -10,10 +13,16 @@ from dataclasses import dataclass, field
 
 import pandas as pd
 
-from steerlab.reporting.cells import Cell, baseline_cell, grid_cell, paper_text, unit
+from steerlab.reporting.cells import Cell, baseline_cell, grid_cell, has_metric, paper_text, unit
 from steerlab.reporting.grid import ExpectedGrid, row_header
 from steerlab.reporting.paper import PAPER_METRICS, PAPER_NOTE, dataset_label, published
 from steerlab.reporting.selection import Problem, Selection, select
+from steerlab.runs.contract import (
+    CEILING_REFERENCE,
+    REFERENCE_LABELS,
+    ZERO_REFERENCE,
+    split_metric_name,
+)
 
 EXTENDED_METRICS = (
     "acc@1",
@@ -56,7 +65,7 @@ class Column:
 @dataclass
 class Row:
     id: str  # unique in the HTML page: paper-<row>, paper-baseline, extended-<dataset>-<row>
-    key: str  # the row's tag value, or "baseline"
+    key: str  # the row's tag value, or "baseline" / "ceiling" (a reference row)
     labels: list[str]
     kind: str  # "run" | "baseline"
     cells: dict[str, Cell]
@@ -146,6 +155,27 @@ def slug(text: str) -> str:
     return re.sub(r"[^A-Za-z0-9_-]+", "-", str(text))
 
 
+def reference_rows(
+    sel: Selection, cols: list[Column], dataset: str | None, prefix: str
+) -> list[Row]:
+    """The reference rows under a table's grid rows: the all-zeros baseline
+    (``<prefix>-baseline``), and the expert ceiling (``<prefix>-ceiling``) when some of the
+    runs of the table's data sets (``dataset``: of that one) logged it. ``dataset`` None: each
+    column's own data set."""
+    refs = [("baseline", ZERO_REFERENCE)]
+    ceiling = [split_metric_name(c.metric, reference=CEILING_REFERENCE) for c in cols]
+    datasets = sel.datasets if dataset is None else [dataset]
+    if any(has_metric(sel.chosen(d), ceiling) for d in datasets):
+        refs.append(("ceiling", CEILING_REFERENCE))
+    rows = []
+    for key, ref in refs:
+        cells = {c.key: baseline_cell(sel, c.dataset or dataset, c.metric, ref) for c in cols}
+        label = REFERENCE_LABELS[ref]
+        labels = [label] if dataset is None else [dataset_label(dataset), label]
+        rows.append(Row(f"{prefix}-{key}", key, labels, "baseline", cells, dataset))
+    return rows
+
+
 def paper_table(
     experiment: str | ExpectedGrid,
     runs: pd.DataFrame,
@@ -175,8 +205,7 @@ def build_paper_table(sel: Selection, partial: bool) -> ReportTable:
             cell.paper = published(grid.experiment, r, col.dataset, col.metric)
             cells[col.key] = cell
         rows.append(Row(f"paper-{slug(r)}", r, [grid.labels[r]], "run", cells))
-    base = {c.key: baseline_cell(sel, c.dataset, c.metric) for c in cols}
-    rows.append(Row("paper-baseline", "baseline", ["all-zeros baseline"], "baseline", base))
+    rows += reference_rows(sel, cols, None, "paper")
     return ReportTable(
         "paper",
         grid.experiment,
@@ -212,9 +241,7 @@ def build_extended_table(sel: Selection, partial: bool) -> ReportTable:
             cells = {c.key: grid_cell(sel, d, r, c.metric, partial) for c in cols}
             labels = [dataset_label(d), grid.labels[r]]
             rows.append(Row(f"extended-{slug(d)}-{slug(r)}", r, labels, "run", cells, d))
-        cells = {c.key: baseline_cell(sel, d, c.metric) for c in cols}
-        labels = [dataset_label(d), "all-zeros baseline"]
-        rows.append(Row(f"extended-{slug(d)}-baseline", "baseline", labels, "baseline", cells, d))
+        rows += reference_rows(sel, cols, d, f"extended-{slug(d)}")
     return ReportTable(
         "extended",
         grid.experiment,

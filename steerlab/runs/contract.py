@@ -7,9 +7,12 @@ module: no Lightning, no torch; OmegaConf only).
   and the other tags shared between commands (``TAG_*``);
 * the run's config: resolved (``resolved_config``) and as MLflow params (``logged_params``);
 * metric names: how a steerlab metric is stored in MLflow (``mlflow_metric_name``: MLflow
-  metric names may not contain '@', so ``val/acc@5`` is stored as ``val/acc_at_5``), and the
-  closed-loop metric names (``drive_metric_name`` / ``parse_drive_metric_name``, the
-  intervals' ``drive_interval_names``);
+  metric names may not contain '@', so ``val/acc@5`` is stored as ``val/acc_at_5``), the
+  open-loop names of a split, per world and of its reference rows (``split_metric_name``:
+  ``test/highway/acc@5``, ``baseline_zero/test/acc@5``, ``baseline_ceiling/test/mae``; the
+  share of the gap, ``gap_metric_name``), and the closed-loop metric names
+  (``drive_metric_name`` / ``parse_drive_metric_name``, the intervals'
+  ``drive_interval_names``);
 * the experiment kind tag (``TAG_EXPERIMENT_KIND``) and the logged model's name;
 * checkpoint files of a training run (``CHECKPOINT_DIR``, ``LAST_CHECKPOINT``,
   ``BEST_CHECKPOINT``).
@@ -133,6 +136,58 @@ LAST_CHECKPOINT = Path(CHECKPOINT_DIR) / "last.ckpt"
 #: the best epoch by the monitored metric (``val/acc@5``), replaced at each improvement; the
 #: weights the run is validated, tested and driven with
 BEST_CHECKPOINT = Path(CHECKPOINT_DIR) / "best.ckpt"
+
+
+# --------------------------------------------------------------------------- split metrics
+#: the open-loop reference rows, scored on the same labelled frames as the model (its metric
+#: names under ``baseline_<reference>/``): ``zero`` always steers 0 deg (the all-zeros
+#: baseline); ``ceiling`` is the expert's noise-free command (``expert_deg``) against the label
+#: (that command plus the driver's slow noise): what a model that reads the state exactly
+#: scores. It is a reference, not a strict bound: the noise steers the car, so a model could
+#: read some of it from the frames before and score above it (a gap closed above 1)
+ZERO_REFERENCE = "zero"
+CEILING_REFERENCE = "ceiling"
+OPEN_LOOP_REFERENCES = (ZERO_REFERENCE, CEILING_REFERENCE)
+REFERENCE_PREFIX = "baseline"
+#: the name of each reference row, in the training output's results table and the report
+REFERENCE_LABELS = {ZERO_REFERENCE: "all-zeros baseline", CEILING_REFERENCE: "expert ceiling"}
+#: the share of the zero-to-ceiling gap a model closes (``gap_metric_name``), of these metrics
+GAP_PREFIX = "gap_closed"
+GAP_METRICS = ("acc@5", "mae")
+#: where a sequence's metadata (the folder format: its calibration file's other keys) names
+#: the world it was recorded in: the simulator's ``sim: {scenario: ...}``
+#: (``steerlab.sim.generate`` writes it)
+WORLD_METADATA = ("sim", "scenario")
+
+
+def split_metric_name(
+    metric: str, split: str = "test", world: str | None = None, reference: str | None = None
+) -> str:
+    """The name of an open-loop metric of a split (as logged; ``mlflow_metric_name`` gives its
+    MLflow form), in the style of ``drive_metric_name``:
+
+    * the model: ``<split>/<metric>`` (``test/acc@5``), in one world
+      ``<split>/<world>/<metric>`` (``test/highway/acc@5``);
+    * a reference row (``OPEN_LOOP_REFERENCES``) on the same frames:
+      ``baseline_<reference>/<split>[/<world>]/<metric>`` (``baseline_zero/test/acc@5``,
+      ``baseline_ceiling/test/rural/mae``).
+    """
+    name = f"{split}/{metric}" if world is None else f"{split}/{world}/{metric}"
+    return name if reference is None else f"{REFERENCE_PREFIX}_{reference}/{name}"
+
+
+def gap_metric_name(metric: str, split: str = "test", world: str | None = None) -> str:
+    """The share of the zero-to-ceiling gap the model closes on ``metric``:
+    ``gap_closed/<split>[/<world>]/<metric>`` (``gap_closed/test/acc@5``)."""
+    return f"{GAP_PREFIX}/{split_metric_name(metric, split, world)}"
+
+
+def sequence_world(metadata: Mapping | None) -> str | None:
+    """The world a sequence's ``metadata`` names (``WORLD_METADATA``), or None."""
+    value: Any = metadata
+    for key in WORLD_METADATA:
+        value = value.get(key) if isinstance(value, Mapping) else None
+    return None if value in (None, "") else str(value)
 
 
 # --------------------------------------------------------------------------- drive metrics

@@ -6,9 +6,10 @@ Table 2's RGB row is Table 1's SteeringLoss2 row, Table 3's input row is Table 2
 row. The fingerprint is a hash of the resolved training config without the keys that name,
 place or display a run and cannot change its numbers (``NOT_RESULTS``): its names and tags,
 every path, the loggers, the thread and memory-format settings (same numbers up to rounding),
-how often it logs, its progress bars, the video of a drive, and for the simulator the data
-folder (the generated data is the simulator config's, wherever it is written). Everything else
-counts, the seed, the data set's config, the budget's epochs and the closed loop included.
+how often it logs, its progress bars, the video of a drive, how many processes drive it, and
+for the simulator the data folder (the generated data is the simulator config's, wherever it
+is written). Everything else counts, the seed, the data set's config, the budget's epochs and
+the closed loop included.
 
 ``steerlab.train`` tags every training run with its fingerprint (``TAG_CONFIG_FINGERPRINT``);
 with ``reuse=true`` (the paper-table experiments) a job whose fingerprint a FINISHED run of the
@@ -55,15 +56,18 @@ NOT_RESULTS = (
     "closed_loop.video",
     "closed_loop.video_max_frames",
     "closed_loop.device",
+    "closed_loop.workers",  # how many processes drive, not what they drive
     "closed_loop.baseline_cache",  # where the baselines' drives are kept, not what they are
 )
 #: the data sets whose data folder does not name the data (generated from their own config)
 GENERATED_DATASETS = ("sim",)
 
 
-def results_config(cfg: DictConfig) -> dict[str, Any]:
+def results_config(cfg: DictConfig, generator_version: int | None = None) -> dict[str, Any]:
     """The part of a training config that decides its results: resolved, without Hydra's node,
-    ``NOT_RESULTS`` and ``paths`` (and ``dataset.root`` for a generated data set)."""
+    ``NOT_RESULTS`` and ``paths`` (and ``dataset.root`` for a generated data set), with the
+    generator's version of a generated data set (``registry.sources.generator_version``: the
+    same config makes other data after a new generator)."""
     plain = OmegaConf.to_container(cfg, resolve=False)
     plain.pop("hydra", None)
     copy = OmegaConf.create(plain)  # a detached copy: the caller's config is left as it was
@@ -79,12 +83,14 @@ def results_config(cfg: DictConfig) -> dict[str, Any]:
             del copy.paths["output_dir"]
     resolved = OmegaConf.to_container(copy, resolve=True)
     resolved.pop("paths", None)
+    if generator_version is not None:
+        resolved["generator_version"] = int(generator_version)
     return resolved
 
 
-def results_fingerprint(cfg: DictConfig) -> str:
-    """The hash (16 hex digits) of ``results_config(cfg)``."""
-    text = json.dumps(results_config(cfg), sort_keys=True, default=str)
+def results_fingerprint(cfg: DictConfig, generator_version: int | None = None) -> str:
+    """The hash (16 hex digits) of ``results_config(cfg, generator_version)``."""
+    text = json.dumps(results_config(cfg, generator_version), sort_keys=True, default=str)
     return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 

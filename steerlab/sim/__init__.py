@@ -20,7 +20,7 @@ augmentation (``SimConfig.viewpoint_copies``): see ``steerlab.sim.viewpoint``.
 
 from steerlab.sim.appearance import Appearance, sample_appearance
 from steerlab.sim.config import DEFAULT_CROP, SIM_VERSION, SimConfig
-from steerlab.sim.expert import ExpertDriver, lookahead_m, pure_pursuit_wheel_deg
+from steerlab.sim.expert import ExpertDriver, lookahead_m, path_following_wheel_deg
 from steerlab.sim.generate import (
     generate_dataset,
     label_statistics,
@@ -75,7 +75,7 @@ __all__ = [
     "generate_road",
     "label_statistics",
     "lookahead_m",
-    "pure_pursuit_wheel_deg",
+    "path_following_wheel_deg",
     "read_dataset_info",
     "recommended_crop",
     "sample_appearance",

@@ -19,7 +19,7 @@ from steerlab.errors import ConfigError, check_choice
 from steerlab.sim.scenario import MIXED, SCENARIO_CHOICES, SCENARIOS
 
 #: Version of the generator; bumped whenever the same config would produce different data.
-SIM_VERSION = 3
+SIM_VERSION = 4
 
 #: Crop (Python slice bounds: rows ``top:bottom``, columns ``left:right``) of the default
 #: 320x160 raw image that removes most of the sky and of the hood for the default rig ranges,

@@ -1,14 +1,15 @@
-"""The expert driver: pure pursuit on the lane centre, human-like noise, and recoveries.
+"""The expert driver: path following on the planned path, human-like noise, and recoveries.
 
 **What the label is.** ``steering_deg`` of frame ``i`` is the steering-WHEEL angle (degrees,
 positive = right) that the expert driver commands at the frame's time ``t_i``, computed from the
 car's state at ``t_i`` (the state the frame's image shows):
 
-    label_i = rate_limit( pure_pursuit(state_i) + noise_i )
+    label_i = rate_limit( expert(state_i) + noise_i )
 
-* ``pure_pursuit``: the wheel angle that puts the rear axle on a circle through the point of the
-  right-lane centre ``lookahead = 5 m + 1 s * speed`` further along the road (see
-  ``pure_pursuit_wheel_deg``);
+* ``expert``: the noise-free command of ``path_following_wheel_deg``: the curvature of the
+  planned path (the lane centre, moved around obstacles) plus a gentle correction of the car's
+  distance and heading from it, taken out over ``lookahead = 5 m + 1 s * speed``. It is
+  ``SimWorld.expert_steering``, and ``frames.csv`` records it as ``expert_deg``;
 * ``noise``: a slow Ornstein-Uhlenbeck wander of the driver's hands (std ``steering_noise_deg``,
   time constant 1 s);
 * ``rate_limit``: the driver turns the wheel at most ``MAX_DRIVER_RATE_DEG_S`` (250 deg/s).
@@ -30,7 +31,7 @@ import math
 
 import numpy as np
 
-from steerlab.sim.road import LANE_CENTRE_M, Road
+from steerlab.sim.scene import PlannedPath
 from steerlab.sim.vehicle import BicycleModel, VehicleState
 
 MAX_DRIVER_RATE_DEG_S = 250.0
@@ -39,46 +40,48 @@ RECOVERY_TAIL_S = 2.0
 
 
 def lookahead_m(speed_mps: float) -> float:
-    """Pure-pursuit lookahead distance (m): 5 m plus 1 s of travel, a human-like preview.
+    """The expert's preview distance (m): 5 m plus 1 s of travel, a human-like preview.
 
-    The steering response to a heading error scales with 1 / lookahead: with 0.5 s of preview
-    a 1 degree heading error already asked for about 7 degrees of steering wheel, twitchier
-    than the human driving in real data sets.
+    Lateral and heading errors are taken out over about this distance (the correction gains
+    of ``path_following_wheel_deg``), so a 1 degree heading error asks for a few degrees of
+    steering wheel, not the twitchy response of a short preview.
     """
     return 5.0 + 1.0 * max(speed_mps, 0.0)
 
 
-def pure_pursuit_wheel_deg(
-    road: Road,
-    model: BicycleModel,
-    state: VehicleState,
-    s_m: float,
-    lane_offset_m: float = LANE_CENTRE_M,
+def path_following_wheel_deg(
+    model: BicycleModel, car: VehicleState, path: PlannedPath, s_m: float, preview_s: float = 0.05
 ) -> float:
-    """Steering-wheel angle (deg, + = right) of pure pursuit towards the lane centre.
+    """Steering-wheel angle (deg, + = right) that keeps the car on the planned path.
 
-    ``s_m`` is the arc length of the car's projection on the road. The target point is the
-    lane centre at ``s_m + lookahead_m(speed)``; with ``alpha`` its bearing from the car's
-    heading and ``l`` its distance from the rear axle, the road-wheel angle is
-    ``atan(2 L sin(alpha) / l)``.
+    ``s_m`` is the arc length of the car's projection on the road. With ``e`` the car's
+    (rear axle's) signed distance from the path (+ = right of it), ``psi`` its heading minus
+    the path's heading there, ``kappa_p`` the path's curvature and ``l = lookahead_m(v)``::
+
+        kappa = kappa_p(s + v * preview_s) - 2 sin(psi) / l - 2 e / l**2
+
+    and the wheel angle drives that curvature. The first term follows the road's (and the
+    avoidance manoeuvre's) bends exactly, read a little ahead for the frame the command is held
+    (``preview_s``: half a frame, ``SimWorld`` passes ``dt / 2``);
+    the others are the linearised pure-pursuit correction towards a point ``l`` ahead on the path
+    (damping ratio 0.71). Plain pure pursuit also turns in by the curve it sees ``l`` ahead and so
+    cut the inside of every sharp corner by up to a metre (and into parked cars); this expert
+    stays within centimetres of the path.
     """
-    tx, ty = road.point_at(s_m + lookahead_m(state.speed_mps), lane_offset_m)
-    dx, dy = tx - state.x_m, ty - state.y_m
-    c, s = math.cos(state.heading_rad), math.sin(state.heading_rad)
-    ahead = dx * c + dy * s
-    right = -dx * s + dy * c
-    dist = math.hypot(ahead, right)
-    if dist < 1e-6:
-        return 0.0
-    alpha = math.atan2(right, ahead)
-    delta = math.atan(2.0 * model.wheelbase_m * math.sin(alpha) / dist)
-    return model.road_to_wheel_deg(delta)
+    x, y, heading, _ = path.at(s_m)
+    c, s = math.cos(heading), math.sin(heading)
+    e = -(car.x_m - x) * s + (car.y_m - y) * c
+    psi = math.remainder(car.heading_rad - heading, 2 * math.pi)
+    lead = path.curvature_at(s_m + max(car.speed_mps, 0.0) * preview_s)
+    look = lookahead_m(car.speed_mps)
+    kappa = lead - 2.0 * math.sin(psi) / look - 2.0 * e / look**2
+    return model.curvature_to_wheel_deg(kappa)
 
 
 class ExpertDriver:
-    """Turns pure-pursuit commands into labels and applied steering (noise, limits, recoveries).
+    """Turns the expert's commands into labels and applied steering (noise, limits, recoveries).
 
-    Call ``act(pp_wheel_deg, speed_mps)`` once per frame, in order; it returns
+    Call ``act(command_deg, speed_mps)`` once per frame, in order; it returns
     ``(label_deg, applied_deg, perturbation_deg, recovering)``.
     """
 
@@ -139,8 +142,8 @@ class ExpertDriver:
             return 0.0
         return self._pert_amp * math.sin(math.pi * phase) ** 2
 
-    def act(self, pp_wheel_deg: float, speed_mps: float) -> tuple[float, float, float, bool]:
-        raw = pp_wheel_deg + self._noise_step()
+    def act(self, command_deg: float, speed_mps: float) -> tuple[float, float, float, bool]:
+        raw = command_deg + self._noise_step()
         if self.label is None:
             label = raw
         else:

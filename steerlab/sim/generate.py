@@ -15,7 +15,9 @@ The data set is written into a temporary sibling folder ``<out_dir>.tmp-<pid>`` 
 that looks complete (at worst a ``.tmp-<pid>`` folder, after a hard kill).
 
 ``frames.csv`` columns: ``timestamp_s``; ``steering_deg`` (the label, see
-``steerlab.sim.expert``); ``speed_mps``; ``throttle``, ``brake`` (0..1, from the
+``steerlab.sim.expert``); ``expert_deg`` (the expert's noise-free command for the frame's
+state: the label without the driver's noise and rate limit, what the simulator's ceiling row
+scores); ``speed_mps``; ``throttle``, ``brake`` (0..1, from the
 acceleration); ``applied_steering_deg`` (label + perturbation: the command the car got);
 ``perturbation_deg``; ``recovery`` (0/1); ``lateral_offset_m`` (rear axle from the lane centre,
 + = right); ``heading_error_deg`` (+ = car points right of the road); ``road_curvature_1pm``
@@ -81,6 +83,7 @@ def simulate_sequence(
     names = [
         "timestamp_s",
         "steering_deg",
+        "expert_deg",
         "speed_mps",
         "throttle",
         "brake",
@@ -98,11 +101,13 @@ def simulate_sequence(
                 f"sequence seed {seed}: the road ended after {i} frames; lower "
                 "frames_per_sequence or speed_mps_range"
             )
-        label, applied, pert, recovering = driver.act(world.expert_steering(), st.speed_mps)
+        expert = world.expert_steering()
+        label, applied, pert, recovering = driver.act(expert, st.speed_mps)
         a = st.accel_mps2
         row = {
             "timestamp_s": i * config.dt_s,
             "steering_deg": label,
+            "expert_deg": expert,
             "speed_mps": st.speed_mps,
             "throttle": min(max(0.05 + 0.01 * st.speed_mps + a / 2.5, 0.0), 1.0)
             if a > -0.3
@@ -151,7 +156,7 @@ def write_simulated_sequence(
             "scenario": world.scenario.name,
             "weather": world.appearance.weather,
             "lane_width_m": round(world.section.lane_width_m, 6),
-            "obstacles": len(world.obstacles),
+            "obstacles": sum(1 for o in world.obstacles if o.piece == 0),
             "held_out_camera": bool(test_rig and config.has_test_rig),
         },
     }
@@ -209,7 +214,8 @@ def _dataset_info(config: SimConfig) -> dict:
         "recommended_crop": recommended_crop(config),
         "label": (
             "steering_deg: steering-wheel angle (degrees, negative = left, positive = right) "
-            "commanded by the pure-pursuit expert from the state shown in the frame; during "
+            "commanded by the path-following expert from the state shown in the frame (its "
+            "noise-free command: expert_deg); during "
             "perturbation episodes (recovery = 1) the car was steered by "
             "applied_steering_deg = steering_deg + perturbation_deg"
         ),
@@ -218,8 +224,8 @@ def _dataset_info(config: SimConfig) -> dict:
         info["label"] += (
             f"; train/seq_XXXX_v1..v{copies} are viewpoint copies of train/seq_XXXX, seen from "
             "poses shifted sideways by viewpoint_shift_m and yawed by viewpoint_yaw_deg "
-            "(+ = right), labelled steering_deg + pure_pursuit(shifted pose) - "
-            "pure_pursuit(driven pose); their applied_steering_deg is the driven one"
+            "(+ = right), labelled steering_deg + expert(shifted pose) - "
+            "expert(driven pose); their applied_steering_deg is the driven one"
         )
         info["viewpoint_copies"] = {
             "copies_per_train_sequence": copies,

@@ -1,19 +1,22 @@
 """What stands on and beside the road: obstacles, side roads, the sun, and the path around them.
 
-Obstacles are boxes standing on the ground, aligned with the road at their start ``s_m``:
+Obstacles are boxes standing on the ground, aligned with the road at their middle:
 ``length_m`` along the road from ``s_m``, ``width_m`` across it centred on the lateral offset
 ``d_m`` (from the centreline, + = right), ``height_m`` tall. Kinds:
 
 * ``parked_car``: at the right edge, reaching up to about a metre into the right lane;
 * ``stalled_car``: in the right lane (the expert changes to the left lane to pass it);
-* ``road_works``: a barrier closing most of the right lane for 8-20 m (lane change);
+* ``road_works``: a barrier closing most of the right lane for 8-20 m (lane change); on a bend,
+  a row of straight pieces that follow it (``barrier_pieces``; ``piece`` numbers them);
 * ``debris``: a small object in the right lane (the expert swerves within the road).
 
 The expert's **planned path** is a lateral offset per arc length (``Scene.plan``): the centre
-of the right lane, moved left around each obstacle so the car passes it with
-``CLEARANCE_M`` to spare, with cosine ramps long enough to keep the lateral acceleration
-comfortable at the scenario's top speed. Lane changes are these avoidance manoeuvres; the
-left lane is always free (there is no oncoming traffic).
+of the right lane, moved left around each obstacle so the car passes its leftmost point with
+``CLEARANCE_M`` to spare, with smooth ramps (``_smootherstep``) long enough to keep the
+lateral acceleration comfortable at the scenario's top speed; obstacles whose manoeuvres would
+meet are passed in one. ``PlannedPath`` is that path as a curve (position, heading, curvature)
+for the expert. Lane changes are these avoidance manoeuvres; the left lane is always free
+(there is no oncoming traffic).
 
 Side roads (intersections) cross the road at ``s_m`` at an angle; they are painted as asphalt
 and break the edge lines, and the expert drives straight through.
@@ -22,7 +25,7 @@ and break the edge lines, and the expert drives straight through.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -34,6 +37,8 @@ CAR_FRONT_M = 3.7
 CAR_HALF_WIDTH_M = 0.9
 #: Lateral room the expert keeps between the car's side and an obstacle (m).
 CLEARANCE_M = 0.6
+#: How far a straight barrier piece may leave the bend of the road it stands on (m).
+BARRIER_SAGITTA_M = 0.05
 
 OBSTACLE_KINDS = ("parked_car", "stalled_car", "road_works", "debris")
 _CAR_COLOURS = (
@@ -57,6 +62,8 @@ class Obstacle:
     width_m: float
     height_m: float
     colour: tuple[float, float, float]
+    #: which piece of a barrier this is (``barrier_pieces``): 0 = the first, or the whole
+    piece: int = 0
 
     @property
     def left_m(self) -> float:
@@ -76,6 +83,39 @@ class SideRoad:
     width_m: float
 
 
+class PlannedPath:
+    """The expert's planned path as a curve: position, heading and curvature at every road
+    sample (``road.s``; the path's point at ``s`` is the road's point at ``s`` moved by the
+    planned offset). Curvature (1/m, + = bends right) is per metre of the path itself."""
+
+    def __init__(self, road: Road, offsets_m: np.ndarray):
+        self.s = road.s
+        self._step = road.step_m
+        self.x = road.x - offsets_m * np.sin(road.theta)
+        self.y = road.y + offsets_m * np.cos(road.theta)
+        dx = np.gradient(self.x, edge_order=2)
+        dy = np.gradient(self.y, edge_order=2)
+        self.heading = np.unwrap(np.arctan2(dy, dx))
+        self.kappa = np.gradient(self.heading, edge_order=2) / np.maximum(np.hypot(dx, dy), 1e-9)
+
+    def at(self, s_m: float) -> tuple[float, float, float, float]:
+        """``(x, y, heading, curvature)`` of the path at road arc length ``s_m`` (clamped)."""
+        i, t = self._index(s_m)
+        return tuple(float(a[i] + t * (a[i + 1] - a[i])) for a in self._arrays)
+
+    def curvature_at(self, s_m: float) -> float:
+        i, t = self._index(s_m)
+        return float(self.kappa[i] + t * (self.kappa[i + 1] - self.kappa[i]))
+
+    @property
+    def _arrays(self) -> tuple[np.ndarray, ...]:
+        return self.x, self.y, self.heading, self.kappa
+
+    def _index(self, s_m: float) -> tuple[int, float]:
+        f = min(max(s_m / self._step, 0.0), self.s.size - 1.000001)
+        return int(f), f - int(f)
+
+
 @dataclass
 class Scene:
     """Everything on a road besides the road itself, plus the expert's planned path."""
@@ -93,31 +133,68 @@ class Scene:
     def __post_init__(self) -> None:
         self.obstacles = sorted(self.obstacles, key=lambda o: o.s_m)
         self._plan = self._planned_offsets()
+        self.path = PlannedPath(self.road, self._plan)
         self._starts = np.array([o.s_m for o in self.obstacles])
         # world poses, computed once (the renderer and the collision test ask every frame)
         self._poses = {o: self._pose(o) for o in self.obstacles}
 
     # ------------------------------------------------------------------ planned path
     def _planned_offsets(self) -> np.ndarray:
+        """The planned offset at every road sample: one manoeuvre per group of obstacles
+        whose manoeuvres would overlap (``_manoeuvres``), each a hold at its target offset
+        between smooth ramps. Manoeuvres never overlap, so the path is smooth: a minimum of
+        overlapping ramps would put a kink, and a spike of curvature, where two ramps cross."""
         road, lane = self.road, self.section.lane_centre_m
         plan = np.full(road.s.size, lane)
-        ramp = max(25.0, 2.5 * self.design_speed_mps)
-        for o in self.obstacles:
-            needed = o.left_m - CAR_HALF_WIDTH_M - CLEARANCE_M
-            if needed >= lane:
-                continue
-            target = max(needed, -lane)
-            hold0 = o.s_m - CAR_FRONT_M - 4.0
-            hold1 = o.s_m + o.length_m + CAR_REAR_M + 4.0
-            s = road.s
+        ramp = self._ramp_m
+        s = road.s
+        for hold0, hold1, target in self._manoeuvres():
             w = np.zeros_like(s)
             w[(s >= hold0) & (s <= hold1)] = 1.0
             up = (s > hold0 - ramp) & (s < hold0)
-            w[up] = 0.5 - 0.5 * np.cos(math.pi * (s[up] - (hold0 - ramp)) / ramp)
+            w[up] = _smootherstep((s[up] - (hold0 - ramp)) / ramp)
             down = (s > hold1) & (s < hold1 + ramp)
-            w[down] = 0.5 + 0.5 * np.cos(math.pi * (s[down] - hold1) / ramp)
+            w[down] = _smootherstep(1.0 - (s[down] - hold1) / ramp)
             np.minimum(plan, lane + (target - lane) * w, out=plan)
         return plan
+
+    @property
+    def _ramp_m(self) -> float:
+        """Length of an avoidance ramp (m): comfortable at the scenario's top speed."""
+        return max(25.0, 2.5 * self.design_speed_mps)
+
+    def _manoeuvres(self) -> list[tuple[float, float, float]]:
+        """``(hold_start, hold_end, target offset)`` of each avoidance manoeuvre, in order. An
+        obstacle the lane centre clears needs none; obstacles whose ramps would meet are passed
+        in one manoeuvre (held at the leftmost of their targets from the first hold to the
+        last), as a driver stays out for two parked cars close together."""
+        lane, ramp = self.section.lane_centre_m, self._ramp_m
+        out: list[list[float]] = []
+        for o in self.obstacles:  # sorted by s_m
+            needed = self._leftmost_m(o) - CAR_HALF_WIDTH_M - CLEARANCE_M
+            if needed >= lane:
+                continue
+            hold0 = o.s_m - CAR_FRONT_M - 4.0
+            hold1 = o.s_m + o.length_m + CAR_REAR_M + 4.0
+            target = max(needed, -lane)
+            if out and hold0 - ramp <= out[-1][1] + ramp:
+                last = out[-1]
+                last[1], last[2] = max(last[1], hold1), min(last[2], target)
+            else:
+                out.append([hold0, hold1, target])
+        return [(a, b, c) for a, b, c in out]
+
+    def _leftmost_m(self, o: Obstacle) -> float:
+        """The lateral offset of the obstacle's leftmost point: its left side, or on a bend a
+        corner of the straight box (the road's offset, not the box's, is what the car passes)."""
+        x, y, th = self._pose(o)
+        c, s = math.cos(th), math.sin(th)
+        left = o.left_m
+        for along in (-o.length_m / 2, o.length_m / 2):
+            for across in (-o.width_m / 2, o.width_m / 2):
+                px, py = x + along * c - across * s, y + along * s + across * c
+                left = min(left, self.road.project(px, py, s_hint=o.s_m + o.length_m / 2)[1])
+        return left
 
     def plan(self, s_m: float) -> float:
         """Planned lateral offset (m from the centreline, + = right) at arc length ``s_m``."""
@@ -161,6 +238,12 @@ class Scene:
             ):
                 return o
         return None
+
+
+def _smootherstep(t: np.ndarray) -> np.ndarray:
+    """``10 t^3 - 15 t^4 + 6 t^5``: 0 to 1 with zero slope and zero curvature at both ends, so
+    the path's curvature (and the expert's steering) has no step where a ramp starts."""
+    return t * t * t * (10.0 + t * (-15.0 + 6.0 * t))
 
 
 def _rectangles_overlap(a, b) -> bool:
@@ -241,8 +324,23 @@ def place_obstacles(
             )
         else:
             raise ValueError(f"unknown obstacle kind {kind!r}; valid: {', '.join(OBSTACLE_KINDS)}")
-        out.append(o)
+        out.extend(barrier_pieces(road, o) if kind == "road_works" else [o])
         s += o.length_m
+
+
+def barrier_pieces(road: Road, o: Obstacle) -> list[Obstacle]:
+    """A long barrier as a row of straight pieces that follow the road's bend.
+
+    A box is straight, aligned with the road at its middle; on a bend of radius ``R`` its ends
+    leave the road's offset by ``length**2 / (8 R)`` (a 16 m barrier on a 25 m corner: 1.3 m,
+    into the lane the expert passes in). Each piece is at most as long as keeps that within
+    ``BARRIER_SAGITTA_M``."""
+    i0, i1 = int(o.s_m / road.step_m), int((o.s_m + o.length_m) / road.step_m) + 2
+    kappa = float(np.abs(road.kappa[i0:i1]).max(initial=0.0))
+    longest = math.sqrt(8.0 * BARRIER_SAGITTA_M / kappa) if kappa > 0 else o.length_m
+    n = max(1, math.ceil(o.length_m / longest))
+    each_m = o.length_m / n
+    return [replace(o, s_m=o.s_m + k * each_m, length_m=each_m, piece=k) for k in range(n)]
 
 
 def place_side_roads(

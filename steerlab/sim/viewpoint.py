@@ -7,13 +7,14 @@ of frame ``i`` (rear axle, heading clockwise from +x in the world frame of
 ``steerlab.sim.road``) and a shift ``d_i`` (m) and yaw ``psi_i`` (deg), **both + = right**:
 
     pose'_i  = (x_i - d_i sin th_i,  y_i + d_i cos th_i,  th_i + radians(psi_i))
-    label'_i = label_i + ( pure_pursuit(pose'_i) - pure_pursuit(pose_i) )
+    label'_i = label_i + ( expert(pose'_i) - expert(pose_i) )
 
-``label_i = rate_limit(pure_pursuit(pose_i) + noise_i)`` is the frame's label
+``label_i = rate_limit(expert(pose_i) + noise_i)`` is the frame's label
 (``steerlab.sim.expert``), so ``label'_i`` is the expert's command from the shifted pose with the
-same driver noise and rate-limit term (the rate limit is not applied again). ``pure_pursuit``
-is ``SimWorld.expert_steering_at``: the same target as the driven expert (the planned path at
-``s + lookahead``, ``s`` the pose's own road projection), at the frame's speed. A car shifted
+same driver noise and rate-limit term (the rate limit is not applied again). ``expert``
+is ``SimWorld.expert_steering_at``: the driven expert's command (following the planned path
+from ``s``, the pose's own road projection), at the frame's speed; ``expert_deg`` of the copy
+is ``expert(pose'_i)``. A car shifted
 to the left (``d < 0``) is labelled further to the right than the driven frame; a car yawed to
 the right (``psi > 0``) gets a correction to the left. Zero shift and yaw give the label exactly.
 
@@ -40,7 +41,7 @@ from steerlab.sim.world import STATE_COLUMNS, SimWorld
 VIEWPOINT_SEED_TAG = 0x76696577  # "view"
 
 #: frames.csv columns a copy takes from its shifted pose (the others are the driven frame's).
-POSE_COLUMNS = ("steering_deg", *STATE_COLUMNS)
+POSE_COLUMNS = ("steering_deg", "expert_deg", *STATE_COLUMNS)
 #: Columns only copies have.
 VIEWPOINT_COLUMNS = ("viewpoint_shift_m", "viewpoint_yaw_deg")
 
@@ -102,11 +103,12 @@ def viewpoint_frames(
     for i, (pose, shift, yaw) in enumerate(zip(poses, shifts_m, yaws_deg, strict=True)):
         s_i, speed = cols["s_m"][i], cols["speed_mps"][i]
         q = shifted_pose(pose, shift, yaw)
-        pp_driven = world.expert_steering_at(*pose, speed, s_hint=s_i)
-        pp_shifted = world.expert_steering_at(*q, speed, s_hint=s_i)
+        driven = world.expert_steering_at(*pose, speed, s_hint=s_i)
+        shifted = world.expert_steering_at(*q, speed, s_hint=s_i)
         st = world.pose_state(q, s_hint=s_i)
         row = {
-            "steering_deg": cols["steering_deg"][i] + (pp_shifted - pp_driven),
+            "steering_deg": cols["steering_deg"][i] + (shifted - driven),
+            "expert_deg": shifted,
             **st.columns(),
         }
         for k in POSE_COLUMNS:

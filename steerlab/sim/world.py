@@ -3,7 +3,7 @@
     world = SimWorld(SimConfig(), seed=7)     # or world.reset(seed)
     image = world.observe()                   # uint8 (H, W, 3) RGB from the current pose
     state = world.step(steering_deg)          # hold this steering-wheel angle for 1/fps s
-    world.expert_steering()                   # what pure pursuit would steer now (deg)
+    world.expert_steering()                   # what the expert would steer now (deg)
     world.expert_steering_at(x, y, heading, speed)   # ... from any other pose
 
 Everything about an episode derives from its seed: the road, the rig, the look, the cruise
@@ -26,7 +26,7 @@ from steerlab.errors import check_choice
 from steerlab.sim import road as rd
 from steerlab.sim.appearance import Appearance, sample_appearance, sample_weather_appearance
 from steerlab.sim.config import SimConfig
-from steerlab.sim.expert import lookahead_m, pure_pursuit_wheel_deg
+from steerlab.sim.expert import path_following_wheel_deg
 from steerlab.sim.render import Pose, Renderer
 from steerlab.sim.rig import CameraRig, sample_rig
 from steerlab.sim.scenario import Scenario, pick_scenario
@@ -42,6 +42,8 @@ END_MARGIN_M = 300.0
 #: ... or when the car is this far from the road centreline (m).
 LOST_OFFSET_M = 40.0
 _BRAKE_COMFORT_MPS2 = 1.5
+#: Gain of the speed controller (1/s): acceleration = gain x (target - speed), clamped.
+_SPEED_GAIN_PER_S = 0.8
 #: the ``frames.csv`` columns of a state (``WorldState.columns``), in the file's order
 STATE_COLUMNS = (
     "lateral_offset_m",
@@ -240,7 +242,11 @@ class SimWorld:
         _, _, th = self.road.pose_at(s0)
         self.time_s = 0.0
         self._s = s0
-        v0 = speed_mps if speed_mps is not None else self._speed_target(s0, self.cruise_base)
+        v0 = (
+            speed_mps
+            if speed_mps is not None
+            else self._speed_target(s0, self.cruise_base, self.cruise_base)
+        )
         self.vehicle = VehicleState(x, y, th + math.radians(herr), v0, 0.0, 0.0)
         # Start with the wheel where the expert would hold it (no start-up transient).
         self.vehicle = replace(self.vehicle, wheel_deg=self.expert_steering())
@@ -312,10 +318,12 @@ class SimWorld:
         return self.renderer.render(self._state.pose)
 
     def expert_steering(self) -> float:
-        """Noise-free pure-pursuit steering-wheel angle (deg, + = right) along the planned path
-        (the lane centre, moved around obstacles) for the current state."""
-        target = self.scene.plan(self._s + lookahead_m(self.vehicle.speed_mps))
-        return pure_pursuit_wheel_deg(self.road, self.model, self.vehicle, self._s, target)
+        """The expert's noise-free steering-wheel angle (deg, + = right) for the current state:
+        it follows the planned path (the lane centre, moved around obstacles;
+        ``steerlab.sim.expert.path_following_wheel_deg``)."""
+        return path_following_wheel_deg(
+            self.model, self.vehicle, self.scene.path, self._s, self.config.dt_s / 2
+        )
 
     def expert_steering_at(
         self,
@@ -326,12 +334,11 @@ class SimWorld:
         s_hint: float | None = None,
     ) -> float:
         """``expert_steering`` for a car at another pose (rear axle ``x_m, y_m``, heading) and
-        speed: pure pursuit towards the planned path at ``s + lookahead``, ``s`` the pose's
-        road projection (``s_hint``: a nearby arc length, for a local search)."""
+        speed, ``s`` the pose's road projection (``s_hint``: a nearby arc length, for a local
+        search)."""
         s, _ = self.road.project(x_m, y_m, s_hint=s_hint)
         car = VehicleState(x_m, y_m, heading_rad, speed_mps)
-        target = self.scene.plan(s + lookahead_m(speed_mps))
-        return pure_pursuit_wheel_deg(self.road, self.model, car, s, target)
+        return path_following_wheel_deg(self.model, car, self.scene.path, s, self.config.dt_s / 2)
 
     def pose_state(self, pose: Pose, s_hint: float | None = None) -> WorldState:
         """The state the car would have at ``pose`` (where it is on the road, collision);
@@ -344,8 +351,8 @@ class SimWorld:
         if not math.isfinite(steering_deg):
             raise ValueError(f"steering_deg must be finite, got {steering_deg}")
         dt = self.config.dt_s
-        target = self._speed_target(self._s, self._cruise(dt))
-        accel = min(max(0.8 * (target - self.vehicle.speed_mps), -4.0), 1.5)
+        target = self._speed_target(self._s, self._cruise(dt), self.vehicle.speed_mps)
+        accel = min(max(_SPEED_GAIN_PER_S * (target - self.vehicle.speed_mps), -4.0), 1.5)
         self.vehicle = self.model.step(self.vehicle, steering_deg, accel, dt, SUBSTEPS)
         self.time_s += dt
         self._state = self._make_state()
@@ -407,15 +414,21 @@ class SimWorld:
         lo, hi = self.config.speed_mps_range or self.scenario.speed_mps_range
         return min(max(self.cruise_base + self._cruise_wander, lo), hi)
 
-    def _speed_target(self, s: float, cruise: float) -> float:
-        """Cruise speed, capped so the car can brake comfortably to each curve's speed ahead."""
+    def _speed_target(self, s: float, cruise: float, speed: float) -> float:
+        """Cruise speed, capped so the car can brake comfortably to each curve's speed ahead.
+
+        The speed controller follows a falling target ``1 / _SPEED_GAIN_PER_S`` seconds late,
+        so the braking curve is placed that much travel (at ``speed``, the car's) earlier: the
+        car reaches each curve at about its speed (lateral acceleration within the episode's
+        limit), not 2 m/s above it."""
         road = self.road
+        lag_m = max(speed, 0.0) / _SPEED_GAIN_PER_S
         i0 = int(s / road.step_m)
-        i1 = min(int((s + 5.0 * cruise + 20.0) / road.step_m), road.kappa.size - 1)
+        i1 = min(int((s + 5.0 * cruise + 20.0 + lag_m) / road.step_m), road.kappa.size - 1)
         if i1 <= i0:
             return cruise
         k = np.abs(road.kappa[i0 : i1 + 1 : 4])
-        dist = np.arange(k.size) * (4 * road.step_m)
+        dist = np.maximum(np.arange(k.size) * (4 * road.step_m) - lag_m, 0.0)
         v_curve2 = self.lat_accel / np.maximum(k, 1e-5)
         allowed = np.sqrt(v_curve2 + 2.0 * _BRAKE_COMFORT_MPS2 * dist)
         return float(min(cruise, allowed.min()))

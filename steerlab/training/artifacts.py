@@ -1,6 +1,7 @@
 """What a finished training run leaves behind: the resolved config, per-frame predictions and
-per-sequence metrics (CSV), plots, the data problems, the test results table on the console,
-the best checkpoint's MLflow tags, and the closed-loop drive of the tested weights."""
+per-sequence metrics (CSV), plots, the data problems, the test results table on the console
+(beside the all-zeros baseline and the expert ceiling, per world when there are several), the
+best checkpoint's MLflow tags, and the closed-loop drive of the tested weights."""
 
 from __future__ import annotations
 
@@ -15,11 +16,18 @@ from steerlab.data.frame_contract import FrameContract
 from steerlab.display.plots import plot_prediction_trace, plot_steering_distribution
 from steerlab.evaluation.driving import drive_metrics, format_text, run_closed_loop
 from steerlab.evaluation.predictions import (
-    compute_metrics,
     results_table,
     write_per_sequence_csv,
     write_predictions_csv,
-    zero_baseline,
+)
+from steerlab.evaluation.split_scores import (
+    CEILING_NOTE,
+    CEILING_ROW,
+    ZERO_ROW,
+    SplitScores,
+    gap_line,
+    score_split,
+    world_table,
 )
 from steerlab.runs.contract import (
     NO_VALUE,
@@ -28,6 +36,7 @@ from steerlab.runs.contract import (
     TAG_BEST_MONITOR,
     TAG_BEST_SCORE,
     resolved_config,
+    sequence_world,
 )
 from steerlab.runs.tracking import SteerlabMLFlowLogger, ui_address
 from steerlab.training.callbacks import BestEpoch
@@ -56,43 +65,37 @@ def write_artifacts(
     mlflow: SteerlabMLFlowLogger | None,
     best: BestEpoch | None,
 ) -> None:
-    """Write the run's files into ``out_dir`` (and log them to ``mlflow``), add the all-zeros
-    baseline's test metrics to ``metrics``, and print the test results table."""
+    """Write the run's files into ``out_dir`` (and log them to ``mlflow``), add the reference
+    rows' test metrics (all-zeros baseline, expert ceiling, the share of the gap; per world)
+    to ``metrics``, and print the test results table."""
     cache = dm.cache
     arts: list[tuple[Path, str]] = []
     (out_dir / "config.yaml").write_text(OmegaConf.to_yaml(resolved_config(cfg)))
     arts.append((out_dir / "config.yaml", "config"))
-    rows = {}
+    scores = None
     cameras = {s.name: s.intrinsics for s in cache.sequences}
+    worlds = {s.name: sequence_world(s.metadata) for s in cache.sequences}
     for stage, items in module.predictions.items():
         if not items:
             continue
         seq_rows = [(cache.sequences[s].name, f, t, p) for s, f, t, p in items]
         path = write_predictions_csv(seq_rows, out_dir / f"predictions_{stage}.csv")
         arts.append((path, "predictions"))
-        path = write_per_sequence_csv(seq_rows, cameras, out_dir / f"per_sequence_{stage}.csv")
+        path = write_per_sequence_csv(
+            seq_rows, cameras, out_dir / f"per_sequence_{stage}.csv", scenarios=worlds
+        )
         arts.append((path, "predictions"))
-        target = np.concatenate([r[2] for r in seq_rows])
-        pred = np.concatenate([r[3] for r in seq_rows])
-        labelled = np.isfinite(target)
-        target, pred = target[labelled], pred[labelled]
-        if stage == "test" and not labelled.any():
+        if stage != "test":
+            continue
+        scores = score_split(stage, items, cache)
+        if scores is None:
             print(f"\nTest split of {dm.source.name} is unlabelled: predictions in {path.parent}")
-        elif stage == "test":
-            rows[f"{name}"] = compute_metrics(pred, target)
-            base = zero_baseline(target)
-            rows["all-zeros baseline"] = base
-            for k, v in base.items():
-                metrics[f"baseline_zero/test/{k}"] = v
+        else:
+            logged = scores.metrics()
+            metrics.update(logged)
             if mlflow is not None:
-                mlflow.log_metrics({f"baseline_zero/test/{k}": v for k, v in base.items()})
-            plot = plot_prediction_trace(
-                target,
-                {name: pred},
-                out_dir / "plot_test_trace.png",
-                title=f"{name}: test ground truth vs prediction",
-            )
-            arts.append((plot, "plots"))
+                mlflow.log_metrics(logged)
+            arts.append((_test_trace(seq_rows, out_dir, name), "plots"))
     if cache.skipped:
         report = out_dir / "data_problems.txt"
         report.write_text(
@@ -111,10 +114,10 @@ def write_artifacts(
         for path, sub in arts:
             mlflow.log_artifact(path, sub)
         mlflow.set_tags(best_checkpoint_tags(best))
-    if rows:
+    if scores is not None:
         n_test = int(dm.split_steering("test").size)
         print(f"\nTest split of {dm.source.name}: {n_test} frames (best checkpoint)")
-        print(results_table(rows))
+        print(results_text(name, scores))
     if best is not None:
         print(f"\nbest checkpoint ({best.describe(cfg.trainer.get('max_epochs'))}): {best.path}")
     print(f"\nrun folder: {out_dir}")
@@ -122,6 +125,40 @@ def write_artifacts(
         print(f"MLflow: run {mlflow.run_id} ({name}) in {mlflow._tracking_uri}")
         address = ui_address(mlflow.experiment_id, mlflow.run_id, "http://127.0.0.1:5000")
         print(f"MLflow UI: mlflow ui --backend-store-uri {mlflow._tracking_uri}, then {address}")
+
+
+def _test_trace(seq_rows: list, out_dir: Path, name: str) -> Path:
+    """The plot of the labelled test frames' ground truth and prediction."""
+    target = np.concatenate([r[2] for r in seq_rows])
+    pred = np.concatenate([r[3] for r in seq_rows])
+    labelled = np.isfinite(target)
+    return plot_prediction_trace(
+        target[labelled],
+        {name: pred[labelled]},
+        out_dir / "plot_test_trace.png",
+        title=f"{name}: test ground truth vs prediction",
+    )
+
+
+def results_text(name: str, scores: SplitScores) -> str:
+    """The test results table of model ``name`` (its row, the all-zeros baseline's, the expert
+    ceiling's where it exists), the share of the gap it closes, and a table per world when the
+    split has several."""
+    s = scores.overall
+    rows = {name: s.model, ZERO_ROW: s.zeros}
+    if s.ceiling is not None:
+        rows[CEILING_ROW] = s.ceiling
+    lines = [results_table(rows)]
+    if s.ceiling is not None:
+        lines += [CEILING_NOTE, gap_line(s)]
+    elif scores.missing_expert:
+        lines.append(
+            f"no {CEILING_ROW}: {scores.missing_expert} of {s.frames} labelled test frames "
+            "have no expert_deg"
+        )
+    if scores.worlds:
+        lines += ["", f"Test split by world ({len(scores.worlds)} worlds):", world_table(scores)]
+    return "\n".join(lines)
 
 
 def drive_after_training(

@@ -17,6 +17,7 @@ from pathlib import Path
 import lightning as L
 from omegaconf import DictConfig
 
+from steerlab.registry.sources import generator_version
 from steerlab.runs.checkpoints import load_steering_checkpoint
 from steerlab.runs.contract import (
     DATA_TIME_METRIC,
@@ -61,7 +62,8 @@ def train(cfg: DictConfig, init_weights: str | Path | None = None) -> dict[str, 
     the schedule start afresh."""
     t0 = time.perf_counter()
     validate_config(cfg)
-    results = results_fingerprint(cfg)  # of the config as composed (steerlab.runs.fingerprints)
+    # of the config as composed, and of the data generator's version (runs.fingerprints)
+    results = results_fingerprint(cfg, generator_version(cfg.dataset.get("name")))
     reused = reusable_run(cfg, results)
     if reused is not None:
         return reused_metrics(cfg, reused)

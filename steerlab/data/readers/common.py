@@ -175,6 +175,8 @@ def slice_sequence(seq: Sequence, start: int, stop: int, name: str) -> Sequence:
         distortion=seq.distortion,
         extras={k: v[start:stop] for k, v in seq.extras.items()},
         sources=None if seq.sources is None else seq.sources[start:stop],
+        expert_deg=None if seq.expert_deg is None else seq.expert_deg[start:stop],
+        metadata=seq.metadata,
     )
 
 

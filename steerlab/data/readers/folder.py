@@ -12,10 +12,13 @@ directly under ``<root>`` and are split by sequence with a seeded ratio.
 ``frames.csv`` has a header line. Required columns: ``image`` (file name under ``images/``),
 ``timestamp_s`` (seconds, increasing). ``steering_deg`` (steering-wheel angle in degrees,
 negative = left) is required for a labelled sequence; a split without that column is
-unlabelled. Optional: ``frame`` (integer index), ``speed_mps``, ``throttle``, ``brake``.
+unlabelled. Optional: ``frame`` (integer index), ``speed_mps``, ``throttle``, ``brake``, and
+``expert_deg`` (the noise-free command of the expert that drove, degrees: the simulator writes
+it; an empty or unreadable cell is a frame without one, never a problem of the frame).
 
 ``calibration.yaml``: ``fx, fy, cx, cy`` (pixels), ``width, height`` (the image size they apply
-to), optional ``distortion: [k1, k2, p1, p2, k3]`` (OpenCV order).
+to), optional ``distortion: [k1, k2, p1, p2, k3]`` (OpenCV order); any other key is kept as
+the sequence's ``metadata`` (the simulator's ``mount:`` and ``sim:`` blocks).
 """
 
 from __future__ import annotations
@@ -27,7 +30,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from steerlab.data.calibration import read_calibration, write_calibration
+from steerlab.data.calibration import read_calibration_file, write_calibration
 from steerlab.data.camera import Crop, Intrinsics
 from steerlab.data.problems import DatasetScan, Problem
 from steerlab.data.readers.common import (
@@ -45,6 +48,7 @@ CALIBRATION_FILE = "calibration.yaml"
 IMAGES_DIR = "images"
 REQUIRED_COLUMNS = ("image", "timestamp_s")
 OPTIONAL_SIGNALS = ("speed_mps", "throttle", "brake")
+EXPERT_COLUMN = "expert_deg"
 
 
 # --------------------------------------------------------------------------- writing sequences
@@ -104,10 +108,10 @@ def read_sequence(
     seq_dir = Path(seq_dir)
     path = seq_dir / FRAMES_FILE
     try:
-        intr, dist = read_calibration(seq_dir / CALIBRATION_FILE)
+        intr, dist, metadata = read_calibration_file(seq_dir / CALIBRATION_FILE)
     except DataError as exc:
         problems.append(file_problem(seq_dir / CALIBRATION_FILE, exc, name))
-        intr = dist = None
+        intr, dist, metadata = None, None, {}
     labels = LabelParser(path, name, problems)
     with open(path, newline="", errors="replace") as fh:
         reader = csv.reader(fh)
@@ -147,6 +151,9 @@ def read_sequence(
     labels.timestamps(timestamps, lines, "timestamp_s")
     steering = column("steering_deg").astype(np.float32) if "steering_deg" in col else None
     extras = {k: column(k).astype(np.float32) for k in OPTIONAL_SIGNALS if k in col}
+    expert = (
+        _reference([field(r, EXPERT_COLUMN) for _, r in rows]) if EXPERT_COLUMN in col else None
+    )
     if intr is None:
         return None
     return Sequence(
@@ -160,7 +167,22 @@ def read_sequence(
         distortion=dist,
         extras=extras,
         sources=[f"{path}:{ln}" for ln in lines],
+        expert_deg=expert,
+        metadata=metadata,
     )
+
+
+def _reference(texts: list[str]) -> np.ndarray:
+    """An optional reference column (``expert_deg``) as float32: NaN for a cell that is empty,
+    not a number or not finite (a frame without a value; not a problem of the frame)."""
+    out = np.full(len(texts), np.nan, dtype=np.float32)
+    for i, text in enumerate(texts):
+        try:
+            out[i] = float(text)
+        except ValueError:
+            continue
+    out[~np.isfinite(out)] = np.nan
+    return out
 
 
 def sequence_dirs(folder: Path, problems: list[Problem], prefix: str) -> list[Path]:
