@@ -48,6 +48,9 @@ class DatasetSource:
 
     name = "dataset"
     progress = True  # show progress bars while generating / caching
+    #: the version of the generator of a data set steerlab generates (None: read from disk); a
+    #: new version makes other data from the same config (``runs.fingerprints``)
+    generator_version: int | None = None
 
     def __init__(self, root: str | Path | None, on_bad_frame: str = "error") -> None:
         if root is None or str(root) in ("", "???"):

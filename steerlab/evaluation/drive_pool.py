@@ -27,7 +27,6 @@ import cv2
 import torch
 
 from steerlab.data.frame_contract import FrameContract
-from steerlab.errors import ConfigError
 from steerlab.evaluation.closed_loop import ModelPolicy, Policy
 
 Road = TypeVar("Road")
@@ -95,9 +94,8 @@ def drive_roads(
     ``policies`` (``workers`` 1, or a single road), else in ``min(workers, len(roads))``
     processes with their own copies of the policies (``PolicySpec``). ``work`` must be
     picklable (a module-level function, or a ``functools.partial`` of one) and so must the
-    roads and what ``work`` returns."""
-    if int(workers) < 1:
-        raise ConfigError(f"workers={workers} must be >= 1 (processes)", "workers")
+    roads and what ``work`` returns. ``workers`` >= 1 (``closed_loop.workers``, checked by
+    ``driving.DriveOptions``)."""
     if workers == 1 or len(roads) <= 1:
         for road in roads:
             yield work(policies, road)

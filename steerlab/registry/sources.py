@@ -15,7 +15,6 @@ from steerlab.data.sources import (
     UdacitySource,
 )
 from steerlab.errors import ConfigError, check_choice, key_scope
-from steerlab.sim.config import SIM_VERSION
 from steerlab.sim.source import SimSource
 
 #: ``dataset.name`` -> source class
@@ -29,14 +28,12 @@ SOURCES: dict[str, type[DatasetSource]] = {
 }
 
 
-#: the generator version of each data set steerlab generates: a new version makes other data,
-#: so a run on the old data is another result (``runs.fingerprints.results_fingerprint``)
-GENERATOR_VERSIONS = {"sim": SIM_VERSION}
-
-
 def generator_version(dataset_name: object) -> int | None:
-    """The version of the generator of data set ``dataset_name``; None: not generated."""
-    return GENERATOR_VERSIONS.get(str(dataset_name))
+    """The version of the generator of data set ``dataset_name`` (its source's
+    ``generator_version``: a new version makes other data, so a run on the old data is another
+    result, ``runs.fingerprints.results_fingerprint``); None: not generated, or no source."""
+    source = SOURCES.get(str(dataset_name))
+    return None if source is None else source.generator_version
 
 
 def source_from_config(dataset: dict) -> DatasetSource:

@@ -132,11 +132,11 @@ class Scene:
 
     def __post_init__(self) -> None:
         self.obstacles = sorted(self.obstacles, key=lambda o: o.s_m)
+        # world poses, computed once (the planner, the renderer and the collision test use them)
+        self._poses = {o: self._pose(o) for o in self.obstacles}
         self._plan = self._planned_offsets()
         self.path = PlannedPath(self.road, self._plan)
         self._starts = np.array([o.s_m for o in self.obstacles])
-        # world poses, computed once (the renderer and the collision test ask every frame)
-        self._poses = {o: self._pose(o) for o in self.obstacles}
 
     # ------------------------------------------------------------------ planned path
     def _planned_offsets(self) -> np.ndarray:
@@ -187,7 +187,7 @@ class Scene:
     def _leftmost_m(self, o: Obstacle) -> float:
         """The lateral offset of the obstacle's leftmost point: its left side, or on a bend a
         corner of the straight box (the road's offset, not the box's, is what the car passes)."""
-        x, y, th = self._pose(o)
+        x, y, th = self.obstacle_pose(o)
         c, s = math.cos(th), math.sin(th)
         left = o.left_m
         for along in (-o.length_m / 2, o.length_m / 2):

@@ -26,6 +26,8 @@ class SimSource(FolderSource):
     of the frame cache's key.
     """
 
+    generator_version = SIM_VERSION
+
     name = "sim"
 
     def __init__(
@@ -47,7 +49,7 @@ class SimSource(FolderSource):
             raise ConfigError(f"sim: {exc}", "sim") from None
         identity = self.config.to_dict()
         identity.pop("workers")  # how many processes generate it does not change the data
-        identity["sim_version"] = SIM_VERSION  # a new generator makes new data
+        identity["sim_version"] = self.generator_version  # a new generator makes new data
         blob = json.dumps(identity, sort_keys=True).encode()
         self.base = Path(root).expanduser().resolve()
         super().__init__(
