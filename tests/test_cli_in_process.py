@@ -17,13 +17,13 @@ from helpers.process_state import logging_state
 from hydra.core.global_hydra import GlobalHydra
 from hydra.core.hydra_config import HydraConfig
 
+#: one case per way a command's main() can end (refused before or while composing, refused by
+#: the schema, a multirun with failed jobs, each other command, a clean exit); the refusals
+#: themselves are tested in process (test_command_errors.py, test_config_schema.py)
 CASES = [
     ("train", ["loss=huber"]),  # a group option there is no file of: before Hydra composes
     ("train", ["data.sampling.powr=2"]),  # Hydra's composition error, as one line
-    ("train", ["debug=smoke", "fusion.at=conv9"]),
     ("train", ["trainer.max_epochs=abc"]),  # refused before the default run's data
-    ("train", ["-m", "debug=smoke", "paths.root_dir={tmp}/not_a_folder"]),
-    ("train", ["debug=smoke", "+dataset.sim.n_trian=3"]),  # the schema's unknown key
     ("train", ["-m", "debug=smoke", "model.optimizer.lr=0,abc"]),  # failed jobs in MLflow
     ("inspect", ["dataset=nosuch"]),
     ("calibrate", ["out=cal.yaml"]),
@@ -31,7 +31,6 @@ CASES = [
     ("export", ["ckpt={tmp}/none.ckpt"]),
     ("predict", ["source={tmp}/none.mp4"]),
     ("report", ["experiment=table9"]),
-    ("report", ["experiment=table1", "budgt=smoke"]),
     ("report", ["experiment=table2", "dataset=livi,pandora", "--cfg", "job"]),  # exit code 0
 ]
 

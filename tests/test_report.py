@@ -143,6 +143,14 @@ def test_expected_grid_comes_from_the_experiment_configs():
     assert g2.row_overrides == {"none": ["fusion=none"], "input": ["fusion=input"]}
 
 
+def test_the_recipe_grid_is_table_2_over_five_seeds():
+    g = expected_grid("recipe")
+    assert (g.row_key, g.rows, g.seeds) == ("fusion", ["none", "input"], [0, 1, 2, 3, 4])
+    assert g.fixed == {"loss": "steeringloss2", "variant": "baseline"}
+    assert [g.labels[r] for r in g.rows] == ["RGB", "RGB + orientations"]
+    assert g.mlflow_experiment == "recipe"
+
+
 def test_metric_names_are_steerlabs_mlflow_names():
     assert mlflow_metric_name("test/acc@5_y20-inf") == "test/acc_at_5_y20-inf"
     assert mlflow_metric_name("val/acc@1") == "val/acc_at_1"

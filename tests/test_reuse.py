@@ -37,6 +37,38 @@ def test_the_paper_tables_shared_rows_have_one_fingerprint(composed):
     assert fp("experiment=table1", "loss=mae", "seed=1") != rgb
 
 
+#: the recipe as the command line it was measured with (docs/closed-loop.md)
+RECIPE_COMMAND_LINE = (
+    "dataset.sim.scenario=mixed",
+    "dataset.sim.n_train=400",
+    "dataset.sim.n_val=40",
+    "dataset.sim.n_test=80",
+    "dataset.sim.viewpoint_copies=1",
+    "fusion=input",
+    "trainer.max_epochs=5",
+    "closed_loop.enabled=true",
+    "closed_loop.episodes=32",
+    "closed_loop.seed=1",
+    "closed_loop.workers=2",
+    "closed_loop.video=null",
+)
+
+
+def test_the_recipe_experiment_is_the_measured_command_line(composed):
+    """experiment=recipe trains what the documented command line trains (one fingerprint, so
+    a seed trained either way is reused by the other), and its RGB row differs only in fusion."""
+    recipe = composed("experiment=recipe", "seed=2")
+    assert results_fingerprint(recipe) == results_fingerprint(
+        composed(*RECIPE_COMMAND_LINE, "seed=2")
+    )
+    sim = recipe.dataset.sim
+    assert (sim.scenario, sim.n_train, sim.n_val, sim.n_test) == ("mixed", 400, 40, 80)
+    assert recipe.data.sampling.balanced is False and recipe.loss.name == "steeringloss2"
+    rgb = composed("experiment=recipe", "seed=2", "fusion=none")
+    assert results_fingerprint(rgb) != results_fingerprint(recipe)
+    assert results_config(rgb)["dataset"] == results_config(recipe)["dataset"]
+
+
 def test_what_cannot_change_results_is_not_fingerprinted(composed):
     base = composed("experiment=table2", "fusion=none")
     same = composed(

@@ -70,6 +70,7 @@ COMBINED_LABELS = {
 }
 EXPERIMENT_ROW_LABELS = {
     "table2": {"none": "RGB", "input": "RGB + orientations"},
+    "recipe": {"none": "RGB", "input": "RGB + orientations"},
     "camera_shift": COMBINED_LABELS["fusion"],
     "camera_shift_wide": COMBINED_LABELS["fusion"],
 }

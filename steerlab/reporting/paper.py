@@ -10,6 +10,10 @@ DATASET_LABELS = {"livi": "LiVi-Set", "pandora": "PandoraDriving"}
 #: the paper table's metrics, in the order of a published pair
 PAPER_METRICS = ("acc@5", "sd")
 
+_TABLE2 = {
+    "none": {"livi": (67.0, 14.73), "pandora": (76.4, 22.99)},
+    "input": {"livi": (67.9, 15.12), "pandora": (77.9, 25.52)},
+}
 # Accuracy at 5 degrees in %, SD of the predictions in degrees, on LiVi-Set (``livi``) and
 # PandoraDriving (``pandora``). Keys: the experiment, then the row's tag value (``loss`` for
 # table1, ``fusion`` for table2 and table3).
@@ -20,10 +24,8 @@ PAPER_VALUES: dict[str, dict[str, dict[str, tuple[float, float]]]] = {
         "steeringloss": {"livi": (61.8, 16.37), "pandora": (69.7, 15.57)},
         "steeringloss2": {"livi": (67.0, 14.73), "pandora": (76.4, 22.99)},
     },
-    "table2": {
-        "none": {"livi": (67.0, 14.73), "pandora": (76.4, 22.99)},
-        "input": {"livi": (67.9, 15.12), "pandora": (77.9, 25.52)},
-    },
+    "table2": _TABLE2,
+    "recipe": _TABLE2,  # Table 2 on the recipe (conf/experiment/recipe.yaml)
     "table3": {
         "input": {"livi": (67.9, 15.12), "pandora": (77.9, 25.52)},
         "conv1": {"livi": (68.0, 15.07), "pandora": (75.5, 23.67)},
