@@ -68,9 +68,11 @@ COMBINED_LABELS = {
         **{f"conv{k}": f"orientations after conv{k}" for k in range(1, 6)},
     },
 }
+#: the rows of Table 2 and of Table 2 on the recipe
+RGB_VS_MAPS = {"none": "RGB", "input": "RGB + orientations"}
 EXPERIMENT_ROW_LABELS = {
-    "table2": {"none": "RGB", "input": "RGB + orientations"},
-    "recipe": {"none": "RGB", "input": "RGB + orientations"},
+    "table2": RGB_VS_MAPS,
+    "recipe": RGB_VS_MAPS,  # Table 2 on the recipe
     "camera_shift": COMBINED_LABELS["fusion"],
     "camera_shift_wide": COMBINED_LABELS["fusion"],
 }
