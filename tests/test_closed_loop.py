@@ -83,6 +83,16 @@ def test_whiteness_by_hand_over_controlled_frames_only():
     assert summarise([ep])["mean_abs_lateral_m"] == pytest.approx(0.8 / 3)
 
 
+def test_on_policy_accuracy_by_hand_over_controlled_frames_only():
+    # the policy asks 0, 4.9, 5, 9 deg where the expert asks 0, 0, 0, 20: errors 0, 4.9, 5, 11;
+    # within 5 deg strictly (as acc@5): 0 and 4.9. The last frame is a takeover: not counted.
+    ep = _episode(n=5, commands=[0, 4.9, 5, 9, 0], in_control=[True, True, True, True, False])
+    ep.expert_deg[:] = [0, 0, 0, 20, 30]
+    assert summarise([ep])["on_policy_acc_5deg"] == pytest.approx(2 / 4)
+    # over two episodes: frame-weighted (2 of 4 and 3 of 3 frames)
+    assert summarise([ep, _episode(n=3)])["on_policy_acc_5deg"] == pytest.approx(5 / 7)
+
+
 def test_summary_of_several_episodes_sums_and_weights():
     a = _episode(n=600, events=[(5, "lane")])
     b = _episode(n=300)

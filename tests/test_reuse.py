@@ -6,14 +6,18 @@ fingerprint."""
 from __future__ import annotations
 
 import json
+import logging
+from types import SimpleNamespace
 
 import pytest
 from hydra import compose, initialize_config_dir
 from mlflow import MlflowClient
+from omegaconf import OmegaConf
 
 from steerlab import CONF_DIR
 from steerlab.runs.contract import TAG_CONFIG_FINGERPRINT
 from steerlab.runs.fingerprints import results_config, results_fingerprint
+from steerlab.training.run import reused_metrics
 
 
 @pytest.fixture
@@ -92,6 +96,21 @@ def test_what_cannot_change_results_is_not_fingerprinted(composed):
 
 
 @pytest.mark.slow
+@pytest.mark.parametrize(
+    ("tag", "says"), [("table1", "(r, experiment table1)"), ("-", "(r, MLflow experiment 7)")]
+)
+def test_the_reuse_line_names_the_experiment_the_run_came_from(caplog, tag, says):
+    """A run with an ``experiment=`` choice is named by it; one without (tag "-") by its MLflow
+    experiment, not by the empty tag."""
+    cfg = OmegaConf.create({"optimized_metric": "val/acc@5"})
+    info = SimpleNamespace(run_id="abc", run_name="r", experiment_id="7")
+    data = SimpleNamespace(metrics={"val/acc_at_5": 0.5}, tags={"experiment": tag})
+    with caplog.at_level(logging.INFO, logger="steerlab.train"):
+        metrics = reused_metrics(cfg, SimpleNamespace(info=info, data=data))
+    assert metrics["val/acc@5"] == 0.5
+    assert f"reuse=true: run abc {says} has this config's results" in caplog.text
+
+
 def test_a_row_another_table_trained_is_reused_and_reported(tmp_path, sim_root, cli):
     """Table 1's SteeringLoss2 run, then Table 2's RGB job: it does not train; Table 2's report
     takes Table 1's run for that row, found by the fingerprint."""

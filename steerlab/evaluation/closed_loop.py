@@ -24,8 +24,11 @@ frames meanwhile (its LSTM state stays current), but its output is not applied.
 (lane departures + collisions), ``interventions_per_km``, ``autonomy`` = 1 - interventions x
 6 s / elapsed time (PilotNet's formula, floored at 0), ``mean_abs_lateral_m`` /
 ``max_abs_lateral_m`` (distance from the planned path, over the frames the policy steered),
-``collisions``, and ``whiteness_deg_s``: the RMS rate of change of the policy's steering
-command (deg/s), a smoothness measure (lower is smoother).
+``collisions``, ``whiteness_deg_s``: the RMS rate of change of the policy's steering
+command (deg/s), a smoothness measure (lower is smoother), and ``on_policy_acc_5deg``: the
+share of the frames the policy steered on which its command was within 5 degrees (strictly, as
+acc@5) of the expert's command for the same state. The test split's acc@5 scores a model on
+the states the expert drove into; this scores it on the states it drove into itself.
 """
 
 from __future__ import annotations
@@ -61,8 +64,11 @@ METRIC_KEYS = (
     "collisions",
     "lane_departures",
     "whiteness_deg_s",
+    "on_policy_acc_5deg",
     "elapsed_s",
 )
+#: the tolerance of ``on_policy_acc_5deg`` (degrees; the paper's acc@5)
+ON_POLICY_TOLERANCE_DEG = 5.0
 
 
 @dataclass(frozen=True)
@@ -277,6 +283,7 @@ def summarise(results: list[EpisodeResult]) -> dict[str, float]:
     rates = np.concatenate(
         [(np.diff(r.command_deg) / r.dt_s)[r.in_control[1:] & r.in_control[:-1]] for r in results]
     )
+    gaps = np.concatenate([np.abs(r.command_deg - r.expert_deg)[r.in_control] for r in results])
     per_km, autonomy = rates_of_sums(n_int, elapsed, km)
     return {
         "km": km,
@@ -288,6 +295,9 @@ def summarise(results: list[EpisodeResult]) -> dict[str, float]:
         "collisions": float(collisions),
         "lane_departures": float(n_int - collisions),
         "whiteness_deg_s": float(np.sqrt(np.mean(rates**2))) if rates.size else float("nan"),
+        "on_policy_acc_5deg": (
+            float(np.mean(gaps < ON_POLICY_TOLERANCE_DEG)) if gaps.size else float("nan")
+        ),
         "elapsed_s": float(elapsed),
     }
 

@@ -412,6 +412,7 @@ TEXT_COLUMNS = (
     ("max_abs_lateral_m", "max |lat| m", "{:.2f}"),
     ("collisions", "collisions", "{:.0f}"),
     ("whiteness_deg_s", "whiteness deg/s", "{:.1f}"),
+    ("on_policy_acc_5deg", "on-policy acc@5", "{:.1%}"),
 )
 
 

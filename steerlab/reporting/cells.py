@@ -29,6 +29,7 @@ DRIVE_UNITS = {
     "collisions": "count",
     "lane_departures": "count",
     "whiteness_deg_s": "deg/s",
+    "on_policy_acc_5deg": "%",
     "elapsed_s": "s",
 }
 #: units of the values the report derives from MLflow's run info (``runs.WALL_TIME``)
@@ -61,7 +62,7 @@ def leaf(metric: str) -> str:
 def is_percent(metric: str) -> bool:
     """Accuracies and autonomy: fractions in MLflow, shown in %."""
     name = leaf(metric)
-    return name.startswith("acc") or name == "autonomy"
+    return name.startswith("acc") or name in ("autonomy", "on_policy_acc_5deg")
 
 
 def unit(metric: str) -> str:

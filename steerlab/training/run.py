@@ -21,6 +21,7 @@ from steerlab.registry.sources import generator_version
 from steerlab.runs.checkpoints import load_steering_checkpoint
 from steerlab.runs.contract import (
     DATA_TIME_METRIC,
+    NO_VALUE,
     TAG_CONFIG_FINGERPRINT,
     WALL_TIME_METRIC,
     config_run_name,
@@ -164,12 +165,16 @@ def reused_metrics(cfg: DictConfig, run) -> dict[str, float]:
     wanted = str(cfg.optimized_metric)
     if mlflow_metric_name(wanted) in metrics:
         metrics[wanted] = metrics[mlflow_metric_name(wanted)]
+    tag = run.data.tags.get("experiment", NO_VALUE)  # the config's experiment= choice
+    where = (
+        f"MLflow experiment {run.info.experiment_id}" if tag == NO_VALUE else f"experiment {tag}"
+    )
     log.info(
-        "reuse=true: run %s (%s, experiment %s) has this config's results "
-        "(fingerprint %s); not training it again",
+        "reuse=true: run %s (%s, %s) has this config's results (fingerprint %s); "
+        "not training it again",
         run.info.run_id,
         run.info.run_name,
-        run.data.tags.get("experiment", run.info.experiment_id),
+        where,
         run.data.tags.get(TAG_CONFIG_FINGERPRINT, "?"),
     )
     return metrics
