@@ -95,7 +95,6 @@ def test_what_cannot_change_results_is_not_fingerprinted(composed):
     assert results_config(folder)["dataset"]["root"] == "/data/mine"
 
 
-@pytest.mark.slow
 @pytest.mark.parametrize(
     ("tag", "says"), [("table1", "(r, experiment table1)"), ("-", "(r, MLflow experiment 7)")]
 )
@@ -111,6 +110,7 @@ def test_the_reuse_line_names_the_experiment_the_run_came_from(caplog, tag, says
     assert f"reuse=true: run abc {says} has this config's results" in caplog.text
 
 
+@pytest.mark.slow
 def test_a_row_another_table_trained_is_reused_and_reported(tmp_path, sim_root, cli):
     """Table 1's SteeringLoss2 run, then Table 2's RGB job: it does not train; Table 2's report
     takes Table 1's run for that row, found by the fingerprint."""

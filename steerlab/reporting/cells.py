@@ -60,9 +60,10 @@ def leaf(metric: str) -> str:
 
 
 def is_percent(metric: str) -> bool:
-    """Accuracies and autonomy: fractions in MLflow, shown in %."""
+    """Accuracies and the drive's shares (``DRIVE_UNITS`` "%"): fractions in MLflow, shown in
+    %."""
     name = leaf(metric)
-    return name.startswith("acc") or name in ("autonomy", "on_policy_acc_5deg")
+    return name.startswith("acc") or DRIVE_UNITS.get(name) == "%"
 
 
 def unit(metric: str) -> str:
