@@ -126,12 +126,12 @@ def test_expected_grid_comes_from_the_experiment_configs():
     with pytest.raises(dataclasses.FrozenInstanceError):
         g.seeds = [7]
     assert (g.row_key, g.rows, g.seeds) == ("loss", LOSSES, [0, 1, 2])
-    assert g.fixed == {"fusion": "none", "variant": "baseline"}
+    assert g.fixed == {"fusion": "none", "camera": "native", "variant": "baseline"}
     assert g.mlflow_experiment == "table1"
     assert [g.labels[r] for r in LOSSES] == ["MAE", "MSE", "SteeringLoss", "SteeringLoss2"]
     g2 = expected_grid("table2")
     assert g2.rows == ["none", "input"]
-    assert g2.fixed == {"loss": "steeringloss2", "variant": "baseline"}
+    assert g2.fixed == {"loss": "steeringloss2", "camera": "native", "variant": "baseline"}
     assert [g2.labels[r] for r in g2.rows] == ["RGB", "RGB + orientations"]
     g3 = grid_of("table3")
     assert g3.rows == ["input", "conv1", "conv2", "conv3", "conv4", "conv5"]
@@ -146,7 +146,7 @@ def test_expected_grid_comes_from_the_experiment_configs():
 def test_the_recipe_grid_is_table_2_over_five_seeds():
     g = expected_grid("recipe")
     assert (g.row_key, g.rows, g.seeds) == ("fusion", ["none", "input"], [0, 1, 2, 3, 4])
-    assert g.fixed == {"loss": "steeringloss2", "variant": "baseline"}
+    assert g.fixed == {"loss": "steeringloss2", "camera": "native", "variant": "baseline"}
     assert [g.labels[r] for r in g.rows] == ["RGB", "RGB + orientations"]
     assert g.mlflow_experiment == "recipe"
 
@@ -487,7 +487,7 @@ def test_cli_prints_the_paper_table(made, store, tmp_path, cli):
     [
         (
             ["experiment=table9"],
-            "experiment='table9' is not valid; choose one of: camera_shift",
+            "experiment='table9' is not valid; choose one of: camera, camera_shift",
         ),
         (["experiment=table1", "budgt=smoke"], "unknown option 'budgt'"),
         (["experiment=table3", "tracking_uri={store}"], "no MLflow experiment 'table3'"),

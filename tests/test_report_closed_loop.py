@@ -141,13 +141,13 @@ def test_grid_of_two_swept_groups_fusion_outer_loss_inner():
     assert [g.labels[r] for r in ROWS] == LABELS
     assert g.row_tags["input+mae"] == {"fusion": "input", "loss": "mae"}
     # the groups it does not sweep: variant (today's default)
-    assert g.fixed == {"variant": "baseline"} and g.seeds == [0, 1, 2]
+    assert g.fixed == {"camera": "native", "variant": "baseline"} and g.seeds == [0, 1, 2]
     assert g.datasets is None and g.dagger_rows == []
     assert g.mlflow_experiment == "closed_loop"
 
     c = expected_grid("camera_shift")
     assert (c.row_key, c.rows) == ("fusion", ["none", "input", "conv4"])
-    assert c.fixed == {"loss": "steeringloss2", "variant": "baseline"}
+    assert c.fixed == {"loss": "steeringloss2", "camera": "native", "variant": "baseline"}
     assert [c.labels[r] for r in c.rows] == [
         "RGB",
         "orientations at input",

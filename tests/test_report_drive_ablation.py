@@ -215,9 +215,10 @@ def test_grid_rows_are_the_variants_then_dagger_iterations():
     assert g.row_tags["balanced"] == {"variant": "balanced"}
     assert g.row_tags["dagger2"] == {"variant": "orientations", "dagger_iteration": "2"}
     # the orientations variant sets fusion.at: only the loss is every row's
-    assert g.fixed == {"loss": "steeringloss2"}
-    assert g.row_fixed["balanced"] == {"loss": "steeringloss2", "fusion": "none"}
-    assert g.row_fixed["dagger1"] == {"loss": "steeringloss2", "fusion": "input"}
+    assert g.fixed == {"loss": "steeringloss2", "camera": "native"}
+    native = {"loss": "steeringloss2", "camera": "native"}
+    assert g.row_fixed["balanced"] == {**native, "fusion": "none"}
+    assert g.row_fixed["dagger1"] == {**native, "fusion": "input"}
     assert g.seeds == [0, 1, 2] and g.mlflow_experiment == "drive_ablation"
     assert g.title.startswith("Models that drive: baseline, + more data")
 

@@ -20,6 +20,7 @@ from steerlab.training.run import train
 GROUP_OPTIONS = {
     group: sorted(p.stem for p in (CONF_DIR / group).glob("*.yaml"))
     for group in (
+        "camera",
         "dataset",
         "fusion",
         "loss",
@@ -52,6 +53,7 @@ def test_every_option_composes(group):
 
 
 def test_group_options_are_the_documented_ones():
+    assert GROUP_OPTIONS["camera"] == ["canonical", "native"]
     assert GROUP_OPTIONS["fusion"] == ["conv1", "conv2", "conv3", "conv4", "conv5", "input", "none"]
     assert GROUP_OPTIONS["loss"] == ["mae", "mse", "steeringloss", "steeringloss2"]
     assert GROUP_OPTIONS["trainer"] == ["cpu", "ddp", "default", "gpu"]
@@ -69,7 +71,7 @@ def test_group_options_are_the_documented_ones():
 # Each run covers one option of several groups at once; together they cover every runnable one.
 RUNS = [
     ["fusion=none", "loss=mae", "logger=mlflow", "trainer.precision=bf16-mixed"],
-    ["fusion=input", "loss=mse", "logger=csv", "trainer.precision=32-true"],
+    ["fusion=input", "loss=mse", "logger=csv", "trainer.precision=32-true", "camera=canonical"],
     ["fusion=conv1", "loss=steeringloss", "logger=none"],
     ["fusion=conv2", "loss=steeringloss2", "model=released"],
     ["fusion=conv3", "loss=steeringloss2", "trainer=ddp"],

@@ -7,6 +7,7 @@
 #   python -m steerlab.report experiment=camera_shift
 defaults:
   - override /loss: steeringloss2
+  - override /camera: native    # the paper's input: each camera's own frames
 task_name: camera_shift
 dataset:
   sim:

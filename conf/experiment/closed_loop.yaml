@@ -4,6 +4,8 @@
 # (obstacles, lane changes, intersections, weather), then driven on held-out roads.
 #   python -m steerlab.train -m experiment=closed_loop [budget=smoke|standard|paper]
 #   python -m steerlab.report experiment=closed_loop
+defaults:
+  - override /camera: native    # measured so (docs/closed-loop.md)
 task_name: closed_loop
 dataset:
   sim:

@@ -7,6 +7,8 @@
 #   python -m steerlab.dagger experiment=drive_ablation variant=orientations seed=S  # S = 0, 1, 2
 #   python -m steerlab.report experiment=drive_ablation
 # Leave budget= out: a budget sets the data size and epochs, which are what the variants change.
+defaults:
+  - override /camera: native    # measured so (docs/closed-loop.md)
 task_name: drive_ablation
 closed_loop:
   enabled: true

@@ -11,6 +11,7 @@
 defaults:
   - override /loss: steeringloss2
   - override /fusion: input
+  - override /camera: native    # measured so (docs/closed-loop.md); experiment=camera sweeps it
 task_name: recipe
 reuse: true                # a seed another sweep already trained (same config) is not trained again
 dataset:

@@ -4,6 +4,7 @@
 #   python -m steerlab.report experiment=table1
 defaults:
   - override /fusion: none
+  - override /camera: native    # the paper's input: each camera's own frames
 task_name: table1          # the MLflow experiment the runs go to
 reuse: true                # a row another table already trained (same config) is not trained again
 hydra:

@@ -3,6 +3,7 @@
 #   python -m steerlab.train -m experiment=table3 ; python -m steerlab.report experiment=table3
 defaults:
   - override /loss: steeringloss2
+  - override /camera: native    # the paper's input: each camera's own frames
 task_name: table3
 reuse: true                # a row another table already trained (same config) is not trained again
 hydra:

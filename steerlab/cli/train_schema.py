@@ -11,6 +11,7 @@ through ``steerlab.errors.config_scope``).
 
 from __future__ import annotations
 
+import math
 import re
 import typing
 from dataclasses import dataclass
@@ -34,6 +35,7 @@ from steerlab.cli.group_schemas import (
 )
 from steerlab.cli.typecheck import Check, OpenNode, Range, TargetNode
 from steerlab.data.camera import ORIENTATION_NORMS
+from steerlab.data.canonical import CAMERA_MODES
 from steerlab.models.pilotnet import ACTIVATIONS, FUSIONS, INITS
 from steerlab.models.steering_net import FEATURE_NORMS
 from steerlab.training.units import UNITS
@@ -118,6 +120,22 @@ class Compute:
 class Fusion:
     at: Literal[FUSIONS]
     norm: Literal[ORIENTATION_NORMS]
+
+
+FinitePositive = Annotated[float, Check(lambda v: math.isfinite(v) and v > 0, "a number > 0")]
+Finite = Annotated[float, Check(math.isfinite, "a finite number")]
+
+
+@dataclass
+class Camera:
+    """``camera`` (``conf/camera/``): the camera's own frames, or every frame warped into one
+    pinhole (network pixels; ``steerlab.data.canonical.CanonicalCamera``)."""
+
+    mode: Literal[CAMERA_MODES]
+    fx: FinitePositive | None
+    fy: FinitePositive | None
+    cx: Finite | None
+    cy: Finite | None
 
 
 # --------------------------------------------------------------------------- model and loss
@@ -296,6 +314,7 @@ class TrainConfig:
     data: Data
     compute: Compute
     fusion: Fusion
+    camera: Camera
     loss: Loss
     model: Model
     trainer: Trainer

@@ -1,7 +1,10 @@
 """The frame cache: every frame decoded, cropped and resized once into a uint8 memory map.
 
 A cache lives in ``<cache_dir>/<key>/`` where ``key`` hashes everything that produced it (the
-reader and its files, the crop, the output size, the interpolation, this module's version).
+reader and its files, the crop, the output size, the interpolation, the canonical camera under
+``camera=canonical``, this module's version). Under ``camera=canonical`` each frame is warped
+into the canonical camera (``data.canonical.CameraWarp``, one per sequence, built and checked
+before any frame is decoded) instead of cropped and resized.
 It is written into a temporary sibling folder and renamed into place only when complete
 (``os.replace`` is atomic), so an interrupted build never leaves a cache that a later run trusts.
 
@@ -35,7 +38,8 @@ import cv2
 import numpy as np
 from tqdm.auto import tqdm
 
-from steerlab.data.camera import Crop, network_orientation_maps
+from steerlab.data.camera import Crop, network_orientation_maps, orientation_maps
+from steerlab.data.canonical import CameraWarp, CanonicalCamera, mount_from_metadata
 from steerlab.data.problems import (
     DataProblemsError,
     DatasetScan,
@@ -47,7 +51,7 @@ from steerlab.data.sequence import SPLITS, Sequence
 from steerlab.data.validate import all_problems, flagged_frames, read_checked_image
 from steerlab.errors import ConfigError, check_choice, is_write_error, write_error
 
-CACHE_VERSION = 4
+CACHE_VERSION = 5
 INTERPOLATIONS = {"area": cv2.INTER_AREA, "linear": cv2.INTER_LINEAR}
 
 
@@ -62,6 +66,10 @@ class SequenceEntry:
     first_frame: int = 0  # index of the segment's first frame in the reader's sequence
     raw_size: list[int] | None = None  # [width, height] of the raw images the crop applies to
     metadata: dict = field(default_factory=dict)  # the reader's ``Sequence.metadata`` (JSON)
+    #: the raw camera's intrinsics (``intrinsics`` are the network's: under camera=canonical
+    #: the canonical camera's) and the mount the warp used (degrees; None: camera=native)
+    raw_intrinsics: dict | None = None
+    mount: dict | None = None
 
 
 @dataclass
@@ -125,13 +133,21 @@ class FrameCache:
         return (self.frames.nbytes + self.maps_rad.nbytes + self.steering_deg.nbytes) / n
 
 
-def cache_key(identity: dict, height: int, width: int, interpolation: str) -> str:
+def cache_key(
+    identity: dict,
+    height: int,
+    width: int,
+    interpolation: str,
+    canonical: CanonicalCamera | None = None,
+) -> str:
     material = {
         "version": CACHE_VERSION,
         "identity": identity,
         "size": [height, width],
         "interpolation": interpolation,
     }
+    if canonical is not None:  # camera=native keeps the key it had
+        material["canonical"] = canonical.to_dict()
     blob = json.dumps(material, sort_keys=True, default=str).encode()
     return hashlib.sha256(blob).hexdigest()[:16]
 
@@ -139,6 +155,23 @@ def cache_key(identity: dict, height: int, width: int, interpolation: str) -> st
 def network_frame(img: np.ndarray, seq: Sequence, height: int, width: int, interp: int):
     """A raw BGR image of ``seq`` -> cropped, resized (3, H, W) uint8 RGB."""
     return crop_resize_bgr(img, seq.crop, height, width, interp)
+
+
+def sequence_warps(
+    sequences: list[Sequence], canonical: CanonicalCamera, height: int, width: int
+) -> list[CameraWarp]:
+    """Each sequence's ``CameraWarp`` into ``canonical`` (its calibration, distortion and the
+    ``mount:`` of its metadata; level without one), built before any frame is decoded: a
+    camera that cannot cover the canonical view stops here, naming its sequence."""
+    warps = []
+    for seq in sequences:
+        where = f"sequence {seq.name}"
+        mount, _ = mount_from_metadata(seq.metadata, where)
+        warp = CameraWarp.build(
+            seq.intrinsics, seq.distortion, mount, canonical, width, height, where
+        )
+        warps.append(warp)
+    return warps
 
 
 def crop_resize_bgr(img: np.ndarray, crop: Crop, height: int, width: int, interp: int):
@@ -162,11 +195,14 @@ def build_frame_cache(
     required_splits: tuple[str, ...] = SPLITS,
     threads: int | None = None,
     progress: bool = True,
+    canonical: CanonicalCamera | None = None,
 ) -> FrameCache:
     """Open the cache of this scan, validating and building it first if it does not exist yet.
 
     ``identity`` must name everything the frames depend on (reader, options, a fingerprint of
     the files; see ``DatasetSource.identity``), so changed data gets a new cache.
+    ``canonical``: warp every frame into this camera (``data.canonical``) instead of cropping
+    and resizing it; each sequence's warp is checked before anything is written.
     """
     check_choice("interpolation", interpolation, INTERPOLATIONS)
     check_bad_frame_policy(on_bad_frame)
@@ -175,10 +211,13 @@ def build_frame_cache(
             Problem(str(scan.root), "no sequences found")
         ]
         raise DataProblemsError(dataset, scan.root, problems, on_bad_frame)
-    key = cache_key({**identity, "on_bad_frame": on_bad_frame}, height, width, interpolation)
+    key = cache_key(
+        {**identity, "on_bad_frame": on_bad_frame}, height, width, interpolation, canonical
+    )
     final = Path(cache_dir) / key
     if (final / "index.json").is_file():
         return FrameCache.open(final)
+    warps = None if canonical is None else sequence_warps(scan.sequences, canonical, height, width)
     try:
         Path(cache_dir).mkdir(parents=True, exist_ok=True)
     except OSError as exc:
@@ -197,6 +236,7 @@ def build_frame_cache(
             required_splits,
             threads,
             progress,
+            (canonical, warps),
         )
         try:
             os.replace(tmp, final)
@@ -244,8 +284,10 @@ def _write_cache(
     required_splits: tuple[str, ...],
     threads: int | None,
     progress: bool,
+    canonical_warps: tuple[CanonicalCamera | None, list[CameraWarp] | None] = (None, None),
 ) -> None:
     sequences = scan.sequences
+    canonical, warps = canonical_warps
     total = sum(len(s) for s in sequences)
     frames = np.lib.format.open_memmap(
         out / "frames.npy", mode="w+", dtype=np.uint8, shape=(total, 3, height, width)
@@ -254,10 +296,14 @@ def _write_cache(
     steering, expert, stamps, starts, jobs = _labels_and_jobs(sequences, total)
     flagged = flagged_frames(scan.problems)
 
+    warp_of = {id(seq): w for seq, w in zip(sequences, warps or [], strict=False)}
+
     def work(job: tuple[int, Sequence, int]) -> Problem | None:
         idx, seq, j = job
         img, problem = read_checked_image(seq, j, flagged)
-        if img is not None:
+        if img is not None and warps is not None:
+            frames[idx] = warp_of[id(seq)].network_input(img)
+        elif img is not None:
             frames[idx] = network_frame(img, seq, height, width, interp)
         return problem
 
@@ -272,7 +318,7 @@ def _write_cache(
         dataset, scan.root, sequences, problems, on_bad_frame, required_splits
     )
     frames.flush()
-    entries, maps = _segment_entries(sequences, segments, starts, height, width)
+    entries, maps = _segment_entries(sequences, segments, starts, height, width, canonical)
     dropped = total - sum(s.stop - s.start for s in segments)
     maps_arr = np.stack(maps) if maps else np.zeros((0, 2, height, width), np.float32)
     labels = {"steering_deg": steering, "timestamps_s": stamps, "maps_rad": maps_arr}
@@ -310,19 +356,27 @@ def _labels_and_jobs(sequences: list[Sequence], total: int):
     return steering, expert, stamps, starts, jobs
 
 
-def _segment_entries(sequences, segments, starts, height: int, width: int):
+def _segment_entries(sequences, segments, starts, height: int, width: int, canonical=None):
     """The index entries (``SequenceEntry`` as dicts) of the kept segments and their
-    orientation maps (radians; computed once per reader sequence)."""
+    orientation maps (radians; computed once per reader sequence; under ``canonical`` the
+    canonical camera's, the same for all)."""
     entries, maps = [], []
     seq_maps: dict[int, np.ndarray] = {}
     for seg in segments:
         seq = sequences[seg.index]
-        if seg.index not in seq_maps:
+        mount = None
+        if canonical is not None:
+            net = canonical.intrinsics(width, height)
+            mount = mount_from_metadata(seq.metadata, seq.name)[0].to_dict()
+        else:
+            net = seq.crop.apply_to(seq.intrinsics).resize(width, height)
+        if seg.index not in seq_maps and canonical is not None:
+            seq_maps[seg.index] = orientation_maps(net)
+        elif seg.index not in seq_maps:
             seq_maps[seg.index] = network_orientation_maps(
                 seq.intrinsics, seq.crop, height, width, seq.distortion
             )
         whole = seg.start == 0 and seg.stop == len(seq)
-        net = seq.crop.apply_to(seq.intrinsics).resize(width, height)
         entry = SequenceEntry(
             name=seq.name if whole else f"{seq.name}[{seg.start}:{seg.stop}]",
             split=seq.split,
@@ -333,6 +387,8 @@ def _segment_entries(sequences, segments, starts, height: int, width: int):
             first_frame=seg.start,
             raw_size=[seq.intrinsics.width, seq.intrinsics.height],
             metadata=json.loads(json.dumps(seq.metadata, default=str)),
+            raw_intrinsics=seq.intrinsics.as_dict(),
+            mount=mount,
         )
         entries.append(entry.__dict__)
         maps.append(seq_maps[seg.index])

@@ -65,6 +65,8 @@ def read_calibration_file(path: Path) -> tuple[Intrinsics, np.ndarray | None, di
             dist = np.asarray(dist, dtype=np.float64).reshape(-1)
         except (TypeError, ValueError):
             raise DataError(f"{path}: distortion must be a list of numbers") from None
+        if not np.all(np.isfinite(dist)):
+            raise DataError(f"{path}: distortion must be finite numbers, got {dist.tolist()}")
         if dist.size not in (4, 5, 8, 12, 14):
             raise DataError(
                 f"{path}: distortion has {dist.size} values; OpenCV takes 4, 5, 8, 12 or 14 "

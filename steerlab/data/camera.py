@@ -34,6 +34,12 @@ class Intrinsics:
     height: int
 
     def __post_init__(self) -> None:
+        values = (self.fx, self.fy, self.cx, self.cy)
+        if not all(math.isfinite(float(v)) for v in values):
+            raise DataError(
+                f"intrinsics must be finite numbers, got fx={self.fx}, fy={self.fy}, "
+                f"cx={self.cx}, cy={self.cy}"
+            )
         if not (self.fx > 0 and self.fy > 0):
             raise DataError(f"focal lengths must be positive, got fx={self.fx}, fy={self.fy}")
         if self.width <= 0 or self.height <= 0:

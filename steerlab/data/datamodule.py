@@ -15,6 +15,7 @@ from torch.utils.data import DataLoader, Dataset, DistributedSampler
 from steerlab.data.augment import ClipAugment, mirror_orientation_maps
 from steerlab.data.cache import INTERPOLATIONS, FrameCache, build_frame_cache
 from steerlab.data.camera import ORIENTATION_NORMS, Intrinsics
+from steerlab.data.canonical import CanonicalCamera, Mount, mount_from_metadata
 from steerlab.data.frame_contract import FrameContract
 from steerlab.data.sampling import (
     TURN_DEG,
@@ -176,7 +177,8 @@ class SteeringDataModule(L.LightningDataModule):
     ``contract`` (after ``setup``): the ``FrameContract`` of the data, built here where the raw
     frames' size is known (the source's crop, ``height`` x ``width``, ``interpolation``,
     ``orientation_norm``; ``sim_config``: the simulator config that rendered the frames, for
-    ``dataset=sim``); the checkpoint stores it and every later use takes it unchanged.
+    ``dataset=sim``; ``canonical``: the ``CanonicalCamera`` every frame is warped into, None
+    for the crop and resize); the checkpoint stores it and every later use takes it unchanged.
 
     ``sampling`` (``steerlab.data.sampling.ClipSampling``): with ``balanced`` training clips are
     drawn with replacement, weighted by their steering magnitude; else shuffled, each once.
@@ -205,6 +207,7 @@ class SteeringDataModule(L.LightningDataModule):
         sampling: dict | ClipSampling | None = None,
         progress: bool = True,
         sim_config: dict | None = None,
+        canonical: CanonicalCamera | None = None,
     ) -> None:
         super().__init__()
         check_choice("orientation_norm", orientation_norm, ORIENTATION_NORMS)
@@ -245,6 +248,7 @@ class SteeringDataModule(L.LightningDataModule):
             orientation_norm=orientation_norm,
             dataset=source.name,
             sim=sim_config,
+            canonical=canonical,
         )
         self.contract: FrameContract | None = None
         self.scan = None
@@ -269,6 +273,7 @@ class SteeringDataModule(L.LightningDataModule):
             on_bad_frame=self.source.on_bad_frame,
             dataset=self.source.name,
             progress=self.progress,
+            canonical=self._contract.canonical,
         )
         return cache
 
@@ -317,6 +322,16 @@ class SteeringDataModule(L.LightningDataModule):
             raise DataError(f"{seq.image_paths[0]}: the example frames could not be read")
         rgb = np.stack([cv2.cvtColor(img, cv2.COLOR_BGR2RGB) for img in images])
         return rgb, seq.intrinsics
+
+    def raw_example_mount(self) -> Mount:
+        """The mount (``data.canonical.Mount``) of ``raw_example``'s sequence (level when its
+        calibration records no angles)."""
+        assert self.scan is not None, "call setup() first"
+        for split in ("test", "val", "train"):
+            seqs = [s for s in self.scan.splits.get(split, []) if len(s)]
+            if seqs:
+                return mount_from_metadata(seqs[0].metadata, seqs[0].name)[0]
+        return Mount()
 
     def split_ids(self, split: str) -> list[int]:
         assert self.cache is not None, "call setup() first"

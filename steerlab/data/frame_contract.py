@@ -22,6 +22,11 @@ Fields
   (``scale`` | ``minmax``, ``data.camera.normalise_orientation_maps``).
 * ``dataset``, ``sim``: the data set whose frames defined the contract, and for the simulator
   its config (the camera that rendered them; the closed loop drives with it).
+* ``canonical``: None (``camera=native``: the crop and the resize above) or the
+  ``data.canonical.CanonicalCamera`` every frame is warped into (``camera=canonical``): the
+  crop is then unused, each camera's frames go through its ``CameraWarp`` (``warp``: from its
+  calibration and mount), and the orientation maps are the canonical camera's, the same for
+  every frame. Frames of any size are accepted, each with its own camera's warp.
 
 Crops are parsed in one place (``parse_crop``: the ``dataset.crop`` / ``crop=`` mapping) and
 checked against the frame in one place (``crop_bounds``): inside it and non-empty, else one
@@ -48,7 +53,9 @@ from steerlab.data.camera import (
     Intrinsics,
     network_orientation_maps,
     normalise_orientation_maps,
+    orientation_maps,
 )
+from steerlab.data.canonical import CameraWarp, CanonicalCamera, Mount
 from steerlab.data.sequence import Sequence
 from steerlab.errors import ConfigError, DataError, check_choice, key_scope
 
@@ -151,6 +158,7 @@ class FrameContract:
     orientation_norm: str = "scale"
     dataset: str | None = None
     sim: Mapping | None = field(default=None, hash=False)
+    canonical: CanonicalCamera | None = None
 
     def __post_init__(self) -> None:
         for name in ("height", "width"):
@@ -163,6 +171,10 @@ class FrameContract:
         check_choice("orientation_norm", self.orientation_norm, ORIENTATION_NORMS)
         if self.sim is not None:  # plain JSON values: what the checkpoint and MLflow store
             object.__setattr__(self, "sim", json.loads(json.dumps(dict(self.sim))))
+        if isinstance(self.canonical, Mapping):
+            object.__setattr__(self, "canonical", CanonicalCamera.from_dict(self.canonical))
+        elif self.canonical is not None and not isinstance(self.canonical, CanonicalCamera):
+            raise ConfigError(f"canonical={self.canonical!r}: a CanonicalCamera or None", "camera")
         crop = parse_crop(self.crop) or Crop()
         if self.raw_size is not None:
             size = _checked_size(self.raw_size)
@@ -183,6 +195,7 @@ class FrameContract:
             "orientation_norm": self.orientation_norm,
             "dataset": self.dataset,
             "sim": copy.deepcopy(self.sim),
+            "canonical": None if self.canonical is None else self.canonical.to_dict(),
         }
 
     @classmethod
@@ -215,18 +228,22 @@ class FrameContract:
                 orientation_norm=stored.get("orientation_norm") or "scale",
                 dataset=stored.get("dataset"),
                 sim=sim,
+                canonical=stored.get("canonical"),
             )
 
     def for_sequences(self, sequences: Iterable[Sequence]) -> FrameContract:
         """This contract with the crop of a data set's ``sequences`` (checked against each
         one's raw frames) and their raw size when they share one. Errors name ``crop``."""
         sequences = list(sequences)
+        sizes = {(s.intrinsics.width, s.intrinsics.height) for s in sequences}
+        if self.canonical is not None:  # the warp decides what the network sees: no crop
+            raw = next(iter(sizes)) if len(sizes) == 1 else None
+            return replace(self, crop=Crop(), raw_size=raw)
         crops = {s.crop for s in sequences}
         if len(crops) != 1:
             found = ", ".join(sorted(format_crop(c) for c in crops)) or "none: no sequences"
             raise DataError(f"the sequences must share one crop (found {found})")
         (crop,) = crops
-        sizes = {(s.intrinsics.width, s.intrinsics.height) for s in sequences}
         for size in sorted(sizes):
             crop_bounds(crop, size)
         raw = next(iter(sizes)) if len(sizes) == 1 else None
@@ -273,7 +290,10 @@ class FrameContract:
 
     def check_frame(self, width: int, height: int) -> None:
         """A ``DataError`` naming both sizes unless frames of ``width`` x ``height`` are the
-        ones the crop is for; without ``raw_size``, the crop must fit them (``ConfigError``)."""
+        ones the crop is for; without ``raw_size``, the crop must fit them (``ConfigError``).
+        Under ``canonical`` each camera's warp checks its own frames instead."""
+        if self.canonical is not None:
+            return
         if self.raw_size is None:
             crop_bounds(self.crop, (width, height))
         elif (width, height) != self.raw_size:
@@ -282,27 +302,66 @@ class FrameContract:
                 f"{size_text(self.raw_size)} frames"
             )
 
-    def prepare(self, rgb: np.ndarray) -> np.ndarray:
+    @property
+    def camera_mode(self) -> str:
+        """``native`` (crop and resize) or ``canonical`` (the warp): the ``camera`` option."""
+        return "native" if self.canonical is None else "canonical"
+
+    def warp(
+        self,
+        camera: Intrinsics,
+        distortion: np.ndarray | None = None,
+        mount: Mount | None = None,
+        name: str = "the camera",
+    ) -> CameraWarp:
+        """The ``CameraWarp`` of ``camera``'s raw frames into the canonical camera (level
+        where ``mount`` is None); ``DataError`` naming ``name`` when it cannot cover it."""
+        if self.canonical is None:
+            raise DataError("this frame contract is camera=native: it has no canonical warp")
+        return CameraWarp.build(
+            camera, distortion, mount or Mount(), self.canonical, self.width, self.height, name
+        )
+
+    def prepare(self, rgb: np.ndarray, warp: CameraWarp | None = None) -> np.ndarray:
         """The (3, H, W) uint8 RGB network input of one raw (H, W, 3) uint8 RGB frame: the crop
-        and the resize exactly as the frame cache prepares training frames."""
+        and the resize exactly as the frame cache prepares training frames (under
+        ``canonical``: the camera's ``warp``, as the cache warps them)."""
+        if self.canonical is not None:
+            return np.ascontiguousarray(self._warp_of(warp).apply(rgb).transpose(2, 0, 1))
         self.check_frame(rgb.shape[1], rgb.shape[0])
         # crop_resize_bgr swaps BGR -> RGB; given RGB it returns BGR, swapped back here on the
         # small output (the resize treats channels alike: the same pixels, no full-frame copy)
         bgr_chw = crop_resize_bgr(rgb, self.crop, self.height, self.width, self.interpolation_flag)
         return np.ascontiguousarray(bgr_chw[::-1])
 
-    def prepare_bgr(self, bgr: np.ndarray) -> np.ndarray:
+    def prepare_bgr(self, bgr: np.ndarray, warp: CameraWarp | None = None) -> np.ndarray:
         """``prepare`` of an OpenCV BGR frame (a decoded JPEG)."""
+        if self.canonical is not None:
+            return self._warp_of(warp).network_input(bgr)
         self.check_frame(bgr.shape[1], bgr.shape[0])
         return crop_resize_bgr(bgr, self.crop, self.height, self.width, self.interpolation_flag)
 
+    def _warp_of(self, warp: CameraWarp | None) -> CameraWarp:
+        if warp is None:
+            raise DataError(
+                "camera=canonical: a frame needs its camera's warp (its calibration); give "
+                "the camera (set_camera, calibration=FILE)"
+            )
+        return warp
+
     def network_intrinsics(self, camera: Intrinsics) -> Intrinsics:
-        """``camera`` (its raw frames) as the network sees it: cropped, resized."""
+        """``camera`` (its raw frames) as the network sees it: cropped, resized (under
+        ``canonical``: the canonical camera, whatever ``camera`` is)."""
+        if self.canonical is not None:
+            return self.canonical.intrinsics(self.width, self.height)
         self._check_camera(camera)
         return self.crop.apply_to(camera).resize(self.width, self.height)
 
     def maps_rad(self, camera: Intrinsics, distortion: np.ndarray | None = None) -> np.ndarray:
-        """(2, H, W) orientation maps, radians, of the network's pixels on ``camera``."""
+        """(2, H, W) orientation maps, radians, of the network's pixels on ``camera`` (under
+        ``canonical``: the canonical camera's, the same for every camera)."""
+        if self.canonical is not None:
+            return orientation_maps(self.canonical.intrinsics(self.width, self.height))
         self._check_camera(camera)
         return network_orientation_maps(camera, self.crop, self.height, self.width, distortion)
 

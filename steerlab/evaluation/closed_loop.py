@@ -42,6 +42,7 @@ from typing import Protocol
 import numpy as np
 import torch
 
+from steerlab.data.canonical import Mount
 from steerlab.data.frame_contract import FrameContract
 from steerlab.errors import ConfigError
 from steerlab.inference.streaming import StreamingStep
@@ -343,7 +344,8 @@ class ModelPolicy:
         return cls(net, contract, device=device, **kwargs)
 
     def reset(self, world: SimWorld) -> None:
-        self.stream.set_camera(world.rig.intrinsics)
+        rig = world.rig  # the simulator's cameras are pitched, never yawed or rolled
+        self.stream.set_camera(rig.intrinsics, mount=Mount(pitch_deg=rig.pitch_deg))
         self.stream.reset()
         self._feats = []
 

@@ -98,10 +98,11 @@ def drive_config(contract: FrameContract, overrides: dict | None = None) -> SimC
 def drive_contract(contract: FrameContract, config: SimConfig) -> FrameContract:
     """The frame contract for the camera of ``config`` (its frames of ``config.width`` x
     ``config.height``): the training crop for simulator-trained models, else the simulator's
-    recommended crop. A new contract; ``contract`` itself is unchanged."""
+    recommended crop (a ``camera=canonical`` contract has no crop: each drive's camera is
+    warped). A new contract; ``contract`` itself is unchanged."""
     size = (config.width, config.height)
     try:
-        if contract.dataset == "sim":
+        if contract.dataset == "sim" or contract.canonical is not None:
             return contract.with_raw_size(size)
         return contract.with_crop(Crop(**recommended_crop(config)), size)
     except ConfigError as exc:

@@ -36,12 +36,16 @@ def write_per_sequence_csv(
     out: Path,
     tolerance_deg: float = 5.0,
     scenarios: dict[str, str | None] | None = None,
+    raw: dict[str, dict[str, float | None]] | None = None,
 ) -> Path:
     """One line per sequence: frames, mean error (bias), MAE, accuracy, and the network-size
-    intrinsics of its camera, so camera-dependent errors are visible at a glance; and a last
-    column ``scenario`` (the world it was recorded in, empty where unknown) when ``scenarios``
-    names one for some sequence."""
+    intrinsics of its camera, so camera-dependent errors are visible at a glance; ``raw``:
+    further columns by name, each a value per sequence (the raw camera's ``raw_cx`` and the
+    mount's ``pitch_deg``: under camera=canonical the network intrinsics are all alike); and a
+    last column ``scenario`` (the world it was recorded in, empty where unknown) when
+    ``scenarios`` names one for some sequence."""
     scenarios = scenarios or {}
+    raw = raw or {}
     with_scenario = any(scenarios.get(name) for name, *_ in rows)
     with open(out, "w", newline="") as fh:
         w = csv.writer(fh)
@@ -55,6 +59,7 @@ def write_per_sequence_csv(
                 "fx",
                 "cx",
                 "cy",
+                *raw,
                 *(["scenario"] if with_scenario else []),
             ]
         )
@@ -76,10 +81,15 @@ def write_per_sequence_csv(
                     len(err),
                     *scores,
                     *(f"{k[c]:.2f}" if c in k else "" for c in ("fx", "cx", "cy")),
+                    *(_cell(column.get(name)) for column in raw.values()),
                     *([scenarios.get(name) or ""] if with_scenario else []),
                 ]
             )
     return Path(out)
+
+
+def _cell(value: float | None) -> str:
+    return "" if value is None or not np.isfinite(value) else f"{float(value):.3f}"
 
 
 def compute_metrics(pred: np.ndarray, target: np.ndarray) -> dict[str, float]:

@@ -19,6 +19,9 @@ source: its size C is the size of the source's frames.
   calibration's pixels, a warning); neither known: refused.
 * ``crop`` with ``rescale``: refused (the one is in the source's pixels, the other makes the
   frames the training size for the checkpoint's crop).
+* A ``camera=canonical`` checkpoint has no crop: each frame is warped from the calibration
+  (required; frames of its size C, any C) into the canonical camera, so ``crop`` and
+  ``rescale`` are refused.
 
 The orientation maps are computed for the crop used on the camera at the size it is applied to,
 and the overlay outlines that crop. The plan's ``contract`` is a new ``FrameContract`` for this
@@ -141,6 +144,8 @@ def plan_framing(
         "training_size": contract.raw_size,
         "user_crop": crop is not None,
     }
+    if contract.canonical is not None:
+        return _canonical(contract, calibration, crop, rescale, calibration_name, plan)
     if crop is not None and rescale:
         raise ConfigError(
             "crop= and rescale=true exclude each other: crop= is the crop in the source's own "
@@ -158,6 +163,33 @@ def plan_framing(
     if rescale:
         return _rescaled(contract, calibration, calibration_name, plan)
     return _as_trained(contract, calibration, calibration_name, plan)
+
+
+def _canonical(
+    contract: FrameContract,
+    calibration: Intrinsics | None,
+    crop: Crop | None,
+    rescale: bool,
+    name: str,
+    plan: dict,
+) -> Framing:
+    """A ``camera=canonical`` checkpoint: the camera's calibration decides the warp, so it is
+    required, and ``crop=`` / ``rescale=`` (which would change the warp's frames) are refused."""
+    if calibration is None:
+        raise ConfigError(
+            "calibration is required: this checkpoint is camera=canonical (each frame is "
+            "warped from its camera's calibration into the canonical camera); give "
+            "calibration=FILE (python -m steerlab.calibrate writes one)",
+            "calibration",
+        )
+    if crop is not None or rescale:
+        option = "crop=" if crop is not None else "rescale=true"
+        raise ConfigError(
+            f"{option} is not used with a camera=canonical checkpoint: the warp from "
+            f"calibration={name} decides what the network sees; leave {option} out",
+            "crop" if crop is not None else "rescale",
+        )
+    return Framing(contract.with_raw_size(plan["calibration_size"]), calibration, None, **plan)
 
 
 def _rescaled(

@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import csv
 import itertools
+import logging
 import time
 from collections.abc import Iterable, Iterator
 from dataclasses import dataclass
@@ -26,8 +27,9 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from steerlab.data.calibration import read_calibration
+from steerlab.data.calibration import read_calibration_file
 from steerlab.data.camera import Crop, Intrinsics
+from steerlab.data.canonical import Mount, mount_from_metadata
 from steerlab.data.frame_contract import FrameContract
 from steerlab.display.plots import plot_steering_over_time
 from steerlab.display.video import SteeringOverlayVideo
@@ -37,6 +39,8 @@ from steerlab.inference.framing import plan_framing
 from steerlab.inference.streaming import StreamingStep
 from steerlab.models import SteeringNet
 from steerlab.runs.checkpoints import load_steering_checkpoint
+
+log = logging.getLogger("steerlab.predict")
 
 CSV_FILE = "predictions.csv"
 OVERLAY_FILE = "overlay.mp4"
@@ -81,8 +85,9 @@ class Predictor:
         rescale: bool = False,
         calibration_name: str = "<calibration>",
         crop: Crop | None = None,
+        mount: Mount | None = None,
     ):
-        if net.uses_orientations and intrinsics is None:
+        if net.uses_orientations and intrinsics is None and contract.canonical is None:
             raise ConfigError(
                 f"calibration is required: this checkpoint (fusion={net.fusion}) feeds "
                 "the camera's orientation maps to the network; give calibration=FILE (a "
@@ -94,7 +99,7 @@ class Predictor:
         # frames are used as decoded: no JPEG round trip
         self.stream = StreamingStep(net, self.framing.contract, device)
         if self.framing.camera is not None:
-            self.stream.set_camera(self.framing.camera, distortion)
+            self.stream.set_camera(self.framing.camera, distortion, mount, calibration_name)
         self.net = self.stream.net
         self.intrinsics, self.distortion = intrinsics, distortion
         self.source_size: tuple[int, int] | None = None  # (width, height) of the checked frames
@@ -111,15 +116,26 @@ class Predictor:
     ) -> Predictor:
         """Load ``ckpt`` (``load_steering_checkpoint``: weights only) and the camera's
         calibration YAML (``None``: no camera, only for networks without orientation maps)."""
-        intrinsics = distortion = None
+        intrinsics = distortion = mount = None
+        has_angles = False
         if calibration not in (None, ""):
             if not Path(calibration).expanduser().is_file():
                 raise ConfigError(f"calibration={calibration}: no such calibration file")
             try:
-                intrinsics, distortion = read_calibration(Path(calibration).expanduser())
+                intrinsics, distortion, extra = read_calibration_file(
+                    Path(calibration).expanduser()
+                )
+                mount, has_angles = mount_from_metadata(extra, f"calibration={calibration}")
             except DataError as exc:
                 raise ConfigError(f"calibration: {exc}") from None
         net, contract = load_steering_checkpoint(ckpt, device=device)
+        if contract.canonical is not None and intrinsics is not None and not has_angles:
+            log.warning(
+                "predict: calibration=%s records no mount angles (mount: pitch_deg, yaw_deg, "
+                "roll_deg): its frames are warped into the canonical camera as if the camera "
+                "were level",
+                calibration,
+            )
         return cls(
             net,
             contract,
@@ -129,6 +145,7 @@ class Predictor:
             rescale=rescale,
             calibration_name=str(calibration),
             crop=crop,
+            mount=mount,
         )
 
     @property

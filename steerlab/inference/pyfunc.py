@@ -13,6 +13,9 @@
 * ``camera`` (a network fed orientation maps only): ``(6,)`` float64, ``fx, fy, cx, cy,
   width, height`` of the camera in its *raw* pixels (a calibration YAML's values, no
   distortion); the orientation maps are computed for the contract's crop of that image.
+  A ``camera=canonical`` model takes it for every network, as ``(9,)``: those six and the
+  mount's ``pitch_deg, yaw_deg, roll_deg`` (degrees, ``data.canonical.Mount``): the model warps
+  each frame from that camera into the canonical camera, as training did.
 
 **Output**: ``(N,)`` float64, the steering-wheel angle of each frame in degrees.
 
@@ -34,6 +37,7 @@ import torch
 from mlflow.pyfunc import PythonModel
 
 from steerlab.data.camera import Intrinsics
+from steerlab.data.canonical import MOUNT_KEYS, Mount
 from steerlab.data.frame_contract import FrameContract, size_text
 from steerlab.errors import DataError
 from steerlab.inference.streaming import StreamingStep
@@ -43,6 +47,18 @@ from steerlab.runs.checkpoints import load_steering_checkpoint
 FRAMES = "frames"
 CAMERA = "camera"
 CAMERA_FIELDS = ("fx", "fy", "cx", "cy", "width", "height")
+#: a ``camera=canonical`` model's ``camera``: the intrinsics and the mount's angles
+CANONICAL_CAMERA_FIELDS = (*CAMERA_FIELDS, *MOUNT_KEYS)
+
+
+def needs_camera(net: SteeringNet, contract: FrameContract) -> bool:
+    """Whether the model takes ``camera``: a fused network, or any under camera=canonical."""
+    return net.uses_orientations or contract.canonical is not None
+
+
+def camera_fields(contract: FrameContract) -> tuple[str, ...]:
+    """The values of ``camera`` for a model of ``contract``."""
+    return CAMERA_FIELDS if contract.canonical is None else CANONICAL_CAMERA_FIELDS
 
 
 def raw_frames_prediction(
@@ -98,31 +114,43 @@ def _check_pixels(frames: np.ndarray) -> None:
 
 def _step(net: SteeringNet, contract: FrameContract, camera: Any) -> StreamingStep:
     step = StreamingStep(net, contract)
-    if net.uses_orientations:
+    if needs_camera(net, contract):
+        fields = camera_fields(contract)
         if camera is None:
+            why = "takes orientation maps" if contract.canonical is None else "is camera=canonical"
             raise DataError(
-                f"this network takes orientation maps: give '{CAMERA}' "
-                f"({', '.join(CAMERA_FIELDS)} of the raw camera)"
+                f"this network {why}: give '{CAMERA}' ({', '.join(fields)} of the raw camera)"
             )
-        step.set_camera(camera_intrinsics(camera))
+        values = _camera_values(camera, fields)
+        mount = None if contract.canonical is None else Mount(*values[len(CAMERA_FIELDS) :])
+        step.set_camera(camera_intrinsics(values[: len(CAMERA_FIELDS)]), mount=mount)
     return step
+
+
+def _camera_values(camera: Any, fields: tuple[str, ...]) -> np.ndarray:
+    values = np.asarray(camera, dtype=np.float64).reshape(-1)
+    if values.size != len(fields):
+        raise DataError(
+            f"{CAMERA}: expected {len(fields)} values ({', '.join(fields)}), got {values.size}"
+        )
+    if not np.all(np.isfinite(values)):
+        raise DataError(f"{CAMERA}: every value must be a finite number, got {values.tolist()}")
+    return values
 
 
 def camera_intrinsics(camera: Any) -> Intrinsics:
     """``Intrinsics`` of a ``camera`` array ``fx, fy, cx, cy, width, height``."""
-    values = np.asarray(camera, dtype=np.float64).reshape(-1)
-    if values.size != len(CAMERA_FIELDS):
-        raise DataError(
-            f"{CAMERA}: expected {len(CAMERA_FIELDS)} values ({', '.join(CAMERA_FIELDS)}), "
-            f"got {values.size}"
-        )
-    fx, fy, cx, cy, width, height = values
+    fx, fy, cx, cy, width, height = _camera_values(camera, CAMERA_FIELDS)
     return Intrinsics(float(fx), float(fy), float(cx), float(cy), int(width), int(height))
 
 
-def camera_array(intrinsics: Intrinsics) -> np.ndarray:
-    """The ``camera`` input of ``intrinsics`` (raw pixels)."""
-    return np.asarray([getattr(intrinsics, k) for k in CAMERA_FIELDS], dtype=np.float64)
+def camera_array(intrinsics: Intrinsics, mount: Mount | None = None) -> np.ndarray:
+    """The ``camera`` input of ``intrinsics`` (raw pixels), with ``mount``'s angles for a
+    ``camera=canonical`` model."""
+    values = [getattr(intrinsics, k) for k in CAMERA_FIELDS]
+    if mount is not None:
+        values += [getattr(mount, k) for k in MOUNT_KEYS]
+    return np.asarray(values, dtype=np.float64)
 
 
 class SteeringPythonModel(PythonModel):

@@ -15,10 +15,13 @@ as the frame cache prepares training frames (``FrameContract.prepare``); frames 
 than its ``raw_size`` are refused (None: the crop must fit each frame). ``jpeg_quality`` > 0
 puts each frame through a JPEG round trip first (for frames that were JPEG files in training
 but are not now: the simulator's). A network fed orientation maps gets its camera's maps for
-the crop used (``set_camera``: ``FrameContract.maps_rad``, ``normalise_maps``).
+the crop used (``set_camera``: ``FrameContract.maps_rad``, ``normalise_maps``). Under a
+``camera=canonical`` contract every network needs ``set_camera``: the frames are warped from
+that camera (its intrinsics, distortion and mount; ``FrameContract.warp``) into the canonical
+camera, as the frame cache warped the training frames, and the maps are the canonical camera's.
 
     step = StreamingStep(net, contract)
-    step.set_camera(intrinsics, distortion)   # maps; needed by a fused network only
+    step.set_camera(intrinsics, distortion)   # maps (a fused network); the warp (canonical)
     for rgb in frames:
         degrees = step(rgb)
     step.reset()                               # a new recording: zero LSTM state
@@ -34,6 +37,7 @@ import torch
 from torch import Tensor, nn
 
 from steerlab.data.camera import Intrinsics
+from steerlab.data.canonical import CameraWarp, Mount
 from steerlab.data.frame_contract import FrameContract
 from steerlab.errors import ConfigError, DataError
 from steerlab.models import SteeringNet
@@ -97,15 +101,26 @@ class StreamingStep:
         self.device = device
         self.maps_rad: np.ndarray | None = None
         self.maps: Tensor | None = None
+        self.warp: CameraWarp | None = None
         self.state: tuple[Tensor, Tensor] | None = None
         self.model_s = 0.0
         self.steps = 0
 
-    def set_camera(self, intrinsics: Intrinsics, distortion: np.ndarray | None = None) -> None:
+    def set_camera(
+        self,
+        intrinsics: Intrinsics,
+        distortion: np.ndarray | None = None,
+        mount: Mount | None = None,
+        name: str = "the camera",
+    ) -> None:
         """The camera the frames come from, its intrinsics for frames of ``contract.raw_size``
         (when known): the orientation maps of the pixels the network sees (a network without
-        maps needs no camera). Raises ``DataError`` for intrinsics of another size, and
-        ``ConfigError`` naming ``crop`` when the crop does not fit the image."""
+        maps needs no camera under ``camera=native``). Raises ``DataError`` for intrinsics of
+        another size, and ``ConfigError`` naming ``crop`` when the crop does not fit the image.
+        Under ``camera=canonical``: the camera's warp (``mount``: its pitch, yaw and roll;
+        None: level), a ``DataError`` naming ``name`` when it cannot cover the canonical view."""
+        if self.contract.canonical is not None:
+            self.warp = self.contract.warp(intrinsics, distortion, mount, name)
         if not self.net.uses_orientations:
             self.contract.network_intrinsics(intrinsics)  # the same checks
             return
@@ -123,9 +138,9 @@ class StreamingStep:
         if self.jpeg_quality > 0:  # the training frames were JPEGs
             bgr = cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR)
             _, buf = cv2.imencode(".jpg", bgr, [cv2.IMWRITE_JPEG_QUALITY, self.jpeg_quality])
-            chw = self.contract.prepare_bgr(cv2.imdecode(buf, cv2.IMREAD_COLOR))
+            chw = self.contract.prepare_bgr(cv2.imdecode(buf, cv2.IMREAD_COLOR), self.warp)
         else:
-            chw = self.contract.prepare(rgb)
+            chw = self.contract.prepare(rgb, self.warp)
         return torch.from_numpy(chw)[None].to(self.device)
 
     def step_input(self, frame: Tensor) -> float:

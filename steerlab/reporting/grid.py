@@ -39,7 +39,7 @@ from steerlab.runs.contract import (
 )
 
 #: the groups a grid row can vary, and the config key that becomes the run's tag
-ROW_GROUPS = {"loss": "name", "fusion": "at", "variant": "name"}
+ROW_GROUPS = {"loss": "name", "fusion": "at", "camera": "mode", "variant": "name"}
 #: the row groups that are part of a run's name (``<dataset>-<loss>-<fusion>-s<seed>``); the
 #: others (``variant``) are told apart by their tags alone
 NAMED_GROUPS = ("loss", "fusion")
@@ -51,6 +51,7 @@ ROW_LABELS = {
         "steeringloss2": "SteeringLoss2",
     },
     "fusion": {"none": "none (RGB)"},
+    "camera": {"native": "native camera", "canonical": "canonical camera"},
     "variant": {
         "baseline": "baseline (today's default)",
         "more_data": "more data",
@@ -67,6 +68,7 @@ COMBINED_LABELS = {
         "input": "orientations at input",
         **{f"conv{k}": f"orientations after conv{k}" for k in range(1, 6)},
     },
+    "camera": {"native": "native", "canonical": "canonical"},
 }
 #: the rows of Table 2 and of Table 2 on the recipe
 RGB_VS_MAPS = {"none": "RGB", "input": "RGB + orientations"}
@@ -75,6 +77,12 @@ EXPERIMENT_ROW_LABELS = {
     "recipe": RGB_VS_MAPS,  # Table 2 on the recipe
     "camera_shift": COMBINED_LABELS["fusion"],
     "camera_shift_wide": COMBINED_LABELS["fusion"],
+    "camera": {  # the camera table: the paper's input against the canonical camera
+        "none+native": "RGB",
+        "input+native": "RGB + maps (the paper)",
+        "none+canonical": "canonical RGB",
+        "input+canonical": "canonical RGB + maps",
+    },
 }
 #: joins the parts of a two-key row: its label ("RGB · MAE") and its tag values ("none+mae")
 LABEL_JOIN = " · "
@@ -329,7 +337,8 @@ def _label(experiment: str, tags: dict[str, str]) -> str:
         return EXPERIMENT_ROW_LABELS.get(experiment, {}).get(value) or (
             ROW_LABELS[key].get(value) or value
         )
-    return LABEL_JOIN.join(COMBINED_LABELS[k].get(v) or v for k, v in tags.items())
+    named = EXPERIMENT_ROW_LABELS.get(experiment, {}).get(ROW_JOIN.join(tags.values()))
+    return named or LABEL_JOIN.join(COMBINED_LABELS[k].get(v) or v for k, v in tags.items())
 
 
 def as_grid(experiment: str | ExpectedGrid) -> ExpectedGrid:

@@ -143,6 +143,7 @@ def load_runs(tracking_uri: str | None, experiment: str, budget: str | None = No
     runs["seed"] = pd.to_numeric(runs["seed"], errors="coerce").astype("Int64")
     runs["budget"] = runs["budget"].fillna(NO_VALUE)  # as steerlab.train tags a run without one
     runs["variant"] = runs["variant"].fillna(NO_VALUE)  # a run from before variants
+    runs["camera"] = runs["camera"].fillna(NO_VALUE)  # a run from before camera=
     if budget is not None:
         runs = runs[runs["budget"] == str(budget)]
     return runs.sort_values(["start_time", "run_id"], kind="stable").reset_index(drop=True)

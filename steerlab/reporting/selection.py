@@ -25,7 +25,7 @@ from steerlab.runs.contract import NO_VALUE, TAG_DAGGER_ITERATION
 
 #: grid tags added after runs were first logged: a run without one (``-``) predates it and ran
 #: with the group's default, so it fits a grid that does not sweep that group
-LATER_TAGS = ("variant",)
+LATER_TAGS = ("variant", "camera")
 
 #: the columns of ``run_status`` (and ``runs.csv``): one line per expected run
 STATUS_COLUMNS = (
@@ -133,7 +133,8 @@ def select(
         runs = runs[runs["dataset"].isin(wanted)]
     problems: list[Problem] = []
     fits = []
-    keys = ["run_id", "run_name", "experiment", "dataset", "loss", "fusion", "seed", "variant"]
+    keys = ["run_id", "run_name", "experiment", "dataset", "loss", "fusion", "camera", "seed"]
+    keys.append("variant")
     for run in runs[[*keys, TAG_DAGGER_ITERATION]].itertuples(index=False):
         why = _outside_grid(grid, run)
         if why:

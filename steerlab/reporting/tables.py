@@ -18,6 +18,7 @@ from steerlab.reporting.grid import ExpectedGrid, row_header
 from steerlab.reporting.paper import PAPER_METRICS, PAPER_NOTE, dataset_label, published
 from steerlab.reporting.selection import Problem, Selection, select
 from steerlab.runs.contract import (
+    CAMERA_LEAK_METRICS,
     CEILING_REFERENCE,
     REFERENCE_LABELS,
     ZERO_REFERENCE,
@@ -35,6 +36,7 @@ EXTENDED_METRICS = (
     "acc@5_y0-5",
     "acc@5_y5-20",
     "acc@5_y20-inf",
+    *CAMERA_LEAK_METRICS,
 )
 METRIC_HEADERS = {
     **{f"acc@{t}": f"acc@{t} (%)" for t in range(1, 6)},
@@ -44,11 +46,16 @@ METRIC_HEADERS = {
     "acc@5_y0-5": "acc@5 |y| 0-5 (%)",
     "acc@5_y5-20": "acc@5 |y| 5-20 (%)",
     "acc@5_y20-inf": "acc@5 |y| >=20 (%)",
+    "bias_corr_cx": "bias r(cx)",
+    "bias_corr_pitch": "bias r(pitch)",
+    "bias_abs_mean_deg": "mean |bias| (deg)",
 }
 CELL_NOTE = (
     "Cells: mean ± std over seeds (sample std, ddof=1; no std when n=1), n = values averaged. "
     "acc@t: % of test frames with |error| < t deg (acc@5 |y| A-B: among frames with "
     "A <= |label| < B deg); SD: population SD of the predictions, deg; MAE, RMSE: deg. "
+    "bias r(cx), r(pitch): the correlation over the test sequences of each one's mean error "
+    "with its camera's cx and pitch; mean |bias|: deg. "
     "'k/n seeds': only k of the n expected runs finished; 'missing': no run (see the list)."
 )
 

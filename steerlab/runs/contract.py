@@ -53,7 +53,7 @@ def drive_run_name(train_folder: str | Path) -> str:
 
 # --------------------------------------------------------------------------- tags
 #: the tags that place a training run in an experiment's grid (``steerlab.report``)
-GRID_TAGS = ("dataset", "loss", "fusion", "seed", "variant", "budget", "experiment")
+GRID_TAGS = ("dataset", "loss", "fusion", "camera", "seed", "variant", "budget", "experiment")
 TAG_RUN_NAME = "run_name"  # a failed sweep job's run name (``steerlab.runs.sweeps``)
 TAG_DATASET_ROOT = "dataset_root"
 TAG_PRECISION = "precision"  # the numeric precision the run trained in (``trainer.precision``)
@@ -69,7 +69,7 @@ TAG_TRAIN_RUN_ID = "train_run_id"  # the training run that wrote that checkpoint
 #: the hash of the config keys that decide a run's results (``steerlab.runs.fingerprints``)
 TAG_CONFIG_FINGERPRINT = "config_fingerprint"
 #: the tags a ``drive`` run copies from the training run of its checkpoint
-INHERITED_TAGS = ("loss", "fusion", "seed", "experiment", "budget", "variant")
+INHERITED_TAGS = ("loss", "fusion", "camera", "seed", "experiment", "budget", "variant")
 #: a value for a tag that has none (a run outside a Hydra group, no best checkpoint)
 NO_VALUE = "-"
 #: MLflow 3's experiment tag that decides the UI's view of an experiment; every experiment
@@ -91,14 +91,15 @@ def run_tags(
     cfg: DictConfig, dataset: str, dataset_root: Any, choices: Mapping[str, str]
 ) -> dict[str, object]:
     """The MLflow tags of a training run of ``cfg``: the grid tags (``GRID_TAGS``; ``variant``
-    is ``variant.name``, ``-`` for a config without one; ``budget`` and ``experiment`` from
-    ``choices``, the options chosen in the Hydra run), where its data came from, its precision
-    and its run folder."""
+    is ``variant.name``, ``-`` for a config without one; ``camera`` is ``camera.mode``;
+    ``budget`` and ``experiment`` from ``choices``, the options chosen in the Hydra run), where
+    its data came from, its precision and its run folder."""
     return {
         "dataset": dataset,
         TAG_DATASET_ROOT: str(dataset_root),
         "loss": cfg.loss.name,
         "fusion": cfg.fusion.at,
+        "camera": OmegaConf.select(cfg, "camera.mode", default="native"),
         "seed": cfg.seed,
         "variant": OmegaConf.select(cfg, "variant.name", default=NO_VALUE),
         **{group: choices.get(group, NO_VALUE) for group in CHOICE_TAGS},
@@ -180,6 +181,13 @@ def gap_metric_name(metric: str, split: str = "test", world: str | None = None) 
     """The share of the zero-to-ceiling gap the model closes on ``metric``:
     ``gap_closed/<split>[/<world>]/<metric>`` (``gap_closed/test/acc@5``)."""
     return f"{GAP_PREFIX}/{split_metric_name(metric, split, world)}"
+
+
+#: how much the camera leaks into the steering (``evaluation.camera_leak``), split metrics of
+#: the model (``split_metric_name``: ``test/bias_corr_cx``): the Pearson correlation over a
+#: split's sequences of each sequence's bias (mean of prediction - label, degrees) with its raw
+#: camera's ``cx`` and its mount's pitch, and the mean |bias| (degrees)
+CAMERA_LEAK_METRICS = ("bias_corr_cx", "bias_corr_pitch", "bias_abs_mean_deg")
 
 
 def sequence_world(metadata: Mapping | None) -> str | None:

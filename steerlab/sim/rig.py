@@ -121,3 +121,28 @@ def sample_rig(
         hood_width_m=rng.uniform(1.6, 1.8),
         hood_bulge_m=rng.uniform(0.03, 0.1),
     )
+
+
+def extreme_cameras(
+    width: int,
+    height: int,
+    hfov_deg_range: tuple[float, float],
+    principal_offset_frac: float,
+    pitch_deg_range: tuple[float, float],
+    principal_shift_frac: tuple[float, float] | None = None,
+) -> list[tuple[Intrinsics, float]]:
+    """The ``(intrinsics, pitch_deg)`` of the cameras at the corners of ``sample_rig``'s
+    ranges that see least (the narrowest field of view, the principal point at each extreme,
+    the least and the most pitch): a view every one of them covers, every drawn camera covers.
+    ``principal_shift_frac``: the fixed offset of a held-out camera instead of the range."""
+    base = Intrinsics.from_hfov(min(hfov_deg_range), width, height)
+    if principal_shift_frac is not None:
+        shifts = [(principal_shift_frac[0] * width, principal_shift_frac[1] * height)]
+    else:
+        du, dv = principal_offset_frac * width, principal_offset_frac * height
+        shifts = [(a, b) for a in (-du, du) for b in (-dv, dv)]
+    return [
+        (Intrinsics(base.fx, base.fy, base.cx + a, base.cy + b, width, height), float(pitch))
+        for a, b in shifts
+        for pitch in pitch_deg_range
+    ]

@@ -5,6 +5,7 @@ best checkpoint's MLflow tags, and the closed-loop drive of the tested weights."
 
 from __future__ import annotations
 
+import math
 import time
 from pathlib import Path
 
@@ -14,6 +15,7 @@ from omegaconf import DictConfig, OmegaConf
 from steerlab.data.datamodule import SteeringDataModule
 from steerlab.data.frame_contract import FrameContract
 from steerlab.display.plots import plot_prediction_trace, plot_steering_distribution
+from steerlab.evaluation.camera_leak import camera_leak, leak_line, leak_metrics, sequence_biases
 from steerlab.evaluation.driving import drive_metrics, format_text, run_closed_loop
 from steerlab.evaluation.predictions import (
     results_table,
@@ -74,7 +76,9 @@ def write_artifacts(
     arts.append((out_dir / "config.yaml", "config"))
     scores = None
     cameras = {s.name: s.intrinsics for s in cache.sequences}
+    raw = raw_cameras(cache)
     worlds = {s.name: sequence_world(s.metadata) for s in cache.sequences}
+    leak = None
     for stage, items in module.predictions.items():
         if not items:
             continue
@@ -82,11 +86,16 @@ def write_artifacts(
         path = write_predictions_csv(seq_rows, out_dir / f"predictions_{stage}.csv")
         arts.append((path, "predictions"))
         path = write_per_sequence_csv(
-            seq_rows, cameras, out_dir / f"per_sequence_{stage}.csv", scenarios=worlds
+            seq_rows,
+            cameras,
+            out_dir / f"per_sequence_{stage}.csv",
+            scenarios=worlds,
+            raw=raw,
         )
         arts.append((path, "predictions"))
         if stage != "test":
             continue
+        leak = _log_camera_leak(seq_rows, raw, metrics, mlflow)
         scores = score_split(stage, items, cache)
         if scores is None:
             print(f"\nTest split of {dm.source.name} is unlabelled: predictions in {path.parent}")
@@ -118,6 +127,8 @@ def write_artifacts(
         n_test = int(dm.split_steering("test").size)
         print(f"\nTest split of {dm.source.name}: {n_test} frames (best checkpoint)")
         print(results_text(name, scores))
+    if leak is not None:
+        print(leak)
     if best is not None:
         print(f"\nbest checkpoint ({best.describe(cfg.trainer.get('max_epochs'))}): {best.path}")
     print(f"\nrun folder: {out_dir}")
@@ -125,6 +136,26 @@ def write_artifacts(
         print(f"MLflow: run {mlflow.run_id} ({name}) in {mlflow._tracking_uri}")
         address = ui_address(mlflow.experiment_id, mlflow.run_id, "http://127.0.0.1:5000")
         print(f"MLflow UI: mlflow ui --backend-store-uri {mlflow._tracking_uri}, then {address}")
+
+
+def raw_cameras(cache) -> dict[str, dict[str, float | None]]:
+    """Per sequence of the cache, its raw camera's ``raw_cx`` (pixels) and its mount's
+    ``pitch_deg`` (None where the calibration records none): the per-sequence CSV's columns and
+    what the camera leak is measured against."""
+    raw_cx = {s.name: (s.raw_intrinsics or {}).get("cx") for s in cache.sequences}
+    pitch = {s.name: (s.metadata.get("mount") or {}).get("pitch_deg") for s in cache.sequences}
+    return {"raw_cx": raw_cx, "pitch_deg": pitch}
+
+
+def _log_camera_leak(seq_rows: list, raw: dict, metrics: dict, mlflow) -> str:
+    """The test split's camera leak (``evaluation.camera_leak``): into ``metrics`` and MLflow;
+    returns its line for the output."""
+    cx = {k: math.nan if v is None else float(v) for k, v in raw["raw_cx"].items()}
+    leak = camera_leak(seq_rows, cx, raw["pitch_deg"])
+    metrics.update(leak_metrics(leak))
+    if mlflow is not None:
+        mlflow.log_metrics(leak_metrics(leak))
+    return leak_line(leak, len(sequence_biases(seq_rows)))
 
 
 def _test_trace(seq_rows: list, out_dir: Path, name: str) -> Path:

@@ -20,10 +20,17 @@ from lightning.pytorch.loggers import Logger
 from mlflow import MlflowClient
 from omegaconf import DictConfig, OmegaConf
 
+from steerlab.data.canonical import (
+    CANONICAL_KEYS,
+    CameraWarp,
+    CanonicalCamera,
+    Mount,
+    field_of_view_deg,
+)
 from steerlab.data.datamodule import SteeringDataModule
 from steerlab.data.frame_contract import FrameContract
 from steerlab.data.sources import DatasetSource
-from steerlab.errors import ConfigError, check_choice, config_scope
+from steerlab.errors import ConfigError, DataError, check_choice, config_scope
 from steerlab.models import FUSIONS
 from steerlab.registry.sources import source_from_config
 from steerlab.runs.checkpoints import checked_checkpoint_io
@@ -40,6 +47,8 @@ from steerlab.runs.fingerprints import finished_run_with
 from steerlab.runs.resume import ResumePoint, find_resume_point
 from steerlab.runs.sweeps import hydra_choice, in_multirun
 from steerlab.runs.tracking import resolve_tracking_uri, run_exists
+from steerlab.sim.config import SimConfig
+from steerlab.sim.rig import extreme_cameras
 from steerlab.training.compute import resolve_precision, set_threads
 from steerlab.training.module import SteeringModule
 
@@ -115,6 +124,7 @@ def build_datamodule(cfg: DictConfig, source: DatasetSource) -> SteeringDataModu
     it reads the data (``SteeringDataModule.contract``), with ``dataset.sim`` for the
     simulator (the camera the closed loop drives with)."""
     sim = cfg.dataset.get("sim") if cfg.dataset.get("name") == "sim" else None
+    canonical = canonical_camera(cfg)
     with data_scope():
         return SteeringDataModule(
             source,
@@ -122,8 +132,57 @@ def build_datamodule(cfg: DictConfig, source: DatasetSource) -> SteeringDataModu
             orientation_norm=cfg.fusion.norm,
             progress=source.progress,
             sim_config=None if sim is None else OmegaConf.to_container(sim, resolve=True),
+            canonical=canonical,
             **OmegaConf.to_container(cfg.data, resolve=True),
         )
+
+
+def canonical_camera(cfg: DictConfig) -> CanonicalCamera | None:
+    """The ``CanonicalCamera`` of ``camera=canonical`` (``camera.fx`` ...), None for
+    ``camera=native`` (or a config without the group). For ``dataset=sim`` every camera the
+    simulator may draw must cover it: checked here, before any data is generated."""
+    camera = cfg.get("camera")
+    if camera is None or camera.get("mode", "native") == "native":
+        return None
+    with config_scope("camera"):
+        canonical = CanonicalCamera(**{k: camera.get(k) for k in CANONICAL_KEYS})
+    if cfg.dataset.get("name") == "sim":
+        with config_scope("dataset.sim"):
+            sim = SimConfig.from_dict(OmegaConf.to_container(cfg.dataset.sim, resolve=True))
+        check_sim_cameras_cover(sim, canonical, cfg.data.width, cfg.data.height)
+    return canonical
+
+
+def check_sim_cameras_cover(
+    sim: SimConfig, canonical: CanonicalCamera, width: int, height: int
+) -> None:
+    """A ``ConfigError`` naming ``dataset.sim``'s camera ranges when a camera it may draw (the
+    corners of its ranges, its held-out test camera too) cannot cover ``canonical``."""
+    ranges = [(sim.hfov_deg_range, None)]
+    if sim.has_test_rig:
+        ranges.append(
+            (sim.test_hfov_deg_range or sim.hfov_deg_range, sim.test_principal_shift_frac)
+        )
+    for hfov, shift in ranges:
+        corners = extreme_cameras(
+            sim.width, sim.height, hfov, sim.principal_offset_frac, sim.pitch_deg_range, shift
+        )
+        for intrinsics, pitch in corners:
+            try:
+                CameraWarp.build(intrinsics, None, Mount(pitch_deg=pitch), canonical, width, height)
+            except DataError:
+                what = "test_hfov_deg_range" if shift is not None else "hfov_deg_range"
+                view = field_of_view_deg(canonical.intrinsics(width, height))
+                have = field_of_view_deg(intrinsics)
+                raise ConfigError(
+                    f"camera=canonical: dataset.sim.{what}={list(hfov)} (principal_offset_frac="
+                    f"{sim.principal_offset_frac:g}, pitch_deg_range={list(sim.pitch_deg_range)}) "
+                    f"draws cameras of {have[0]:.1f} x {have[1]:.1f} deg that cannot cover the "
+                    f"canonical view of {view[0]:.1f} x {view[1]:.1f} deg; give a wider "
+                    f"dataset.sim.{what} or a narrower canonical view (larger camera.fx, "
+                    "camera.fy)",
+                    "camera",
+                ) from None
 
 
 #: where ``SteeringModule``'s parameters (its error keys) are in the config

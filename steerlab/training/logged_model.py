@@ -57,12 +57,14 @@ class LoggedSteeringModel:
 
 def model_signature(net: SteeringNet, contract: FrameContract) -> ModelSignature:
     """The pyfunc's signature: ``frames`` (N, H, W, 3) uint8 raw camera frames at the contract's
-    ``raw_size`` (-1 where it is unknown) and, for a network fed orientation maps, ``camera``
+    ``raw_size`` (-1 where it is unknown) and, for a network fed orientation maps or any
+    ``camera=canonical`` network, ``camera``
     (6,) float64; out (N,) float64 degrees."""
     width, height = contract.raw_size or (-1, -1)
     specs = [TensorSpec(np.dtype(np.uint8), (-1, height, width, 3), pyfunc.FRAMES)]
-    if net.uses_orientations:
-        specs.append(TensorSpec(np.dtype(np.float64), (len(pyfunc.CAMERA_FIELDS),), pyfunc.CAMERA))
+    if pyfunc.needs_camera(net, contract):
+        fields = pyfunc.camera_fields(contract)
+        specs.append(TensorSpec(np.dtype(np.float64), (len(fields),), pyfunc.CAMERA))
     out = Schema([TensorSpec(np.dtype(np.float64), (-1,), "steering_deg")])
     return ModelSignature(inputs=Schema(specs), outputs=out)
 
@@ -72,14 +74,14 @@ def model_metadata(net: SteeringNet, contract: FrameContract) -> dict[str, Any]:
     network."""
     raw = contract.raw_size
     size = "H, W" if raw is None else f"{raw[1]}, {raw[0]}"
-    camera = f"; {pyfunc.CAMERA}: {', '.join(pyfunc.CAMERA_FIELDS)} of the raw camera"
+    camera = f"; {pyfunc.CAMERA}: {', '.join(pyfunc.camera_fields(contract))} of the raw camera"
     return {
         "steerlab_version": steerlab.__version__,
         "input": (
             f"{pyfunc.FRAMES}: (N, {size}, 3) uint8 {contract.color}, raw camera frames of one "
             "recording in time order; the model applies 'preprocess' (the frame contract: crop "
             f"{contract.crop_text()}, resize to {contract.width}x{contract.height}); LSTM state "
-            "carried from zero" + (camera if net.uses_orientations else "")
+            "carried from zero" + (camera if pyfunc.needs_camera(net, contract) else "")
         ),
         "output": "steering-wheel angle per frame, degrees",
         "fusion": net.encoder.fusion,
@@ -124,7 +126,7 @@ def log_steering_model(
     camera frames (and the raw camera) as the input example. ``register_as``: also register it
     under that name."""
     example: dict[str, np.ndarray] = {pyfunc.FRAMES: np.ascontiguousarray(example_frames)}
-    if net.uses_orientations:
+    if pyfunc.needs_camera(net, contract):
         example[pyfunc.CAMERA] = np.asarray(example_camera, dtype=np.float64)
     # MLflow's fluent API (Model.log) pointed at the run's store for the block, then back to
     # what it was, unset included (setting back mlflow.get_tracking_uri() would make MLflow's
@@ -183,7 +185,10 @@ def log_run_model(cfg, module, dm, mlflow_logger) -> LoggedSteeringModel | None:
     if not cfg.get("log_model", True) or mlflow_logger is None:
         return None
     frames, intrinsics = dm.raw_example(frames=2)
-    camera = pyfunc.camera_array(intrinsics) if module.net.uses_orientations else None
+    camera = None
+    if pyfunc.needs_camera(module.net, dm.contract):
+        mount = dm.raw_example_mount() if dm.contract.canonical is not None else None
+        camera = pyfunc.camera_array(intrinsics, mount)
     client = mlflow_logger.experiment
     logged = log_steering_model(
         mlflow_logger._tracking_uri,

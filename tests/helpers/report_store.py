@@ -43,6 +43,7 @@ FIXED = {
     "fusion": {"loss": "steeringloss2"},
     "fusion+loss": {},
     "variant": {"loss": "steeringloss2", "fusion": "none"},
+    "fusion+camera": {"loss": "steeringloss2"},
 }
 #: the variants of conf/variant/ that set fusion.at (their runs are tagged with it)
 VARIANT_FUSION = {"orientations": "input"}
@@ -153,7 +154,7 @@ def fill_store(
 
     A grid of ``variant`` rows (the drive ablation) gives every run a ``variant`` tag; its runs
     all have the same name, so ``leave_out`` and the like then take ``<name>@<variant>`` and
-    the result's keys are those.
+    the result's keys are those; ``camera`` rows (the camera table) likewise, ``<name>@<camera>``.
     """
     client = MlflowClient(tracking_uri)
     exp = client.get_experiment_by_name(experiment)
@@ -180,6 +181,7 @@ def fill_store(
             spec["fusion"] = VARIANT_FUSION.get(spec.get("variant"), spec["fusion"])
             name = run_name(dataset, spec["loss"], spec["fusion"], seed)
             key = f"{name}@{spec['variant']}" if "variant" in spec else name
+            key = f"{name}@{spec['camera']}" if "camera" in spec else key
             if key in leave_out:
                 continue
             tags = {
@@ -192,6 +194,7 @@ def fill_store(
                 "experiment": experiment_tag or experiment,
                 "output_dir": f"/outputs/multiruns/x/{k}",
                 **({"variant": spec["variant"]} if "variant" in spec else {}),
+                **({"camera": spec["camera"]} if "camera" in spec else {}),
             }
             start = start_ms + 1000 * k
             run_id = _log_run(client, exp_id, name, tags, metrics_fn(spec), start)

@@ -1,0 +1,17 @@
+# @package _global_
+# The camera table: the paper's input (each camera's own frames, RGB or RGB + orientation maps)
+# against its rival, every frame warped into one canonical camera (camera=canonical, RGB or RGB +
+# the canonical camera's maps), on the recipe's data and budget (conf/experiment/recipe.yaml),
+# tested on 80 sequences and driven 16 km per world; 4 rows x 5 seeds.
+#   python -m steerlab.train -m experiment=camera
+#   python -m steerlab.report experiment=camera
+defaults:
+  - recipe
+  - _self_
+task_name: camera
+hydra:
+  sweeper:
+    params:
+      camera: native,canonical
+      fusion: none,input
+      seed: 0,1,2,3,4
