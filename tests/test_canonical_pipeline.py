@@ -8,13 +8,17 @@ import csv
 import json
 
 import cv2
+import mlflow
 import numpy as np
 import pytest
 import torch
 import yaml
+from helpers import chessboard
+from helpers.chessboard import ChessboardCamera, write_views
 from helpers.commands import one_error_line, run_command
 from helpers.folder_data import make_folder_dataset
 from helpers.tiny_nets import save_tiny_checkpoint, tiny_net
+from mlflow.tracking._tracking_service.utils import _use_tracking_uri
 
 from steerlab.data.cache import build_frame_cache
 from steerlab.data.calibration import write_calibration
@@ -186,8 +190,12 @@ def test_a_camera_that_cannot_cover_the_view_stops_before_anything_is_cached(tmp
 
 
 @pytest.mark.slow
-def test_a_user_trains_predicts_drives_and_serves_with_the_canonical_camera(tmp_path, dashcam):
-    run = run_command("train", tmp_path, "debug=smoke", "camera=canonical", timeout=600)
+def test_a_user_trains_predicts_drives_and_serves_with_the_canonical_camera(
+    tmp_path, dashcam, monkeypatch
+):
+    run = run_command(
+        "train", tmp_path, "debug=smoke", "camera=canonical", "register_as=canon", timeout=600
+    )
     assert run.returncode == 0, run.stderr[-3000:]
     assert "camera leak over" in run.stdout
     (ckpt,) = (tmp_path / "outputs" / "runs").glob("*/checkpoints/best.ckpt")
@@ -196,13 +204,35 @@ def test_a_user_trains_predicts_drives_and_serves_with_the_canonical_camera(tmp_
     with open(ckpt.parent.parent / "per_sequence_test.csv") as f:
         row = next(csv.DictReader(f))
     assert float(row["cx"]) == CANONICAL.cx and row["raw_cx"] and row["pitch_deg"]
-    # predict on a 1280x720 video with its calibration: the warp decides, no crop=
+    # the dashcam's calibration from chessboard photos taken by the same 1280x720 camera
+    k = dashcam["world"].rig.intrinsics
+    board = ChessboardCamera(
+        K=np.array([[k.fx, 0, k.cx], [0, k.fy, k.cy], [0, 0, 1.0]]),
+        dist=np.zeros(5),
+        width=W,
+        height=H,
+        supersample=1,
+    )
+    # the test views, twice as far: this camera's field of view is narrower than theirs
+    far = [(u, v, 2 * d, *angles) for u, v, d, *angles in chessboard.VIEWS]
+    monkeypatch.setattr(chessboard, "VIEWS", far)
+    write_views(tmp_path / "boards", board, chessboard.standard_views(board))
+    calibrated = run_command(
+        "calibrate",
+        tmp_path / "c",
+        f"images={tmp_path / 'boards'}",
+        "pattern=[9,6]",
+        f"out={tmp_path / 'dashcam.yaml'}",
+        timeout=300,
+    )
+    assert calibrated.returncode == 0, calibrated.stderr[-2000:]
+    # predict on the 1280x720 video with that calibration: the warp decides, no crop=
     predicted = run_command(
         "predict",
         tmp_path / "p",
         f"ckpt={ckpt}",
         f"source={dashcam['root'] / 'drive.mp4'}",
-        f"calibration={dashcam['root'] / 'cal.yaml'}",
+        f"calibration={tmp_path / 'dashcam.yaml'}",
         "overlay=false",
         timeout=300,
     )
@@ -229,3 +259,42 @@ def test_a_user_trains_predicts_drives_and_serves_with_the_canonical_camera(tmp_
     assert drove.returncode == 0, drove.stderr[-2000:]
     report = json.loads(drove.stdout[drove.stdout.index("{") :])
     assert report
+    # the served model on raw frames of a test sequence: what predict gives for them
+    (seq,) = (tmp_path / "outputs" / "data" / "sim").glob("*/test/seq_0000")
+    again = run_command(
+        "predict",
+        tmp_path / "s",
+        f"ckpt={ckpt}",
+        f"source={seq / 'images'}",
+        f"calibration={seq / 'calibration.yaml'}",
+        "overlay=false",
+        timeout=300,
+    )
+    assert again.returncode == 0, again.stderr[-2000:]
+    (folder,) = (tmp_path / "s" / "outputs" / "predict").glob("*/")
+    with open(folder / "predictions.csv") as f:
+        expected = np.array([float(r["steering_deg"]) for r in csv.DictReader(f)])
+    cal = yaml.safe_load((seq / "calibration.yaml").read_text())
+    camera = [cal[k] for k in ("fx", "fy", "cx", "cy", "width", "height")]
+    camera += [cal["mount"]["pitch_deg"], 0.0, 0.0]
+    frames = np.stack([rgb for _, _, rgb in open_source(seq / "images")])
+    with _use_tracking_uri(f"sqlite:///{tmp_path}/outputs/mlflow.db"):
+        model = mlflow.pyfunc.load_model("models:/canon/1")
+    got = np.asarray(model.predict({"frames": frames, "camera": np.asarray(camera, float)}))
+    np.testing.assert_allclose(got, expected, atol=TOL_DEG, rtol=0)
+
+
+def test_a_data_set_without_intrinsics_is_refused_in_one_line(tmp_path):
+    from steerlab.data.datamodule import SteeringDataModule  # the library door, as a notebook
+    from steerlab.data.sources import LiviSource, UdacitySource
+
+    for source in (LiviSource(tmp_path), UdacitySource(tmp_path)):
+        with pytest.raises(ConfigError, match="ships no calibration") as info:
+            SteeringDataModule(source, tmp_path / "cache", canonical=CANONICAL)
+        assert "dataset.calibration=FILE" in str(info.value) and "\n" not in str(info.value)
+    cal = tmp_path / "cal.yaml"
+    write_calibration(cal, Intrinsics.from_hfov(60.0, 320, 160))
+    SteeringDataModule(
+        LiviSource(tmp_path, calibration=str(cal)), tmp_path / "c", canonical=CANONICAL
+    )
+    SteeringDataModule(LiviSource(tmp_path), tmp_path / "cache")  # camera=native: as before

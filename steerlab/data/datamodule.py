@@ -221,6 +221,14 @@ class SteeringDataModule(L.LightningDataModule):
                 raise ConfigError(f"{name}={value} must be >= 1", name)
         if num_workers < 0:
             raise ConfigError(f"num_workers={num_workers} must be >= 0", "num_workers")
+        assumed = source.assumed_intrinsics() if canonical is not None else None
+        if assumed:
+            raise ConfigError(
+                f"camera=canonical warps each frame from its camera's calibration, but {assumed}; "
+                "give dataset.calibration=FILE (python -m steerlab.calibrate writes one) or use "
+                "camera=native",
+                "camera",
+            )
         self.source = source
         self.cache_dir = Path(cache_dir).expanduser().resolve()
         self.seq_len, self.clip_stride, self.clip_jitter = seq_len, clip_stride, clip_jitter

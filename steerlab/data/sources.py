@@ -69,6 +69,11 @@ class DatasetSource:
         """What besides the files decides the frames (crop, splits, camera choices)."""
         return {}
 
+    def assumed_intrinsics(self) -> str | None:
+        """Why this source's camera model is an assumption rather than a calibration (None:
+        its sequences carry their calibrations): ``camera=canonical`` refuses such a source."""
+        return None
+
     def identity(self, scan: DatasetScan) -> dict:
         return {
             "reader": self.name,
@@ -100,6 +105,17 @@ class ReaderSource(DatasetSource):
 
     def options(self) -> dict:
         return {k: (v.__dict__ if isinstance(v, Crop) else v) for k, v in self._options.items()}
+
+    def assumed_intrinsics(self) -> str | None:
+        """A reader with an ``hfov_deg`` assumption and no ``calibration`` file given."""
+        parameters = inspect.signature(type(self).reader).parameters
+        if "hfov_deg" not in parameters or self._options.get("calibration"):
+            return None
+        hfov = self._options.get("hfov_deg", parameters["hfov_deg"].default)
+        return (
+            f"dataset={self.name} ships no calibration: its intrinsics are the "
+            f"{hfov:g}-degree field-of-view assumption (dataset.hfov_deg)"
+        )
 
 
 class FolderSource(ReaderSource):

@@ -170,12 +170,13 @@ def collect_drives(
                     world.rig.intrinsics,
                     jpeg_quality=config.jpeg_quality,
                     calibration_extra={
+                        "mount": world.rig.mount_dict(),  # camera=canonical warps with it
                         "sim": {
                             "sequence_seed": int(seed),
                             "scenario": sc,
                             "dagger_iteration": int(iteration),
                             "beta": float(beta),
-                        }
+                        },
                     },
                 )
                 frames += b - a

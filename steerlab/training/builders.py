@@ -116,6 +116,7 @@ def data_scope() -> AbstractContextManager[None]:
         cache_dir="paths.cache_dir",
         progress="dataset.progress",
         source="dataset",
+        camera="camera",
     )
 
 
