@@ -7,6 +7,7 @@ defaults:
   - train
   - _self_
   - optional debug_dagger@_global_: ${debug}_${dataset}   # debug=smoke: debug_dagger/smoke_sim.yaml
+  - override camera: native          # measured so (docs/closed-loop.md); camera=canonical to warp
   - override variant: orientations   # the recipe: 400 mixed-world sequences + viewpoint copies, balanced clips, orientation maps
 
 # task_name (the MLflow experiment): dagger, or the chosen experiment's (experiment=NAME)

@@ -4,7 +4,7 @@ defaults:
   - _self_               # first: the groups below (experiment, debug last) override this file
   - dataset: sim
   - fusion: none
-  - camera: native       # native: crop + resize | canonical: every frame warped into one pinhole
+  - camera: canonical    # canonical: every frame warped into one pinhole | native: crop + resize (the paper)
   - loss: steeringloss2
   - model: pilotnet_lstm
   - trainer: cpu

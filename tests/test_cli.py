@@ -111,7 +111,9 @@ def _bad_livi(root: Path) -> Path:
 
 def test_bad_data_stops_with_every_problem_and_no_traceback(tmp_path, cli):
     csv = _bad_livi(tmp_path / "dbnet")
-    proc = cli("train", "debug=smoke", "dataset=livi", f"dataset.root={tmp_path / 'dbnet'}")
+    proc = cli(
+        "train", "debug=smoke", "dataset=livi", f"dataset.root={tmp_path / 'dbnet'}", "camera=native"
+    )
     assert proc.returncode == 2
     assert "Traceback" not in proc.stderr
     err = proc.stderr
@@ -131,6 +133,7 @@ def test_bad_frames_skipped_on_request(tmp_path):
         "dataset=livi",
         f"dataset.root={tmp_path / 'dbnet'}",
         "dataset.on_bad_frame=skip",
+        "camera=native",  # LiVi-Set has no calibration
     )
     assert proc.returncode == 0, proc.stderr[-3000:]
     assert "dropped 2 bad frames" in proc.stderr + proc.stdout

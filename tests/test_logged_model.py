@@ -49,10 +49,16 @@ SERVE_START_TIMEOUT_S = 120
 
 @pytest.fixture(scope="module")
 def trained(tmp_path_factory):
-    """One smoke run fed orientation maps after conv3, registered as ``NAME``."""
+    """One smoke run fed orientation maps after conv3 (camera=native), registered as ``NAME``."""
     root = tmp_path_factory.mktemp("logged_model")
     run = run_command(
-        "train", root, "debug=smoke", "fusion=conv3", f"register_as={NAME}", timeout=600
+        "train",
+        root,
+        "debug=smoke",
+        "fusion=conv3",
+        "camera=native",  # the camera's own frames (tests/test_canonical_pipeline.py: canonical)
+        f"register_as={NAME}",
+        timeout=600,
     )
     assert run.returncode == 0, run.stderr[-3000:]
     uri = f"sqlite:///{root}/outputs/mlflow.db"

@@ -55,6 +55,7 @@ RECIPE_COMMAND_LINE = (
     "closed_loop.seed=1",
     "closed_loop.workers=2",
     "closed_loop.video=null",
+    "camera=native",
 )
 
 

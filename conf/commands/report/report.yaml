@@ -20,7 +20,7 @@ defaults:
   - override hydra/hydra_logging: none
   - _self_
 
-experiment: ???      # table1 | table2 | table3 | closed_loop | camera_shift | camera_shift_wide | drive_ablation
+experiment: ???      # table1 | table2 | table3 | closed_loop | camera | camera_shift | camera_shift_wide | drive_ablation | recipe
 budget: null         # the runs' budget tag (smoke | standard | paper | - for none); null = the
                      # only budget present (several present: an error listing them)
 dataset: null        # one data set name or several, e.g. livi,pandora; null = all present
