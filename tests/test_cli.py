@@ -111,9 +111,8 @@ def _bad_livi(root: Path) -> Path:
 
 def test_bad_data_stops_with_every_problem_and_no_traceback(tmp_path, cli):
     csv = _bad_livi(tmp_path / "dbnet")
-    proc = cli(
-        "train", "debug=smoke", "dataset=livi", f"dataset.root={tmp_path / 'dbnet'}", "camera=native"
-    )
+    root = f"dataset.root={tmp_path / 'dbnet'}"
+    proc = cli("train", "debug=smoke", "dataset=livi", root, "camera=native")
     assert proc.returncode == 2
     assert "Traceback" not in proc.stderr
     err = proc.stderr
