@@ -27,6 +27,7 @@ from __future__ import annotations
 import errno
 import hashlib
 import json
+import logging
 import os
 import shutil
 import uuid
@@ -50,6 +51,8 @@ from steerlab.data.problems import (
 from steerlab.data.sequence import SPLITS, Sequence
 from steerlab.data.validate import all_problems, flagged_frames, read_checked_image
 from steerlab.errors import ConfigError, check_choice, is_write_error, write_error
+
+log = logging.getLogger("steerlab.data")
 
 CACHE_VERSION = 5
 INTERPOLATIONS = {"area": cv2.INTER_AREA, "linear": cv2.INTER_LINEAR}
@@ -163,14 +166,24 @@ def sequence_warps(
     """Each sequence's ``CameraWarp`` into ``canonical`` (its calibration, distortion and the
     ``mount:`` of its metadata; level without one), built before any frame is decoded: a
     camera that cannot cover the canonical view stops here, naming its sequence."""
-    warps = []
+    warps, level = [], []
     for seq in sequences:
         where = f"sequence {seq.name}"
-        mount, _ = mount_from_metadata(seq.metadata, where)
+        mount, recorded = mount_from_metadata(seq.metadata, where)
+        if not recorded:
+            level.append(seq.name)
         warp = CameraWarp.build(
             seq.intrinsics, seq.distortion, mount, canonical, width, height, where
         )
         warps.append(warp)
+    if level:
+        log.warning(
+            "camera=canonical: %d of %d sequences record no mount angles (their calibration's "
+            "mount: pitch_deg, yaw_deg, roll_deg), so they are warped as level cameras; first: %s",
+            len(level),
+            len(sequences),
+            level[0],
+        )
     return warps
 
 
