@@ -19,10 +19,15 @@ from test_train_integration import compose_cfg
 
 from steerlab.training.run import train
 
+#: a data set that ships no calibration (the field-of-view assumption) trains on its own
+#: frames; camera=canonical refuses it (tests/test_canonical_pipeline.py). Pandora's built-in
+#: calibration and the folder format's files are warped into the canonical camera.
+NO_CALIBRATION = "camera=native"
+
 
 def livi(root: Path) -> list[str]:
     write_livi(root, {"train": {"1": 16, "2": 14}, "val": {"3": 12}, "test": {"4": 12}})
-    return []
+    return [NO_CALIBRATION]
 
 
 def pandora(root: Path) -> list[str]:
@@ -34,12 +39,12 @@ def udacity(root: Path) -> list[str]:
     for i in range(4):
         write_udacity_recording(root / f"HMB_{i + 1}", 12, seed=i)
     write_udacity_evaluation(root / "Ch2_001", 10)
-    return []
+    return [NO_CALIBRATION]
 
 
 def udacity_sim(root: Path) -> list[str]:
     write_udacity_sim(root, 60, paths="windows")
-    return ["dataset.chunk_frames=12"]
+    return ["dataset.chunk_frames=12", NO_CALIBRATION]
 
 
 def folder(root: Path) -> list[str]:
