@@ -72,7 +72,7 @@ def test_group_options_are_the_documented_ones():
 RUNS = [
     ["fusion=none", "loss=mae", "logger=mlflow", "trainer.precision=bf16-mixed"],
     ["fusion=input", "loss=mse", "logger=csv", "trainer.precision=32-true", "camera=canonical"],
-    ["fusion=conv1", "loss=steeringloss", "logger=none"],
+    ["fusion=conv1", "loss=steeringloss", "logger=none", "camera=native"],
     ["fusion=conv2", "loss=steeringloss2", "model=released"],
     ["fusion=conv3", "loss=steeringloss2", "trainer=ddp"],
     ["fusion=conv4", "loss=mae", "data.eval_context=null", "compute.channels_last=false"],
