@@ -14,7 +14,6 @@ from steerlab.data.canonical import (
     CameraWarp,
     CanonicalCamera,
     Mount,
-    field_of_view_deg,
     mount_from_metadata,
 )
 from steerlab.data.frame_contract import FrameContract
@@ -121,7 +120,8 @@ def test_a_narrower_camera_is_refused_with_both_fields_of_view_and_the_fix():
     message = str(info.value)
     assert "\n" not in message
     assert "sequence train/seq_0007" in message
-    have, want = field_of_view_deg(narrow)[0], field_of_view_deg(CANONICAL.intrinsics(200, 66))[0]
+    have = narrow.field_of_view_deg()[0]
+    want = CANONICAL.intrinsics(200, 66).field_of_view_deg()[0]
     assert f"{have:.1f} x" in message and f"{want:.1f} x" in message
     assert "left" in message and "right" in message
     assert "camera.fx" in message

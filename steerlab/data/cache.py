@@ -331,7 +331,7 @@ def _write_cache(
         dataset, scan.root, sequences, problems, on_bad_frame, required_splits
     )
     frames.flush()
-    entries, maps = _segment_entries(sequences, segments, starts, height, width, canonical)
+    entries, maps = _segment_entries(sequences, segments, starts, height, width, canonical, warps)
     dropped = total - sum(s.stop - s.start for s in segments)
     maps_arr = np.stack(maps) if maps else np.zeros((0, 2, height, width), np.float32)
     labels = {"steering_deg": steering, "timestamps_s": stamps, "maps_rad": maps_arr}
@@ -369,10 +369,12 @@ def _labels_and_jobs(sequences: list[Sequence], total: int):
     return steering, expert, stamps, starts, jobs
 
 
-def _segment_entries(sequences, segments, starts, height: int, width: int, canonical=None):
+def _segment_entries(
+    sequences, segments, starts, height: int, width: int, canonical=None, warps=None
+):
     """The index entries (``SequenceEntry`` as dicts) of the kept segments and their
     orientation maps (radians; computed once per reader sequence; under ``canonical`` the
-    canonical camera's, the same for all)."""
+    canonical camera's, the same for all, and the mount each sequence's warp used)."""
     entries, maps = [], []
     seq_maps: dict[int, np.ndarray] = {}
     for seg in segments:
@@ -380,7 +382,7 @@ def _segment_entries(sequences, segments, starts, height: int, width: int, canon
         mount = None
         if canonical is not None:
             net = canonical.intrinsics(width, height)
-            mount = mount_from_metadata(seq.metadata, seq.name)[0].to_dict()
+            mount = warps[seg.index].mount.to_dict()
         else:
             net = seq.crop.apply_to(seq.intrinsics).resize(width, height)
         if seg.index not in seq_maps and canonical is not None:

@@ -79,6 +79,13 @@ class Intrinsics:
             height,
         )
 
+    def field_of_view_deg(self) -> tuple[float, float]:
+        """Horizontal and vertical field of view (degrees) of the whole frame, pixel edges
+        included."""
+        h = math.atan2(self.cx + 0.5, self.fx) + math.atan2(self.width - 0.5 - self.cx, self.fx)
+        v = math.atan2(self.cy + 0.5, self.fy) + math.atan2(self.height - 0.5 - self.cy, self.fy)
+        return math.degrees(h), math.degrees(v)
+
     def as_dict(self) -> dict[str, float | int]:
         return {
             "fx": self.fx,

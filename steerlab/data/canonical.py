@@ -139,17 +139,6 @@ class CanonicalCamera:
         return cls(**{k: stored[k] for k in CANONICAL_KEYS if k in stored})
 
 
-def field_of_view_deg(camera: Intrinsics) -> tuple[float, float]:
-    """Horizontal and vertical field of view (degrees) of a pinhole's whole frame."""
-    h = math.atan((camera.cx + 0.5) / camera.fx) + math.atan(
-        (camera.width - 0.5 - camera.cx) / camera.fx
-    )
-    v = math.atan((camera.cy + 0.5) / camera.fy) + math.atan(
-        (camera.height - 0.5 - camera.cy) / camera.fy
-    )
-    return math.degrees(h), math.degrees(v)
-
-
 def _matrix(camera: Intrinsics) -> np.ndarray:
     return np.array(
         [[camera.fx, 0, camera.cx], [0, camera.fy, camera.cy], [0, 0, 1]], dtype=np.float64
@@ -164,6 +153,7 @@ class CameraWarp:
     shrink: int  # whole factor the frames are shrunk by (INTER_AREA) before the remap
     map_x: np.ndarray  # (H, W) float32 source column of each network pixel (shrunk frame)
     map_y: np.ndarray
+    mount: Mount = Mount()  # the mount the warp was built for
 
     @classmethod
     def build(
@@ -191,7 +181,7 @@ class CameraWarp:
         map_x, map_y = cv2.initUndistortRectifyMap(
             _matrix(src), dist, mount.rotation().T, _matrix(target), (width, height), cv2.CV_32FC1
         )
-        warp = cls((camera.width, camera.height), shrink, map_x, map_y)
+        warp = cls((camera.width, camera.height), shrink, map_x, map_y, mount)
         warp._check_covered(src, camera, mount, target, name)
         return warp
 
@@ -210,8 +200,8 @@ class CameraWarp:
         if not outside.any():
             return
         edges = ", ".join(side for side, mask in sides.items() if mask.any()) or "all"
-        have_h, have_v = field_of_view_deg(camera)
-        want_h, want_v = field_of_view_deg(target)
+        have_h, have_v = camera.field_of_view_deg()
+        want_h, want_v = target.field_of_view_deg()
         tilt = "level" if mount.level else f"pitch {mount.pitch_deg:g} deg"
         raise DataError(
             f"{name}: its camera ({have_h:.1f} x {have_v:.1f} deg, cx {camera.cx:.1f}, "

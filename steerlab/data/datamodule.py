@@ -316,15 +316,19 @@ class SteeringDataModule(L.LightningDataModule):
             raise DataError(f"{self.source.root}: the data set has no training sequences")
 
     # ------------------------------------------------------------------ access
-    def raw_example(self, frames: int = 2) -> tuple[np.ndarray, Intrinsics]:
-        """The first ``frames`` raw frames ((n, H, W, 3) uint8 RGB, as a camera records them) of
-        the first test sequence (else val, else train) and its camera (raw intrinsics)."""
+    def _example_sequence(self):
+        """The first non-empty sequence of the test split (else val, else train)."""
         assert self.scan is not None, "call setup() first"
         for split in ("test", "val", "train"):
             seqs = [s for s in self.scan.splits.get(split, []) if len(s)]
             if seqs:
-                break
-        seq = seqs[0]
+                return seqs[0]
+        raise DataError("the data set has no frames to take an example from")
+
+    def raw_example(self, frames: int = 2) -> tuple[np.ndarray, Intrinsics]:
+        """The first ``frames`` raw frames ((n, H, W, 3) uint8 RGB, as a camera records them) of
+        the first test sequence (else val, else train) and its camera (raw intrinsics)."""
+        seq = self._example_sequence()
         images = [cv2.imread(str(p), cv2.IMREAD_COLOR) for p in seq.image_paths[:frames]]
         if any(img is None for img in images):
             raise DataError(f"{seq.image_paths[0]}: the example frames could not be read")
@@ -334,12 +338,8 @@ class SteeringDataModule(L.LightningDataModule):
     def raw_example_mount(self) -> Mount:
         """The mount (``data.canonical.Mount``) of ``raw_example``'s sequence (level when its
         calibration records no angles)."""
-        assert self.scan is not None, "call setup() first"
-        for split in ("test", "val", "train"):
-            seqs = [s for s in self.scan.splits.get(split, []) if len(s)]
-            if seqs:
-                return mount_from_metadata(seqs[0].metadata, seqs[0].name)[0]
-        return Mount()
+        seq = self._example_sequence()
+        return mount_from_metadata(seq.metadata, seq.name)[0]
 
     def split_ids(self, split: str) -> list[int]:
         assert self.cache is not None, "call setup() first"

@@ -41,10 +41,7 @@ class CameraRig:
 
     @property
     def hfov_deg(self) -> float:
-        intr = self.intrinsics
-        left = math.atan2(intr.cx + 0.5, intr.fx)
-        right = math.atan2(intr.width - 0.5 - intr.cx, intr.fx)
-        return math.degrees(left + right)
+        return self.intrinsics.field_of_view_deg()[0]
 
     def mount_dict(self) -> dict:
         """The mounting as stored in ``calibration.yaml`` (``mount:``)."""

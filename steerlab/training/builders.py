@@ -25,7 +25,6 @@ from steerlab.data.canonical import (
     CameraWarp,
     CanonicalCamera,
     Mount,
-    field_of_view_deg,
 )
 from steerlab.data.datamodule import SteeringDataModule
 from steerlab.data.frame_contract import FrameContract
@@ -173,8 +172,8 @@ def check_sim_cameras_cover(
                 CameraWarp.build(intrinsics, None, Mount(pitch_deg=pitch), canonical, width, height)
             except DataError:
                 what = "test_hfov_deg_range" if shift is not None else "hfov_deg_range"
-                view = field_of_view_deg(canonical.intrinsics(width, height))
-                have = field_of_view_deg(intrinsics)
+                view = canonical.intrinsics(width, height).field_of_view_deg()
+                have = intrinsics.field_of_view_deg()
                 raise ConfigError(
                     f"camera=canonical: dataset.sim.{what}={list(hfov)} (principal_offset_frac="
                     f"{sim.principal_offset_frac:g}, pitch_deg_range={list(sim.pitch_deg_range)}) "
