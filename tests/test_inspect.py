@@ -123,7 +123,12 @@ def test_unlabelled_and_partly_labelled_splits(rec):
     assert train["labelled"] is False
     assert train["steering_frames"] == 30
     assert train["steering_deg"]["std"] == pytest.approx(ramp_std(30), rel=1e-5)
-    assert s["problems"] == []
+    # a train sequence without labels is a problem (never left out without a word); an
+    # unlabelled test split is not
+    frames = rec / "train" / "seq_01" / "frames.csv"
+    assert [p.split(" (found")[0] for p in s["problems"]] == [
+        f"{frames}:1: header lacks steering_deg, which a train sequence needs"
+    ]
     text = format_text(s)
     assert "test: 1 sequence, 18 frames, unlabelled" in text
     assert "train: 2 sequences, 55 frames, partly labelled (1 of 2 sequences)" in text

@@ -10,6 +10,7 @@ import csv
 import json
 import os
 import sys
+import urllib.error
 import urllib.request
 
 import mlflow
@@ -26,6 +27,7 @@ from steerlab.data.sequence import SPLITS
 from steerlab.errors import DataError
 from steerlab.inference.frame_sources import open_source
 from steerlab.inference.pyfunc import (
+    MAX_REQUEST_FRAMES,
     camera_array,
     camera_intrinsics,
     prepared_frames_prediction,
@@ -209,5 +211,27 @@ def test_served_model_given_raw_frames_returns_what_predict_returns(trained):
         )
         with urllib.request.urlopen(request, timeout=120) as response:
             answer = json.loads(response.read())
+        # a bad camera and a batch over the limit: one JSON message each, no traceback
+        nan_camera = [float("nan"), *camera.tolist()[1:]]
+        bad = _post_error(url, {"frames": frames[:2].tolist(), "camera": nan_camera})
+        assert bad[0] == 400 and "finite" in bad[1]["message"]
+        many = np.repeat(frames[:1], MAX_REQUEST_FRAMES + 1, axis=0)
+        big = _post_error(url, {"frames": many.tolist(), "camera": camera.tolist()})
+        assert big[0] == 413 and f"the limit is {MAX_REQUEST_FRAMES}" in big[1]["message"]
+        for _, body in (bad, big):
+            assert "stack_trace" not in body and "Traceback" not in json.dumps(body)
     got = np.asarray(answer["predictions"], dtype=float).reshape(-1)
     np.testing.assert_allclose(got, expected, atol=TOLERANCE_DEG, rtol=0)
+
+
+def _post_error(url: str, inputs: dict) -> tuple[int, dict]:
+    """The status and JSON body of a request the served model refuses."""
+    body = json.dumps({"inputs": inputs}, allow_nan=True).encode()
+    request = urllib.request.Request(
+        f"{url}/invocations", body, {"Content-Type": "application/json"}
+    )
+    try:
+        urllib.request.urlopen(request, timeout=120)
+    except urllib.error.HTTPError as err:
+        return err.code, json.loads(err.read())
+    raise AssertionError("the served model accepted a bad request")

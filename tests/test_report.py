@@ -487,7 +487,7 @@ def test_cli_prints_the_paper_table(made, store, tmp_path, cli):
     [
         (
             ["experiment=table9"],
-            "experiment='table9' is not valid; choose one of: camera, camera_shift",
+            "experiment='table9' is not valid; choose one of: camera, camera_quick, camera_shift",
         ),
         (["experiment=table1", "budgt=smoke"], "unknown option 'budgt'"),
         (["experiment=table3", "tracking_uri={store}"], "no MLflow experiment 'table3'"),

@@ -27,6 +27,11 @@ def test_the_camera_grid_is_four_rows_of_the_recipe_over_five_seeds():
     assert g.mlflow_experiment == "camera" and "camera" in GRID_TAGS
     # every other experiment fixes the camera: the paper's input
     assert expected_grid("recipe").fixed["camera"] == "native"
+    # the same four rows at the quick start's scale: the default config, 3 seeds
+    quick = expected_grid("camera_quick")
+    assert (quick.row_keys, quick.rows, quick.seeds) == (["fusion", "camera"], ROWS, [0, 1, 2])
+    assert [quick.labels[r] for r in quick.rows] == [g.labels[r] for r in g.rows]
+    assert quick.mlflow_experiment == "camera_quick"
 
 
 def test_the_camera_table_takes_each_row_from_its_tagged_runs(tmp_path):

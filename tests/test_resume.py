@@ -35,7 +35,8 @@ def _run_folder(outputs: Path, name: str, config: dict, status: str, ckpt: bool 
     folder = outputs / "runs" / name
     (folder / "checkpoints").mkdir(parents=True)
     if ckpt:
-        (folder / LAST_CHECKPOINT).write_bytes(b"x")
+        # what resume reads of a Lightning checkpoint: its state and loops
+        torch.save({"state_dict": {}, "loops": {}}, folder / LAST_CHECKPOINT)
     write_run_state(
         folder,
         status=status,

@@ -196,8 +196,9 @@ def test_originals_are_byte_identical_with_copies_on(datasets):
     off, on = _files(datasets["off"]), _files(datasets["on"])
     copies = {k for k in on if _is_copy(k)}
     assert copies and not {k for k in off if _is_copy(k)}
-    assert {k: on[k] for k in on if k not in copies and k != "dataset.yaml"} == {
-        k: v for k, v in off.items() if k != "dataset.yaml"
+    listings = ("dataset.yaml", "manifest.json")  # they describe the copies too
+    assert {k: on[k] for k in on if k not in copies and k not in listings} == {
+        k: v for k, v in off.items() if k not in listings
     }
     assert b"viewpoint" not in off["dataset.yaml"]  # off: the file is what it always was
     assert any(k.endswith(".jpg") for k in copies)

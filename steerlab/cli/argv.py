@@ -55,6 +55,35 @@ def parse_command_line(argv: Sequence[str], command: str) -> argparse.Namespace:
     return parser.parse_args(list(argv))
 
 
+def quote_plain_values(argv: Sequence[str]) -> list[str]:
+    """Each ``key=value`` override Hydra's grammar cannot read whose value is a path (a ``/``
+    in it) or has letters beyond ASCII (``source=/data/vidéo (1).mp4``: brackets, quotes) as
+    the quoted string it means, ``key='...'``, so such paths are taken as they are; anything
+    else is left as it is (Hydra's message, made one line, says what it cannot read)."""
+    parser = OverridesParser.create()
+    out = []
+    for arg in argv:
+        key, eq, value = arg.partition("=")
+        path_like = "/" in value or not value.isascii()
+        if arg.startswith("-") or not eq or not key or value[:1] in ("'", '"') or not path_like:
+            out.append(arg)
+            continue
+        try:
+            parser.parse_override(arg)
+            out.append(arg)
+            continue
+        except HydraException:
+            pass
+        escaped = value.replace("'", "\\'")  # Hydra: a backslash escapes only a quote
+        quoted = f"{key}='{escaped}'"
+        try:
+            parser.parse_override(quoted)
+        except HydraException:
+            quoted = arg  # not a plain value: Hydra's own message (made one line) says why
+        out.append(quoted)
+    return out
+
+
 def check_command_line(argv: Sequence[str], command: str, config_dir: Path) -> None:
     """Raise ``ConfigError`` for a bad Hydra flag or a group option ``argv`` names that
     ``config_dir`` does not have (see the module docstring)."""

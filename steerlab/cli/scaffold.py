@@ -21,8 +21,10 @@ re-raises what must stop the sweep); without it the first refused job ends the s
 
 from __future__ import annotations
 
+import errno
 import functools
 import importlib
+import os
 import sys
 from collections.abc import Callable, Sequence
 from pathlib import Path
@@ -32,11 +34,11 @@ import hydra
 from hydra.core.plugins import Plugins
 from omegaconf import DictConfig
 
-from steerlab import CONF_DIR
+from steerlab import CONF_DIR, project_root
 from steerlab.cli import schema
-from steerlab.cli.argv import check_command_line
+from steerlab.cli.argv import check_command_line, quote_plain_values
 from steerlab.cli.composition import hydra_errors_as_user_errors
-from steerlab.errors import exit_on_user_error
+from steerlab.errors import ConfigError, describe_os_error, exit_on_user_error
 
 
 def check_config(cfg: DictConfig, config_name: str) -> None:
@@ -83,10 +85,11 @@ def command(
         def main() -> Any:
             register_plugins(plugins)
             with exit_on_user_error(*user_errors):
-                argv = sys.argv[1:]
+                argv = quote_plain_values(sys.argv[1:])  # paths with any letters, as they are
                 if rewrite_argv is not None:
                     argv = rewrite_argv(argv)
                 check_command_line(argv, config_name, Path(config_dir or CONF_DIR))
+                check_outputs_writable(argv)
                 sys.argv = [sys.argv[0], *argv]
             with hydra_errors_as_user_errors(config_name):
                 return task()
@@ -97,6 +100,25 @@ def command(
         return main
 
     return wrap
+
+
+def check_outputs_writable(argv: Sequence[str]) -> None:
+    """The folder every command writes its run folder into (``$STEERLAB_ROOT/outputs``, else
+    ``./outputs``) must be writable, unless the command line places the run elsewhere: Hydra
+    creates the run folder before a command runs, and its error is three chained tracebacks."""
+    if any(a.startswith(("hydra.run.dir=", "hydra.sweep.dir=")) for a in argv):
+        return
+    outputs = Path(project_root()) / "outputs"
+    try:
+        outputs.mkdir(parents=True, exist_ok=True)
+        if not os.access(outputs, os.W_OK):
+            raise PermissionError(errno.EACCES, os.strerror(errno.EACCES), str(outputs))
+    except OSError as exc:
+        why = describe_os_error(exc)
+        raise ConfigError(
+            f"cannot write the outputs folder {outputs}: {why}; set STEERLAB_ROOT to a "
+            "writable folder (its outputs/ holds the runs, data, caches and MLflow store)"
+        ) from None
 
 
 def register_plugins(names: Sequence[str]) -> None:

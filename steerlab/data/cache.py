@@ -6,7 +6,10 @@ reader and its files, the crop, the output size, the interpolation, the canonica
 into the canonical camera (``data.canonical.CameraWarp``, one per sequence, built and checked
 before any frame is decoded) instead of cropped and resized.
 It is written into a temporary sibling folder and renamed into place only when complete
-(``os.replace`` is atomic), so an interrupted build never leaves a cache that a later run trusts.
+(``os.replace`` is atomic), its ``manifest.json`` (sizes and digests, ``steerlab.files``)
+written last, so an interrupted build never leaves a cache that a later run trusts; a cache
+damaged since (a truncated ``frames.npy``) fails its manifest check and is built again, and a
+build removes the temporary folders that killed builds left.
 
 Building it is also the data set's validation pass: every image is decoded (and checked)
 exactly once. The reader's problems and the image problems go to ``resolve_problems``: with
@@ -30,7 +33,6 @@ import json
 import logging
 import os
 import shutil
-import uuid
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -51,6 +53,13 @@ from steerlab.data.problems import (
 from steerlab.data.sequence import SPLITS, Sequence
 from steerlab.data.validate import all_problems, flagged_frames, read_checked_image
 from steerlab.errors import ConfigError, check_choice, is_write_error, write_error
+from steerlab.files import (
+    ManifestMismatch,
+    check_manifest,
+    remove_stale_temporaries,
+    temporary_name,
+    write_manifest,
+)
 
 log = logging.getLogger("steerlab.data")
 
@@ -228,14 +237,16 @@ def build_frame_cache(
         {**identity, "on_bad_frame": on_bad_frame}, height, width, interpolation, canonical
     )
     final = Path(cache_dir) / key
-    if (final / "index.json").is_file():
-        return FrameCache.open(final)
+    whole = _open_whole(final)
+    if whole is not None:
+        return whole
+    remove_stale_temporaries(cache_dir)  # what killed builds left
     warps = None if canonical is None else sequence_warps(scan.sequences, canonical, height, width)
     try:
         Path(cache_dir).mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise ConfigError(f"cache_dir={cache_dir}: cannot create it ({exc})", "cache_dir") from None
-    tmp = Path(cache_dir) / f".{key}.tmp-{os.getpid()}-{uuid.uuid4().hex[:8]}"
+    tmp = temporary_name(final)
     try:
         tmp.mkdir()
         _write_cache(
@@ -251,11 +262,8 @@ def build_frame_cache(
             progress,
             (canonical, warps),
         )
-        try:
-            os.replace(tmp, final)
-        except OSError:
-            if not (final / "index.json").is_file():  # not a concurrent build that won the race
-                raise
+        write_manifest(tmp)  # last: a cache with a manifest was complete
+        _put_in_place(tmp, final)
     except OSError as exc:
         if not is_write_error(exc):
             raise
@@ -270,6 +278,35 @@ def build_frame_cache(
         if tmp.exists():
             shutil.rmtree(tmp, ignore_errors=True)
     return FrameCache.open(final)
+
+
+def _open_whole(final: Path) -> FrameCache | None:
+    """The cache at ``final`` if it is there and matches its manifest; None when it must be
+    built (missing, or damaged since it was written: logged)."""
+    if not (final / "index.json").is_file():
+        return None
+    try:
+        check_manifest(final)
+        return FrameCache.open(final)
+    except ManifestMismatch as why:
+        log.warning(
+            "the frame cache %s does not match its manifest (%s): rebuilding it", final, why
+        )
+        return None
+
+
+def _put_in_place(tmp: Path, final: Path) -> None:
+    """Rename the built cache ``tmp`` to ``final`` (a damaged one there is set aside and
+    removed); a concurrent build that got there first wins."""
+    try:
+        if final.exists():
+            stale = temporary_name(final)
+            os.replace(final, stale)
+            shutil.rmtree(stale, ignore_errors=True)
+        os.replace(tmp, final)
+    except OSError:
+        if not (final / "index.json").is_file():
+            raise
 
 
 def _reserve_disk_space(path: Path) -> None:

@@ -13,6 +13,7 @@ import yaml
 
 from steerlab.data.camera import Intrinsics
 from steerlab.errors import DataError
+from steerlab.files import write_text
 
 #: the keys of a calibration YAML that describe the camera; any other key is metadata
 #: (``read_calibration_file``; e.g. the simulator's ``mount:`` and ``sim:`` blocks)
@@ -59,6 +60,12 @@ def read_calibration_file(path: Path) -> tuple[Intrinsics, np.ndarray | None, di
         )
     except (TypeError, ValueError) as exc:
         raise DataError(f"{path}: {exc}") from None
+    if not (-0.5 <= intr.cx <= intr.width - 0.5 and -0.5 <= intr.cy <= intr.height - 0.5):
+        raise DataError(
+            f"{path}: the principal point (cx={intr.cx:g}, cy={intr.cy:g}) is outside the "
+            f"{intr.width}x{intr.height} image; cx and cy are pixels of that image (were they "
+            "written for another image size?)"
+        )
     dist = data.get("distortion")
     if dist is not None:
         try:
@@ -86,4 +93,4 @@ def write_calibration(
     if distortion is not None:
         data["distortion"] = [float(x) for x in distortion]
     data.update(extra)
-    Path(path).write_text(yaml.safe_dump(data, sort_keys=False))
+    write_text(path, yaml.safe_dump(data, sort_keys=False), "the calibration")

@@ -25,7 +25,8 @@ from steerlab.data.readers.livi import read_livi
 from steerlab.data.readers.pandora import read_pandora
 from steerlab.data.readers.udacity import read_udacity
 from steerlab.data.readers.udacity_sim import read_udacity_sim
-from steerlab.errors import ConfigError, check_keys
+from steerlab.errors import ConfigError, DataError, check_keys
+from steerlab.files import MANIFEST_FILE, ManifestMismatch, check_manifest
 
 #: bump when a reader's output for the same files changes (invalidates frame caches)
 READER_VERSION = 2
@@ -119,10 +120,23 @@ class ReaderSource(DatasetSource):
 
 
 class FolderSource(ReaderSource):
-    """steerlab's folder format (see ``steerlab.data.readers.folder``)."""
+    """steerlab's folder format (see ``steerlab.data.readers.folder``). A folder steerlab wrote
+    (``steerlab.sim.generate_dataset``) has a ``manifest.json``: it is checked first, and a
+    file changed since is named in one line (the user's data is never rewritten)."""
 
     name = "folder"
     reader = staticmethod(read_folder_dataset)
+
+    def scan(self) -> DatasetScan:
+        if self.root is not None and (Path(self.root) / MANIFEST_FILE).is_file():
+            try:
+                check_manifest(self.root)
+            except ManifestMismatch as why:
+                raise DataError(
+                    f"dataset.root={self.root}: the data set changed since steerlab wrote it "
+                    f"({why}); write it again, or delete its {MANIFEST_FILE} to use it as it is"
+                ) from None
+        return super().scan()
 
 
 class LiviSource(ReaderSource):

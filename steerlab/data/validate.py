@@ -1,5 +1,6 @@
 """The validation pass: every image checked (present, non-empty, decodable, the size its camera
-says), on top of the problems the reader found while parsing labels.
+says), every label within the steering-wheel range (``MAX_STEERING_DEG``), on top of the
+problems the reader found while parsing labels.
 
 ``read_checked_image`` is shared by the frame cache, which decodes every frame anyway, so a
 training run validates while it caches; ``check_images`` is the same pass on its own (for
@@ -32,6 +33,25 @@ def flagged_frames(problems: list[Problem]) -> dict[str, set[int] | None]:
     return out
 
 
+#: the last bytes of a whole image file, by suffix: JPEG's end-of-image marker, PNG's IEND chunk
+IMAGE_ENDS = {".jpg": b"\xff\xd9", ".jpeg": b"\xff\xd9", ".png": b"IEND\xaeB`\x82"}
+#: how far before the end of a file its end marker may sit (encoders may pad)
+END_SLACK = 64
+
+
+def _image_complete(path: Path, size: int) -> bool:
+    """Whether an image file of a kind with an end marker ends with it (others: True)."""
+    end = IMAGE_ENDS.get(path.suffix.lower())
+    if end is None:
+        return True
+    try:
+        with open(path, "rb") as f:
+            f.seek(max(0, size - END_SLACK))
+            return end in f.read()
+    except OSError:
+        return False
+
+
 def read_checked_image(
     seq: Sequence, j: int, flagged: dict[str, set[int] | None]
 ) -> tuple[np.ndarray | None, Problem | None]:
@@ -60,6 +80,8 @@ def read_checked_image(
     img = cv2.imread(str(path), cv2.IMREAD_COLOR)
     if img is None:
         return None, problem("cannot decode image")
+    if not _image_complete(path, size):  # OpenCV decodes a cut JPEG in part, with no error
+        return None, problem("truncated image (its end-of-image marker is missing)")
     raw = seq.intrinsics
     if img.shape[:2] != (raw.height, raw.width):
         return None, problem(
@@ -97,5 +119,42 @@ def check_images(
 def all_problems(
     scan: DatasetScan, image_problems: list[Problem], required_splits: tuple[str, ...] = SPLITS
 ) -> list[Problem]:
-    """Reader problems, then image problems, then empty splits: the full validation report."""
-    return [*scan.problems, *image_problems, *empty_split_problems(scan, required_splits)]
+    """Reader problems, labels out of range, then image problems, then empty splits: the full
+    validation report."""
+    labels = [p for seq in scan.sequences for p in label_problems(seq)]
+    return [
+        *scan.problems,
+        *labels,
+        *image_problems,
+        *empty_split_problems(scan, required_splits),
+    ]
+
+
+#: the largest |steering-wheel angle| a label may have (degrees): two full turns each way,
+#: beyond the lock of any production car (about 1.5-2 turns from the centre)
+MAX_STEERING_DEG = 720.0
+
+
+def label_problems(seq: Sequence, bound_deg: float = MAX_STEERING_DEG) -> list[Problem]:
+    """A problem per labelled frame whose steering is beyond +-``bound_deg`` or not finite
+    (a value too large for float32 is infinite), naming its file, line and value: the reader
+    converted it to degrees, so a label in radians or in thousandths shows up here."""
+    if seq.steering_deg is None:
+        return []
+    y = np.asarray(seq.steering_deg, dtype=np.float64)
+    bad = np.flatnonzero(~(np.abs(y) <= bound_deg) & ~np.isnan(y))  # NaN: the reader's problem
+    out = []
+    for i in bad.tolist():
+        where = seq.sources[i] if seq.sources else seq.name
+        path, _, line = where.rpartition(":") if seq.sources else (where, "", "")
+        out.append(
+            Problem(
+                path or where,
+                f"steering {y[i]:.6g} deg is beyond the steering-wheel range +-{bound_deg:g} "
+                "deg (a label in other units? the reader converts to degrees)",
+                int(line) if line.isdigit() else None,
+                seq.name,
+                (i,),
+            )
+        )
+    return out

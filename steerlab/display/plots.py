@@ -11,6 +11,24 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
+from steerlab.files import atomic_path  # noqa: E402
+
+#: the most bins a steering histogram draws
+MAX_BINS = 400
+
+
+def save_figure(fig, out: Path) -> Path:
+    """``fig`` as ``out`` (its suffix picks the format), whole or not at all; the figure is
+    closed either way."""
+    out = Path(out)
+    try:
+        out.parent.mkdir(parents=True, exist_ok=True)
+        with atomic_path(out, "the plot") as tmp:
+            fig.savefig(tmp, dpi=110)
+    finally:
+        plt.close(fig)
+    return out
+
 
 def plot_prediction_trace(
     target_deg: np.ndarray,
@@ -45,8 +63,7 @@ def plot_prediction_trace(
     ax.set_title(title or "ground truth vs prediction")
     axz.set_title(f"frames {zoom[0]}-{zoom[1]}")
     ax.legend(loc="upper right", fontsize=8)
-    fig.savefig(out, dpi=110)
-    plt.close(fig)
+    save_figure(fig, out)
     return Path(out)
 
 
@@ -65,8 +82,7 @@ def plot_steering_over_time(
         ax.set_xlim(float(t.min()), float(t.max()) if t.max() > t.min() else float(t.min()) + 1)
     ax.legend(loc="upper right", fontsize=8)
     ax.grid(alpha=0.3)
-    fig.savefig(out, dpi=110)
-    plt.close(fig)
+    save_figure(fig, out)
     return Path(out)
 
 
@@ -76,6 +92,7 @@ def plot_steering_distribution(
     """Histogram of steering angles per split (the paper's distribution figure), log count axis."""
     values = [v for v in splits.values() if len(v)]
     lim = max(10.0, float(np.ceil(max(np.abs(v).max() for v in values)))) if values else 10.0
+    bin_deg = max(bin_deg, 2 * lim / MAX_BINS)  # wide labels: wider bins, not millions of them
     bins = np.arange(-lim, lim + bin_deg, bin_deg)
     fig, ax = plt.subplots(figsize=(7, 4), constrained_layout=True)
     for name, v in splits.items():
@@ -87,8 +104,7 @@ def plot_steering_distribution(
     ax.set_title(title or "steering distribution")
     ax.legend(fontsize=8)
     ax.grid(alpha=0.3)
-    fig.savefig(out, dpi=110)
-    plt.close(fig)
+    save_figure(fig, out)
     return Path(out)
 
 
@@ -139,8 +155,7 @@ def plot_trajectory(world, results: dict, out: Path, title: str = "") -> Path:
     ax.legend(loc="best", fontsize=8)
     fig.tight_layout()
     out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, dpi=110)
-    plt.close(fig)
+    save_figure(fig, out)
     return out
 
 
@@ -160,6 +175,5 @@ def plot_learning_curve(
     right.set_ylabel("interventions / km", color="tab:red")
     right.set_ylim(bottom=0, top=max([1.0, *interventions_per_km]) * 1.1)
     ax.set_title("closed loop on the held-out roads")
-    fig.savefig(out, dpi=110)
-    plt.close(fig)
+    save_figure(fig, out)
     return Path(out)

@@ -4,12 +4,16 @@ and the predictions over a recording (``SteeringOverlayVideo``, ``python -m stee
 
 from __future__ import annotations
 
+import errno
+import os
+import shutil
 from pathlib import Path
 
 import cv2
 import numpy as np
 
-from steerlab.errors import SteerlabError
+from steerlab.errors import SteerlabError, is_write_error, write_error
+from steerlab.files import temporary_name
 
 #: Steering-wheel angle at the ends of the overlay's gauge (degrees).
 GAUGE_RANGE_DEG = 90.0
@@ -26,8 +30,11 @@ def open_mp4_writer(path: Path, fps: float, size: tuple[int, int]) -> cv2.VideoW
 
 
 class _Mp4File:
-    """An MP4 being written, ``size`` = (width, height) frames at ``fps``: ``close`` or use as a
-    context; ``frames`` counts what was written."""
+    """An MP4 being written, ``size`` = (width, height) frames at ``fps``, whole or not at
+    all: the frames go to a temporary file beside ``path``, which ``close`` checks (OpenCV's
+    writer drops frames silently on a full disk: the file must hold every frame written) and
+    renames to ``path``; ``abort`` (or leaving the ``with`` block on an error) removes it.
+    ``frames`` counts what was written."""
 
     def __init__(self, path: str | Path, fps: float, size: tuple[int, int]):
         self.path = Path(path)
@@ -35,17 +42,53 @@ class _Mp4File:
         self.size = (int(size[0]), int(size[1]))
         self.fps = float(fps)
         self.frames = 0
-        self._writer = open_mp4_writer(self.path, self.fps, self.size)
+        self._tmp = temporary_name(self.path)
+        self._writer = open_mp4_writer(self._tmp, self.fps, self.size)
 
     def close(self) -> Path:
         self._writer.release()
+        try:
+            found = _frame_count(self._tmp)
+            if found != self.frames:
+                free = shutil.disk_usage(self._tmp.parent).free
+                if free < 1 << 20:  # OpenCV does not say why: a full disk is the usual reason
+                    raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC), str(self.path))
+                raise SteerlabError(
+                    f"{self.path}: the MP4 writer stored {found} of {self.frames} frames; "
+                    "nothing half-written was kept"
+                )
+            os.replace(self._tmp, self.path)
+        except BaseException as exc:
+            self._tmp.unlink(missing_ok=True)
+            if is_write_error(exc):
+                raise write_error(exc, self.path, "the video") from None
+            raise
         return self.path
+
+    def abort(self) -> None:
+        """Stop writing and remove the unfinished file."""
+        self._writer.release()
+        self._tmp.unlink(missing_ok=True)
 
     def __enter__(self):
         return self
 
-    def __exit__(self, *exc) -> None:
-        self.close()
+    def __exit__(self, exc_type, *exc) -> None:
+        if exc_type is None:
+            self.close()
+        else:
+            self.abort()
+
+
+def _frame_count(path: Path) -> int:
+    """The frames an MP4 file holds, as OpenCV reads it back (0 when it cannot)."""
+    if not path.is_file() or path.stat().st_size == 0:
+        return 0
+    cap = cv2.VideoCapture(str(path))
+    try:
+        return int(cap.get(cv2.CAP_PROP_FRAME_COUNT)) if cap.isOpened() else 0
+    finally:
+        cap.release()
 
 
 class DriveVideo(_Mp4File):

@@ -61,6 +61,7 @@ from steerlab.evaluation.closed_loop import (
 )
 from steerlab.evaluation.drive_intervals import road_intervals
 from steerlab.evaluation.drive_pool import drive_roads
+from steerlab.files import atomic_path, write_text
 from steerlab.runs.contract import (
     DRIVE_INTERVAL_METRICS,
     DRIVE_OVERALL,
@@ -209,7 +210,7 @@ def run_closed_loop(
     elapsed = time.perf_counter() - t0
     report = _report(results, model.name, baselines, opts.scenarios)
     report_path = out_dir / "report.json"
-    report_path.write_text(json.dumps(json_ready(report), indent=2, allow_nan=False) + "\n")
+    write_text(report_path, json.dumps(json_ready(report), indent=2, allow_nan=False) + "\n")
     artifacts.append(report_path)
     artifacts.append(_episodes_csv(results, out_dir / "episodes.csv"))
     report["artifacts"] = [str(p) for p in artifacts]
@@ -342,7 +343,7 @@ def _open_video(path: Path, world) -> DriveVideo:
 
 
 def _episodes_csv(results: dict, path: Path) -> Path:
-    with path.open("w", newline="") as f:
+    with atomic_path(path, "the episodes table") as tmp, tmp.open("w", newline="") as f:
         w = csv.writer(f)
         w.writerow(["policy", "scenario", "episode", "seed", *METRIC_KEYS])
         for policy, by_sc in results.items():

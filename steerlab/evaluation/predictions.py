@@ -10,6 +10,7 @@ import numpy as np
 import torch
 
 from steerlab.display.text_table import text_table
+from steerlab.files import atomic_path
 from steerlab.metrics.steering import steering_metrics
 
 SUMMARY_METRICS = ("acc@5", "sd", "mae", "rmse", "acc@5_y0-5", "acc@5_y5-20", "acc@5_y20-inf")
@@ -20,13 +21,14 @@ def write_predictions_csv(
 ) -> Path:
     """CSV with header ``sequence,frame,target_deg,prediction_deg``, one row per frame
     (``target_deg`` empty for a frame without a label)."""
-    with open(out, "w", newline="") as fh:
+    with atomic_path(out, "the predictions") as tmp, open(tmp, "w", newline="") as fh:
         w = csv.writer(fh)
         w.writerow(["sequence", "frame", "target_deg", "prediction_deg"])
         for name, frames, target, pred in rows:
             for f, t, p in zip(frames, target, pred, strict=True):
                 target = f"{float(t):.4f}" if np.isfinite(t) else ""  # empty: unlabelled
-                w.writerow([name, int(f), target, f"{float(p):.4f}"])
+                pred_text = f"{float(p):.4f}" if np.isfinite(p) else ""  # never a NaN as a number
+                w.writerow([name, int(f), target, pred_text])
     return Path(out)
 
 
@@ -47,7 +49,7 @@ def write_per_sequence_csv(
     scenarios = scenarios or {}
     raw = raw or {}
     with_scenario = any(scenarios.get(name) for name, *_ in rows)
-    with open(out, "w", newline="") as fh:
+    with atomic_path(out, "the per-sequence table") as tmp, open(tmp, "w", newline="") as fh:
         w = csv.writer(fh)
         w.writerow(
             [

@@ -24,21 +24,29 @@ into ``export.json``.
 
 from __future__ import annotations
 
-import json
+import importlib.util
+import io
 import logging
+import os
+import shutil
 import warnings
 from pathlib import Path
 
 import torch
 from torch import Tensor, nn
 
-from steerlab.errors import ConfigError
+from steerlab.errors import ConfigError, write_error
+from steerlab.files import remove_stale_temporaries, temporary_name, write_bytes, write_json
+from steerlab.files.atomic import find_write_error
 from steerlab.inference.streaming import step_module
 from steerlab.models import SteeringNet
 from steerlab.runs.checkpoints import load_steering_checkpoint
 
 log = logging.getLogger("steerlab.export")
 FORMATS = ("onnx", "torchscript")
+EXPORT_REPORT = "export.json"
+#: the packages each format needs beyond torch (the ``[export]`` extra)
+FORMAT_PACKAGES = {"onnx": ("onnx", "onnxscript", "onnxruntime"), "torchscript": ()}
 CHECK_FRAMES = 50
 
 
@@ -153,8 +161,10 @@ def export_torchscript(net: SteeringNet, folder: Path) -> dict[str, Path]:
         warnings.simplefilter("ignore", torch.jit.TracerWarning)
         step = torch.jit.trace(step_model, _step_args(net, ex), check_trace=False)
         clip = torch.jit.trace(clip_model, _clip_args(net, ex), check_trace=False)
-    step.save(str(paths["step"]))
-    clip.save(str(paths["clip"]))
+    for key, module in (("step", step), ("clip", clip)):
+        buffer = io.BytesIO()  # torch.jit.save to a file aborts the process on a full disk
+        torch.jit.save(module, buffer)
+        write_bytes(paths[key], buffer.getbuffer(), "the TorchScript export")
     return paths
 
 
@@ -191,6 +201,13 @@ def runners(fmt: str, paths: dict[str, Path], net: SteeringNet):
     return step, clip
 
 
+def abs_error(pred: Tensor, ref: Tensor) -> float:
+    """The largest |pred - ref|, infinity where either holds a NaN or an infinity (Python's
+    ``max`` skips a NaN, so a broken export would otherwise read as exact)."""
+    diff = (pred.float() - ref.float()).abs()
+    return float("inf") if not bool(torch.isfinite(diff).all()) else float(diff.max())
+
+
 def max_errors(
     net: SteeringNet,
     fmt: str,
@@ -212,12 +229,12 @@ def max_errors(
         for f in frames:
             ref, ref_state = net.step(f[None], maps, ref_state)
             pred, h, c = step(f[None].contiguous(), maps, h, c)
-            stream_err = max(stream_err, float((pred.float() - ref).abs().max()))
+            stream_err = max(stream_err, abs_error(pred, ref))
         clips = example_inputs(net, batch=2, time=8, seed=2)
         ref = net(clips["clips"], clips["maps"])
-        clip_err = float((clip(clips["clips"], clips["maps"]).float() - ref).abs().max())
+        clip_err = abs_error(clip(clips["clips"], clips["maps"]), ref)
         whole = net(frames[None], maps)
-        whole_err = float((clip(frames[None].contiguous(), maps).float() - whole).abs().max())
+        whole_err = abs_error(clip(frames[None].contiguous(), maps), whole)
     return {
         f"stream_{len(frames)}_frames_deg": stream_err,
         "clip_random_deg": clip_err,
@@ -234,10 +251,17 @@ def export_checkpoint(
     for fmt in formats:
         if fmt not in FORMATS:
             raise ConfigError(f"formats: {fmt!r} is not valid; choose from: {', '.join(FORMATS)}")
+        missing = [m for m in FORMAT_PACKAGES[fmt] if importlib.util.find_spec(m) is None]
+        if missing:
+            raise ConfigError(
+                f"formats=[{fmt}] needs the export extra, which is not installed (missing: "
+                f"{', '.join(missing)}): pip install 'steerlab[export]', or export "
+                "formats=[torchscript]"
+            )
     net, contract = load_steering_checkpoint(ckpt)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    writers = {"onnx": export_onnx, "torchscript": export_torchscript}
+    remove_stale_temporaries(out)  # what a killed export left
     step_names, clip_names = _names(net)
     report: dict = {
         "checkpoint": str(Path(ckpt).resolve()),
@@ -249,19 +273,41 @@ def export_checkpoint(
         "preprocess": contract.to_dict(),
         "files": {},
     }
-    for fmt in formats:
-        paths = writers[fmt](net, out)
-        errors = max_errors(net, fmt, paths)
-        worst = max(errors.values())
-        report["files"][fmt] = {
-            "step": paths["step"].name,
-            "clip": paths["clip"].name,
-            "max_error_deg": errors,
-        }
-        log.info("%s: %s, %s; max |error| %.2e deg", fmt, *(p.name for p in paths.values()), worst)
-        if worst > tolerance_deg:
-            raise ConfigError(
-                f"{fmt} export differs from PyTorch by {worst:.3g} deg (> {tolerance_deg} deg)"
-            )
-    (out / "export.json").write_text(json.dumps(report, indent=2, default=str))
+    # every file is written and checked in a temporary folder beside them, then moved into
+    # place, export.json last: a failed or killed export leaves no file under a final name
+    # that is not whole, and export.json only beside files it checked
+    tmp = temporary_name(out / "export")
+    tmp.mkdir()
+    try:
+        moved = [_export_format(fmt, net, tmp, tolerance_deg, report) for fmt in formats]
+        write_json(tmp / EXPORT_REPORT, report, "the export report")
+        for paths in moved:
+            for path in paths.values():
+                os.replace(path, out / path.name)
+        os.replace(tmp / EXPORT_REPORT, out / EXPORT_REPORT)
+    except Exception as exc:
+        cause = find_write_error(exc)
+        if cause is None:
+            raise
+        raise write_error(cause, out, "the export in", " (nothing was exported)") from None
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
     return report
+
+
+def _export_format(fmt: str, net: SteeringNet, folder: Path, tolerance_deg: float, report: dict):
+    writers = {"onnx": export_onnx, "torchscript": export_torchscript}
+    paths = writers[fmt](net, folder)
+    errors = max_errors(net, fmt, paths)
+    worst = max(errors.values())
+    report["files"][fmt] = {
+        "step": paths["step"].name,
+        "clip": paths["clip"].name,
+        "max_error_deg": errors,
+    }
+    log.info("%s: %s, %s; max |error| %.2e deg", fmt, *(p.name for p in paths.values()), worst)
+    if not worst <= tolerance_deg:
+        raise ConfigError(
+            f"{fmt} export differs from PyTorch by {worst:.3g} deg (> {tolerance_deg} deg)"
+        )
+    return paths

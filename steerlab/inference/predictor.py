@@ -19,6 +19,7 @@ from __future__ import annotations
 import csv
 import itertools
 import logging
+import math
 import time
 from collections.abc import Iterable, Iterator
 from dataclasses import dataclass
@@ -34,6 +35,7 @@ from steerlab.data.frame_contract import FrameContract
 from steerlab.display.plots import plot_steering_over_time
 from steerlab.display.video import SteeringOverlayVideo
 from steerlab.errors import ConfigError, DataError
+from steerlab.files import atomic_path
 from steerlab.inference.frame_sources import Frame, FrameSource
 from steerlab.inference.framing import plan_framing
 from steerlab.inference.streaming import StreamingStep
@@ -271,10 +273,15 @@ def predict_to_folder(
     video = None
     model_before = predictor.model_s
     try:
-        with open(files["csv"], "w", newline="") as fh:
+        with atomic_path(files["csv"], "the predictions") as tmp, open(tmp, "w", newline="") as fh:
             writer = csv.writer(fh)
             writer.writerow(CSV_HEADER)
             for p in predictor.run(itertools.chain([first], frames), str(source.path)):
+                if not math.isfinite(p.steering_deg):  # never written as a number
+                    raise DataError(
+                        f"source={source.path}: frame {p.index}: the network predicted "
+                        f"{p.steering_deg} (not a finite angle); nothing was written"
+                    )
                 writer.writerow([p.index, f"{p.timestamp_s:.6f}", f"{p.steering_deg:.6f}"])
                 if overlay:
                     if video is None:
@@ -285,9 +292,12 @@ def predict_to_folder(
                     video.add(p.image, p.steering_deg, p.timestamp_s, p.index)
                 stamps.append(p.timestamp_s)
                 values.append(p.steering_deg)
+            if video is not None:  # the video whole before the CSV is renamed into place
+                video.close()
+                video = None
     finally:
         if video is not None:
-            video.close()
+            video.abort()
     seconds = time.perf_counter() - start
     t, v = np.asarray(stamps), np.asarray(values)
     if plot:

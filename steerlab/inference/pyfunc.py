@@ -19,6 +19,11 @@
 
 **Output**: ``(N,)`` float64, the steering-wheel angle of each frame in degrees.
 
+**Errors**: a bad input (the wrong shape, a camera with a NaN or a negative focal length)
+is answered 400 and a request of more than ``MAX_REQUEST_FRAMES`` (64) frames 413, each with
+MLflow's JSON error body (``"error_code": "INVALID_PARAMETER_VALUE"``, ``"message"``): one
+message naming the input, never a traceback.
+
 Frames already cropped and resized (``(N, h, w, 3)`` at the network's size) are not an input
 of the served model (an MLflow tensor signature has no optional inputs); from Python,
 ``prepared_frames_prediction`` steps them.
@@ -39,7 +44,7 @@ from mlflow.pyfunc import PythonModel
 from steerlab.data.camera import Intrinsics
 from steerlab.data.canonical import MOUNT_KEYS, Mount
 from steerlab.data.frame_contract import FrameContract, size_text
-from steerlab.errors import DataError
+from steerlab.errors import DataError, SteerlabError
 from steerlab.inference.streaming import StreamingStep
 from steerlab.models import SteeringNet
 from steerlab.runs.checkpoints import load_steering_checkpoint
@@ -167,6 +172,12 @@ class SteeringPythonModel(PythonModel):
     # ``np.ndarray`` is the hint MLflow takes without inferring a schema from it (no hint, or
     # a dict hint, and MLflow warns at import that it cannot validate)
     def predict(self, context, model_input: np.ndarray, params=None):
+        try:
+            return self._predict(model_input)
+        except SteerlabError as exc:  # the server's answer: one JSON message, no traceback
+            raise request_error(str(exc)) from None
+
+    def _predict(self, model_input):
         if not isinstance(model_input, dict):
             raise DataError(
                 f"expected a dict of arrays ('{FRAMES}' and, for a network fed orientation "
@@ -174,6 +185,32 @@ class SteeringPythonModel(PythonModel):
             )
         if FRAMES not in model_input:
             raise DataError(f"the input has no '{FRAMES}' (got {sorted(model_input)})")
-        return raw_frames_prediction(
-            self.net, self.contract, model_input[FRAMES], model_input.get(CAMERA)
-        )
+        frames = model_input[FRAMES]
+        n = len(frames) if hasattr(frames, "__len__") else 0
+        if n > MAX_REQUEST_FRAMES:
+            raise request_error(
+                f"{FRAMES}: {n} frames in one request; the limit is {MAX_REQUEST_FRAMES} "
+                "(steerlab.inference.pyfunc.MAX_REQUEST_FRAMES): send a longer recording in "
+                "requests of at most that many frames, or run python -m steerlab.predict on it",
+                status=413,
+            )
+        return raw_frames_prediction(self.net, self.contract, frames, model_input.get(CAMERA))
+
+
+#: the most frames one request to the served model may carry: a request must be answered
+#: inside the scoring server's 60 s timeout on a CPU, JSON parsing included (a 300-frame
+#: request of 1280x720 frames is about 170 MB of JSON)
+MAX_REQUEST_FRAMES = 64
+
+
+def request_error(message: str, status: int = 400):
+    """An ``MlflowException`` that the scoring server answers with ``status`` and a JSON body
+    whose ``message`` is ``message`` (no stack trace)."""
+    from mlflow.exceptions import MlflowException
+    from mlflow.protos.databricks_pb2 import INVALID_PARAMETER_VALUE
+
+    class RequestError(MlflowException):
+        def get_http_status_code(self) -> int:
+            return status
+
+    return RequestError(message, error_code=INVALID_PARAMETER_VALUE)

@@ -9,6 +9,7 @@ import re
 from collections.abc import Iterable
 from pathlib import Path
 
+from steerlab.files import write_text
 from steerlab.reporting.selection import Problem
 from steerlab.reporting.tables import ReportTable
 
@@ -88,5 +89,5 @@ def to_csv(table: ReportTable, path: str | Path | None = None) -> str:
     frame = table.tidy() if table.long_form is None else table.long_form
     text = frame.to_csv(index=False)
     if path is not None:
-        Path(path).write_text(text)
+        write_text(path, text)
     return text

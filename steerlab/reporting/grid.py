@@ -70,6 +70,13 @@ COMBINED_LABELS = {
     },
     "camera": {"native": "native", "canonical": "canonical"},
 }
+#: the camera table's rows: the paper's input against the canonical camera
+CAMERA_TABLE = {
+    "none+native": "RGB",
+    "input+native": "RGB + maps (the paper)",
+    "none+canonical": "canonical RGB",
+    "input+canonical": "canonical RGB + maps",
+}
 #: the rows of Table 2 and of Table 2 on the recipe
 RGB_VS_MAPS = {"none": "RGB", "input": "RGB + orientations"}
 EXPERIMENT_ROW_LABELS = {
@@ -77,12 +84,8 @@ EXPERIMENT_ROW_LABELS = {
     "recipe": RGB_VS_MAPS,  # Table 2 on the recipe
     "camera_shift": COMBINED_LABELS["fusion"],
     "camera_shift_wide": COMBINED_LABELS["fusion"],
-    "camera": {  # the camera table: the paper's input against the canonical camera
-        "none+native": "RGB",
-        "input+native": "RGB + maps (the paper)",
-        "none+canonical": "canonical RGB",
-        "input+canonical": "canonical RGB + maps",
-    },
+    "camera": CAMERA_TABLE,
+    "camera_quick": CAMERA_TABLE,
 }
 #: joins the parts of a two-key row: its label ("RGB · MAE") and its tag values ("none+mae")
 LABEL_JOIN = " · "

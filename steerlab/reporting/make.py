@@ -12,6 +12,7 @@ from pathlib import Path
 import pandas as pd
 
 from steerlab.errors import DataError
+from steerlab.files import write_text
 from steerlab.reporting.borrowed import fill_reused
 from steerlab.reporting.closed_loop_table import build_closed_loop_table
 from steerlab.reporting.comparison import (
@@ -71,11 +72,11 @@ def _write_tables(tables: list[ReportTable], sel: Selection, out: Path) -> list[
     for table in tables:
         for ext, text in (("md", to_markdown(table)), ("tex", to_latex(table))):
             path = out / f"{table.name}_table.{ext}"
-            path.write_text(text)
+            write_text(path, text)
             files.append(path)
         files.append(out / f"{table.name}_table.csv")
         to_csv(table, files[-1])
-    sel.status.to_csv(out / "runs.csv", index=False)
+    write_text(out / "runs.csv", sel.status.to_csv(index=False))
     files.append(out / "runs.csv")
     return files
 
@@ -134,9 +135,8 @@ def make_report(
     figures = _draw_figures(uri, sel, out)
     files += list(figures.values())
     page = out / "report.html"
-    page.write_text(
-        html_report(paper, extended, figures, _page_meta(uri, sel), closed_loop, versus),
-        encoding="utf-8",
+    write_text(
+        page, html_report(paper, extended, figures, _page_meta(uri, sel), closed_loop, versus)
     )
     files.append(page)
     report = Report(sel, paper, extended, figures, files, uri, out, closed_loop=closed_loop)

@@ -30,7 +30,7 @@ from steerlab.runs.contract import (
     TAG_PARENT_RUN_ID,
     WALL_TIME_METRIC,
 )
-from steerlab.runs.tracking import resolve_tracking_uri, sqlite_path
+from steerlab.runs.tracking import check_sqlite_store, resolve_tracking_uri, sqlite_path
 
 #: tag that marks a summary run (``load_runs`` skips these runs)
 SUMMARY_TAG = "steerlab.report"
@@ -61,6 +61,7 @@ def store_uri(tracking_uri: str | None) -> str:
     _check_store(sqlite_path(tracking_uri or ""))  # before resolving: that makes the folder
     uri = resolve_tracking_uri(tracking_uri)
     _check_store(sqlite_path(uri))
+    check_sqlite_store(uri)  # a damaged or locked store: one line
     return uri
 
 

@@ -22,7 +22,6 @@ from __future__ import annotations
 
 import hashlib
 import json
-import os
 import random
 from dataclasses import dataclass
 from pathlib import Path
@@ -34,6 +33,8 @@ import torch
 from omegaconf import DictConfig
 
 from steerlab.errors import ConfigError
+from steerlab.files import write_text
+from steerlab.runs.checkpoints import read_checkpoint_file
 from steerlab.runs.contract import LAST_CHECKPOINT, resolved_config
 
 RUN_STATE = "run_state.json"
@@ -81,13 +82,12 @@ def read_run_state(folder: Path) -> dict | None:
 
 
 def write_run_state(folder: Path, **fields: Any) -> None:
-    """Update ``run_state.json`` in ``folder`` (written to a temporary file, then renamed)."""
+    """Update ``run_state.json`` in ``folder`` (whole or not at all: ``steerlab.files``)."""
     folder = Path(folder)
     state = read_run_state(folder) or {}
     state.update(fields)
-    tmp = folder / f".{RUN_STATE}.tmp-{os.getpid()}"
-    tmp.write_text(json.dumps(state, indent=2, sort_keys=True, default=str) + "\n")
-    os.replace(tmp, folder / RUN_STATE)
+    text = json.dumps(state, indent=2, sort_keys=True, default=str) + "\n"
+    write_text(folder / RUN_STATE, text, "the run state")
 
 
 def start_run_state(
@@ -202,11 +202,14 @@ def find_resume_point(
 
 def _point(folder: Path, ckpt: Path | None = None) -> ResumePoint:
     state = read_run_state(folder) or {}
-    return ResumePoint(
-        output_dir=folder,
-        checkpoint=ckpt or folder / LAST_CHECKPOINT,
-        mlflow_run_id=state.get("mlflow_run_id"),
-    )
+    ckpt = ckpt or folder / LAST_CHECKPOINT
+    content = read_checkpoint_file(ckpt, option="resume")  # truncated, foreign, code: one line
+    if not isinstance(content, dict) or not {"state_dict", "loops"} <= set(content):
+        raise ConfigError(
+            f"resume={ckpt}: not a Lightning training checkpoint (no state_dict and loops), so "
+            "training cannot continue from it; rerun without resume=true"
+        )
+    return ResumePoint(output_dir=folder, checkpoint=ckpt, mlflow_run_id=state.get("mlflow_run_id"))
 
 
 class RNGState(L.Callback):

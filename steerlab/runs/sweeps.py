@@ -30,7 +30,7 @@ from lightning.fabric.utilities.logger import _convert_params, _flatten_dict
 from omegaconf import DictConfig, OmegaConf
 
 from steerlab.runs.contract import TAG_ERROR, TAG_RUN_NAME, logged_params
-from steerlab.runs.resume import read_run_state
+from steerlab.runs.resume import read_run_state, write_run_state
 from steerlab.runs.tracking import TrackedRun, mlflow_logger_configs, start_run
 
 log = logging.getLogger(__name__)
@@ -73,6 +73,38 @@ def record_failed_job(cfg: DictConfig, exc: BaseException, tags: dict[str, Any])
     return message
 
 
+def mark_run_failed(
+    folder: Path, exc: BaseException, tracking_uri: str | None, run_id: str | None
+) -> None:
+    """A run that stops on an error: ``run_state.json`` says ``failed`` with the reason
+    (``error``), and its MLflow run (if any) is FAILED with the reason in the tag ``error``.
+    Each record is tried on its own and a failure to record is a warning: the run's own error
+    is what the user must see."""
+    message = (str(exc).strip() or type(exc).__name__).splitlines()[0][:4900]
+    if isinstance(exc, KeyboardInterrupt):
+        message = "interrupted"
+    try:
+        write_run_state(folder, status="failed", error=message)
+    except Exception as err:
+        log.warning("could not mark %s failed: %s", Path(folder) / "run_state.json", _line(err))
+    if run_id:
+        try:
+            _end_failed(tracking_uri, run_id, message)
+        except Exception as err:
+            log.warning("could not mark the MLflow run %s failed: %s", run_id, _line(err))
+
+
+def _line(exc: BaseException) -> str:
+    return (str(exc).strip().splitlines() or [type(exc).__name__])[0][:300]
+
+
+def _end_failed(uri: str | None, run_id: str, error: str) -> None:
+    run = TrackedRun.existing(uri, run_id)
+    run.set_tags({TAG_ERROR: error})
+    if run.status == "RUNNING":
+        run.end("FAILED")
+
+
 def _mark_failed_in_mlflow(cfg: DictConfig, out_dir: Path, message: str, tags: dict) -> None:
     configs = mlflow_logger_configs(cfg)
     if not configs:
@@ -82,10 +114,7 @@ def _mark_failed_in_mlflow(cfg: DictConfig, out_dir: Path, message: str, tags: d
     run_id = (read_run_state(out_dir) or {}).get("mlflow_run_id")
     error = message[:4900]
     if run_id:  # the run exists: Lightning marks it FAILED when the error came from fit/test
-        run = TrackedRun.existing(uri, run_id)
-        run.set_tags({TAG_ERROR: error})
-        if run.status == "RUNNING":
-            run.end("FAILED")
+        _end_failed(uri, run_id, error)
         return
     run = start_run(
         uri,

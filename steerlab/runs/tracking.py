@@ -17,6 +17,7 @@ from __future__ import annotations
 import logging
 import multiprocessing
 import os
+import sqlite3
 import time
 from collections.abc import Iterator
 from contextlib import contextmanager
@@ -28,6 +29,7 @@ from hydra.experimental.callback import Callback
 from lightning.pytorch.loggers import MLFlowLogger
 from omegaconf import DictConfig, OmegaConf
 
+from steerlab.errors import ConfigError
 from steerlab.runs.contract import EXPERIMENT_KIND, TAG_EXPERIMENT_KIND, mlflow_metric_name
 
 log = logging.getLogger(__name__)
@@ -80,6 +82,43 @@ def sqlite_path(uri: str) -> Path | None:
     """The database file of a ``sqlite:///`` URI (None for any other store)."""
     prefix = "sqlite:///"
     return Path(uri[len(prefix) :].split("?", 1)[0]) if uri.startswith(prefix) else None
+
+
+#: seconds a store check waits for another process's write lock
+STORE_LOCK_TIMEOUT_S = 30.0
+
+
+def check_sqlite_store(uri: str, option: str = "tracking_uri") -> None:
+    """An SQLite MLflow store that exists must be an SQLite database this process can read and
+    write: a damaged file, another kind of file, or a store another process holds locked for
+    longer than ``STORE_LOCK_TIMEOUT_S`` is a one-line ``ConfigError`` naming the file and what
+    to do (MLflow's own error is a chain of SQLAlchemy tracebacks). A missing file is fine:
+    MLflow creates the store."""
+    db = sqlite_path(uri)
+    if db is None or not db.is_file():
+        return
+    try:
+        con = sqlite3.connect(str(db), timeout=STORE_LOCK_TIMEOUT_S)
+        try:
+            con.execute("SELECT count(*) FROM sqlite_master").fetchone()
+            con.execute("BEGIN IMMEDIATE")  # the write lock MLflow will need
+            con.rollback()
+        finally:
+            con.close()
+    except sqlite3.OperationalError as exc:
+        if "locked" in str(exc) or "busy" in str(exc):
+            raise ConfigError(
+                f"{option}={uri}: the MLflow store is locked by another process (waited "
+                f"{STORE_LOCK_TIMEOUT_S:g} s); wait for it to finish, or log elsewhere with "
+                "MLFLOW_TRACKING_URI=sqlite:////other/mlflow.db"
+            ) from None
+        raise ConfigError(f"{option}={uri}: cannot open the MLflow store ({exc})") from None
+    except sqlite3.DatabaseError as exc:
+        raise ConfigError(
+            f"{option}={uri}: not an SQLite database ({exc}): the MLflow store is damaged or "
+            f"another file; move {db} aside (MLflow then starts a new store there) or log "
+            "elsewhere with MLFLOW_TRACKING_URI"
+        ) from None
 
 
 def artifact_uri(location: str | Path | None) -> str | None:

@@ -10,9 +10,12 @@ Each sequence has its own road, rig and look, drawn from ``sequence_seed(config.
 index)``; splitting is by sequence. The same config gives byte-identical files (frames.csv,
 calibration.yaml, dataset.yaml and the JPEGs), whatever ``workers`` is.
 
-The data set is written into a temporary sibling folder ``<out_dir>.tmp-<pid>`` and renamed to
-``out_dir`` only when complete, so an interrupted or failed generation never leaves a folder
-that looks complete (at worst a ``.tmp-<pid>`` folder, after a hard kill).
+The data set is written into a temporary sibling folder (``.<out_dir>.tmp-<pid>-...``) and
+renamed to ``out_dir`` only when complete, with its ``manifest.json`` (every file's size and
+digest, ``steerlab.files.manifest``) written last, so an interrupted or failed generation never
+leaves a folder that looks complete; the next generation removes the temporary folder a killed
+one left, and a data set damaged since it was written fails its manifest check
+(``SimSource.prepare`` generates it again).
 
 ``frames.csv`` columns: ``timestamp_s``; ``steering_deg`` (the label, see
 ``steerlab.sim.expert``); ``expert_deg`` (the expert's noise-free command for the frame's
@@ -41,9 +44,7 @@ The original sequences are byte-identical whether copies are on or off.
 from __future__ import annotations
 
 import multiprocessing as mp
-import os
 import queue
-import shutil
 from collections.abc import Callable
 from pathlib import Path
 
@@ -54,6 +55,7 @@ from tqdm import tqdm
 
 from steerlab.data.readers.folder import write_sequence
 from steerlab.errors import DataError
+from steerlab.files import atomic_dir, remove_stale_temporaries, write_manifest
 from steerlab.sim.config import DEFAULT_CROP, SIM_VERSION, SimConfig
 from steerlab.sim.expert import ExpertDriver
 from steerlab.sim.render import Pose
@@ -285,22 +287,19 @@ def generate_dataset(
     out_dir = Path(out_dir)
     if out_dir.exists() and not overwrite:
         raise DataError(f"{out_dir} already exists; delete it or pass overwrite=True")
-    tmp = out_dir.parent / f"{out_dir.name}.tmp-{os.getpid()}"
-    if tmp.exists():
-        shutil.rmtree(tmp)
-    tasks = [
-        (
-            config,
-            tmp / split / f"seq_{i:04d}",
-            seed,
-            split == "test",
-            config.viewpoint_copies if split == "train" else 0,
-        )
-        for split, i, seed in _tasks(config)
-    ]
-    total = sum(1 + t[4] for t in tasks) * config.frames_per_sequence
-    try:
-        tmp.mkdir(parents=True)
+    remove_stale_temporaries(out_dir.parent)  # what killed generations left
+    with atomic_dir(out_dir, "the simulated data set") as tmp:
+        tasks = [
+            (
+                config,
+                tmp / split / f"seq_{i:04d}",
+                seed,
+                split == "test",
+                config.viewpoint_copies if split == "train" else 0,
+            )
+            for split, i, seed in _tasks(config)
+        ]
+        total = sum(1 + t[4] for t in tasks) * config.frames_per_sequence
         for split in SPLIT_NAMES:
             (tmp / split).mkdir()
         with tqdm(total=total, unit="frame", desc="simulating", disable=not progress) as bar:
@@ -312,16 +311,7 @@ def generate_dataset(
             else:
                 _run_pool(tasks, config.workers, bar)
         (tmp / DATASET_FILE).write_text(yaml.safe_dump(_dataset_info(config), sort_keys=False))
-        if out_dir.exists():
-            old = out_dir.parent / f"{out_dir.name}.old-{os.getpid()}"
-            os.replace(out_dir, old)
-            os.replace(tmp, out_dir)
-            shutil.rmtree(old, ignore_errors=True)
-        else:
-            os.replace(tmp, out_dir)
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
+        write_manifest(tmp)  # last: a data set with a manifest was complete
     return out_dir
 
 

@@ -5,15 +5,19 @@ from __future__ import annotations
 
 import hashlib
 import json
+import logging
 from pathlib import Path
 
 from steerlab.data.camera import Crop
 from steerlab.data.problems import DatasetScan
 from steerlab.data.readers.folder import CALIBRATION_FILE, FRAMES_FILE, read_sequence, sequence_dirs
 from steerlab.data.sources import FolderSource
-from steerlab.errors import ConfigError, DataError
+from steerlab.errors import ConfigError, DataError, is_write_error, write_error
+from steerlab.files import ManifestMismatch, check_manifest
 from steerlab.sim.config import DEFAULT_CROP, SIM_VERSION, SimConfig
 from steerlab.sim.generate import generate_dataset
+
+log = logging.getLogger("steerlab.data")
 
 
 class SimSource(FolderSource):
@@ -59,17 +63,34 @@ class SimSource(FolderSource):
         )
 
     def prepare(self) -> None:
+        damaged = False
         if (self.root / "dataset.yaml").is_file():
-            return
+            try:
+                check_manifest(self.root)
+                return
+            except ManifestMismatch as why:  # damaged since, or from an older steerlab
+                log.warning(
+                    "the generated data set does not match its manifest (%s): generating it again",
+                    why,
+                )
+                damaged = True
         try:
             self.base.mkdir(parents=True, exist_ok=True)
         except OSError as exc:
             raise ConfigError(f"root={self.base}: cannot create it ({exc})", "root") from None
         try:
-            generate_dataset(self.config, self.root, progress=self.progress)
-        except (OSError, DataError):
-            if not (self.root / "dataset.yaml").is_file():  # not a concurrent job that won
-                raise
+            generate_dataset(self.config, self.root, progress=self.progress, overwrite=damaged)
+        except (OSError, DataError) as exc:
+            if (self.root / "dataset.yaml").is_file():  # a concurrent job that won
+                return
+            if is_write_error(exc):
+                raise write_error(
+                    exc,
+                    self.root,
+                    "the simulated data set",
+                    "; make room or choose another paths.data_dir",
+                ) from None
+            raise
 
     def scan(self) -> DatasetScan:
         scan = super().scan()

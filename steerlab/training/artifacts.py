@@ -31,6 +31,7 @@ from steerlab.evaluation.split_scores import (
     score_split,
     world_table,
 )
+from steerlab.files import write_text
 from steerlab.runs.contract import (
     NO_VALUE,
     TAG_BEST_CHECKPOINT,
@@ -72,7 +73,7 @@ def write_artifacts(
     to ``metrics``, and print the test results table."""
     cache = dm.cache
     arts: list[tuple[Path, str]] = []
-    (out_dir / "config.yaml").write_text(OmegaConf.to_yaml(resolved_config(cfg)))
+    write_text(out_dir / "config.yaml", OmegaConf.to_yaml(resolved_config(cfg)), "the config")
     arts.append((out_dir / "config.yaml", "config"))
     scores = None
     cameras = {s.name: s.intrinsics for s in cache.sequences}
@@ -107,10 +108,11 @@ def write_artifacts(
             arts.append((_test_trace(seq_rows, out_dir, name), "plots"))
     if cache.skipped:
         report = out_dir / "data_problems.txt"
-        report.write_text(
+        write_text(
+            report,
             f"{cache.dropped_frames} frames dropped (dataset.on_bad_frame=skip) for:\n"
             + "\n".join(cache.skipped)
-            + "\n"
+            + "\n",
         )
         arts.append((report, "data"))
     dist = plot_steering_distribution(

@@ -15,8 +15,10 @@ import warnings
 from pathlib import Path
 
 import lightning as L
+from lightning.fabric.utilities.exceptions import MisconfigurationException
 from omegaconf import DictConfig
 
+from steerlab.errors import as_user_error
 from steerlab.registry.sources import generator_version
 from steerlab.runs.checkpoints import load_steering_checkpoint
 from steerlab.runs.contract import (
@@ -31,7 +33,13 @@ from steerlab.runs.contract import (
 from steerlab.runs.datasets import log_dataset_inputs
 from steerlab.runs.fingerprints import results_fingerprint
 from steerlab.runs.resume import run_fingerprint, start_run_state, write_run_state
-from steerlab.runs.tracking import SteerlabMLFlowLogger
+from steerlab.runs.sweeps import mark_run_failed
+from steerlab.runs.tracking import (
+    SteerlabMLFlowLogger,
+    check_sqlite_store,
+    mlflow_logger_configs,
+    resolve_tracking_uri,
+)
 from steerlab.training.artifacts import drive_after_training, write_artifacts
 from steerlab.training.builders import (
     apply_compute,
@@ -63,6 +71,9 @@ def train(cfg: DictConfig, init_weights: str | Path | None = None) -> dict[str, 
     the schedule start afresh."""
     t0 = time.perf_counter()
     validate_config(cfg)
+    for lcfg in mlflow_logger_configs(cfg):  # a damaged or locked store, before any data
+        uri = resolve_tracking_uri(lcfg.get("tracking_uri"))
+        check_sqlite_store(uri, "logger.mlflow.tracking_uri")
     # of the config as composed, and of the data generator's version (runs.fingerprints)
     results = results_fingerprint(cfg, generator_version(cfg.dataset.get("name")))
     reused = reusable_run(cfg, results)
@@ -101,9 +112,15 @@ def train(cfg: DictConfig, init_weights: str | Path | None = None) -> dict[str, 
         log_dataset_inputs(mlflow.experiment, mlflow.run_id, split_datasets(source, dm))
     try:
         metrics, t_fit = fit_and_test(cfg, trainer, module, dm, point, out_dir, name, mlflow)
-    except BaseException:
-        if trainer.is_global_zero:
-            write_run_state(out_dir, status="failed")
+    except BaseException as exc:
+        if trainer.is_global_zero:  # the reason in run_state.json and in MLflow's tag error
+            user_error = as_user_error(exc, (MisconfigurationException,))
+            mark_run_failed(
+                out_dir,
+                user_error or exc,
+                mlflow._tracking_uri if mlflow is not None else None,
+                mlflow.run_id if mlflow is not None else None,
+            )
         raise
     total = time.perf_counter() - t0
     metrics[WALL_TIME_METRIC] = total

@@ -11,8 +11,10 @@ directly under ``<root>`` and are split by sequence with a seeded ratio.
 
 ``frames.csv`` has a header line. Required columns: ``image`` (file name under ``images/``),
 ``timestamp_s`` (seconds, increasing). ``steering_deg`` (steering-wheel angle in degrees,
-negative = left) is required for a labelled sequence; a split without that column is
-unlabelled. Optional: ``frame`` (integer index), ``speed_mps``, ``throttle``, ``brake``, and
+negative = left, within +-720: ``data.validate.MAX_STEERING_DEG``) is required in the train and
+val splits (a sequence there without it is a problem of that sequence: an error, or left out
+and counted with ``on_bad_frame=skip``); a test sequence without it is unlabelled.
+Optional: ``frame`` (integer index), ``speed_mps``, ``throttle``, ``brake``, and
 ``expert_deg`` (the noise-free command of the expert that drove, degrees: the simulator writes
 it; an empty or unreadable cell is a frame without one, never a problem of the frame).
 
@@ -49,6 +51,8 @@ IMAGES_DIR = "images"
 REQUIRED_COLUMNS = ("image", "timestamp_s")
 OPTIONAL_SIGNALS = ("speed_mps", "throttle", "brake")
 EXPERT_COLUMN = "expert_deg"
+#: the splits whose sequences must be labelled (a test split may be unlabelled)
+LABELLED_SPLITS = ("train", "val")
 
 
 # --------------------------------------------------------------------------- writing sequences
@@ -77,8 +81,11 @@ def write_sequence(
                 f"{intrinsics.width}x{intrinsics.height}"
             )
         name = f"{i:06d}.jpg"
-        if not cv2.imwrite(str(seq_dir / IMAGES_DIR / name), img[..., ::-1], params):
-            raise DataError(f"{seq_dir / IMAGES_DIR / name}: could not write image")
+        ok, encoded = cv2.imencode(".jpg", img[..., ::-1], params)
+        if not ok:
+            raise DataError(f"{seq_dir / IMAGES_DIR / name}: OpenCV could not encode the image")
+        # written by Python, not cv2.imwrite: a full disk is an OSError that says so
+        (seq_dir / IMAGES_DIR / name).write_bytes(encoded.tobytes())
         names.append(name)
     columns = {k: list(v) for k, v in frames.items()}
     for k, v in columns.items():
@@ -113,7 +120,7 @@ def read_sequence(
         problems.append(file_problem(seq_dir / CALIBRATION_FILE, exc, name))
         intr, dist, metadata = None, None, {}
     labels = LabelParser(path, name, problems)
-    with open(path, newline="", errors="replace") as fh:
+    with open(path, newline="", encoding="utf-8-sig", errors="replace") as fh:  # a BOM is accepted
         reader = csv.reader(fh)
         header = next(reader, None)
         if header is None:
@@ -149,7 +156,15 @@ def read_sequence(
 
     timestamps = column("timestamp_s")
     labels.timestamps(timestamps, lines, "timestamp_s")
-    steering = column("steering_deg").astype(np.float32) if "steering_deg" in col else None
+    with np.errstate(over="ignore"):  # beyond float32: infinite, named by data.validate
+        steering = column("steering_deg").astype(np.float32) if "steering_deg" in col else None
+    if steering is None and split in LABELLED_SPLITS:  # never trained on without a word
+        labels.problem(
+            f"header lacks steering_deg, which a {split} sequence needs (found "
+            f"{', '.join(header)}); add the column, or pass dataset.on_bad_frame=skip to leave "
+            "the sequence out (counted in data/dropped_frames)",
+            line=1,
+        )
     extras = {k: column(k).astype(np.float32) for k in OPTIONAL_SIGNALS if k in col}
     expert = (
         _reference([field(r, EXPERT_COLUMN) for _, r in rows]) if EXPERT_COLUMN in col else None

@@ -147,7 +147,7 @@ def _read_recording(
 
 
 def _read_csv(path: Path, labels: LabelParser, required: tuple[str, ...]):
-    with open(path, newline="", errors="replace") as fh:
+    with open(path, newline="", encoding="utf-8-sig", errors="replace") as fh:  # BOM accepted
         reader = csv.reader(fh)
         header = [h.strip() for h in next(reader, [])]
         missing = [c for c in required if c not in header]
