@@ -41,7 +41,9 @@ def load_steering_checkpoint(
         net = SteeringNet(**(hp.get("net") or {}))
         net.load_state_dict(state)
     except (TypeError, ValueError, RuntimeError) as exc:  # ConfigError is a ValueError
-        first = (str(exc).strip().splitlines() or [type(exc).__name__])[0][:200]
+        lines = [ln.strip() for ln in str(exc).splitlines() if ln.strip()]
+        # a state-dict mismatch's first line is a heading; its second says which weight
+        first = next((ln for ln in lines if not ln.endswith(":")), type(exc).__name__)[:200]
         raise ConfigError(
             f"ckpt={path}: its net hyper-parameters and weights do not make a SteeringNet "
             f"({first}); it was not saved by this steerlab, or was edited"
