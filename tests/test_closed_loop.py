@@ -93,6 +93,21 @@ def test_on_policy_accuracy_by_hand_over_controlled_frames_only():
     assert summarise([ep, _episode(n=3)])["on_policy_acc_5deg"] == pytest.approx(5 / 7)
 
 
+def test_on_policy_accuracy_per_expert_command_bucket_by_hand():
+    # expert 0, 0, 0, 20 under control (30 is a takeover): bucket 0-5 holds errors 0, 4.9, 5
+    # (2 of 3 within), 5-20 none (NaN, never 0 %), 20-inf the error 11 (0 of 1)
+    ep = _episode(n=5, commands=[0, 4.9, 5, 9, 0], in_control=[True, True, True, True, False])
+    ep.expert_deg[:] = [0, 0, 0, 20, 30]
+    m = summarise([ep])
+    assert m["on_policy_acc_5deg_y0-5"] == pytest.approx(2 / 3)
+    assert np.isnan(m["on_policy_acc_5deg_y5-20"])
+    assert m["on_policy_acc_5deg_y20-inf"] == 0.0
+    # a negative command counts by its size: -25 deg is in the 20-inf bucket
+    ep.expert_deg[:] = [0, 0, 0, -25, 30]
+    ep.command_deg[:] = [0, 4.9, 5, -22, 0]
+    assert summarise([ep])["on_policy_acc_5deg_y20-inf"] == 1.0
+
+
 def test_summary_of_several_episodes_sums_and_weights():
     a = _episode(n=600, events=[(5, "lane")])
     b = _episode(n=300)

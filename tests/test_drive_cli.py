@@ -183,9 +183,10 @@ def test_the_baselines_are_driven_once_per_road_set_and_read_back_the_same(
     driven.clear()
     second = _drive(tiny_checkpoints, tmp_path / "b", cache)
     assert driven == ["model"] * 4  # the expert and zero steering read from the cache
-    assert second == first  # the same report and episodes, to the last bit
+    # the same report and episodes, to the last bit (as text: an empty bucket is NaN)
+    assert _same(second, first)
     driven.clear()
-    assert _drive(tiny_checkpoints, tmp_path / "c", None) == first  # as driving them
+    assert _same(_drive(tiny_checkpoints, tmp_path / "c", None), first)  # as driving them
     assert len(driven) == 12
     overall = first[0]["overall"]
     for metric in ("autonomy", "interventions_per_km"):
@@ -231,3 +232,8 @@ def test_the_report_is_the_same_whatever_the_number_of_workers(
         assert sorted(p.name for p in (tmp_path / folder).iterdir()) == files
     for name in ("report.json", "episodes.csv"):
         assert (tmp_path / "one" / name).read_bytes() == (tmp_path / "two" / name).read_bytes()
+
+
+def _same(a, b) -> bool:
+    """Equal reports, NaN (an empty on-policy bucket) equal to NaN."""
+    return json.dumps(a, sort_keys=True, default=str) == json.dumps(b, sort_keys=True, default=str)

@@ -209,6 +209,8 @@ def test_closed_loop_table_rows_and_columns(table):
         "max |lateral| (m)",
         "collisions",
         "whiteness (deg/s)",
+        "on-policy acc@5 (%)",
+        "on-policy acc@5, |expert| >= 20 (%)",
         "autonomy highway (%)",  # the simulator's scenario order, only those driven
         "autonomy urban (%)",
         "wall time (min)",
@@ -382,7 +384,7 @@ def test_closed_loop_table_shows_the_intervals_over_roads_when_logged(tmp_path, 
     fill_store(mlflow_store, "camera_shift", grid, with_intervals, predictions=False)
     t = closed_loop_table(grid_of("camera_shift"), load_runs(mlflow_store, "camera_shift"))
     header = t.header()[1:]
-    i = header.index("whiteness (deg/s)")
+    i = header.index("on-policy acc@5, |expert| >= 20 (%)")
     assert header[i + 1 : i + 4] == [
         "autonomy 95% CI (%)",
         "interventions/km 95% CI",

@@ -27,8 +27,10 @@ frames meanwhile (its LSTM state stays current), but its output is not applied.
 ``collisions``, ``whiteness_deg_s``: the RMS rate of change of the policy's steering
 command (deg/s), a smoothness measure (lower is smoother), and ``on_policy_acc_5deg``: the
 share of the frames the policy steered on which its command was within 5 degrees (strictly, as
-acc@5) of the expert's command for the same state. The test split's acc@5 scores a model on
-the states the expert drove into; this scores it on the states it drove into itself.
+acc@5) of the expert's command for the same state, and the same share per |expert command|
+bucket, ``on_policy_acc_5deg_y0-5``, ``_y5-20``, ``_y20-inf`` (degrees; NaN where a bucket has
+no frame): the bends are the last. The test split's acc@5 scores a model on the states the
+expert drove into; this scores it on the states it drove into itself.
 """
 
 from __future__ import annotations
@@ -46,11 +48,21 @@ from steerlab.data.canonical import Mount
 from steerlab.data.frame_contract import FrameContract
 from steerlab.errors import ConfigError
 from steerlab.inference.streaming import StreamingStep
+from steerlab.metrics.steering import DEFAULT_BUCKETS_DEG, bucket_name
 from steerlab.models import SteeringNet
 from steerlab.runs.checkpoints import load_steering_checkpoint
 from steerlab.sim.config import SimConfig
 from steerlab.sim.world import END_MARGIN_M, START_S_M, SimWorld
 
+#: the tolerance of ``on_policy_acc_5deg`` (degrees; the paper's acc@5)
+ON_POLICY_TOLERANCE_DEG = 5.0
+#: the |expert command| buckets of the on-policy accuracy (degrees, [lo, hi)): those of the
+#: test split's ``acc@5_y0-5`` ... (``metrics.steering.DEFAULT_BUCKETS_DEG``)
+ON_POLICY_BUCKETS_DEG = DEFAULT_BUCKETS_DEG
+#: ``on_policy_acc_5deg_y0-5``, ``..._y5-20``, ``..._y20-inf``
+ON_POLICY_BUCKET_KEYS = tuple(
+    f"on_policy_acc_5deg_{bucket_name(lo, hi)}" for lo, hi in ON_POLICY_BUCKETS_DEG
+)
 #: Seconds of manual driving PilotNet's autonomy formula charges per intervention.
 PENALTY_S = 6.0
 #: Entropy tag of driving seeds (kept apart from the data set's train/val/test seeds).
@@ -66,10 +78,9 @@ METRIC_KEYS = (
     "lane_departures",
     "whiteness_deg_s",
     "on_policy_acc_5deg",
+    *ON_POLICY_BUCKET_KEYS,
     "elapsed_s",
 )
-#: the tolerance of ``on_policy_acc_5deg`` (degrees; the paper's acc@5)
-ON_POLICY_TOLERANCE_DEG = 5.0
 
 
 @dataclass(frozen=True)
@@ -285,6 +296,7 @@ def summarise(results: list[EpisodeResult]) -> dict[str, float]:
         [(np.diff(r.command_deg) / r.dt_s)[r.in_control[1:] & r.in_control[:-1]] for r in results]
     )
     gaps = np.concatenate([np.abs(r.command_deg - r.expert_deg)[r.in_control] for r in results])
+    asked = np.concatenate([np.abs(r.expert_deg)[r.in_control] for r in results])
     per_km, autonomy = rates_of_sums(n_int, elapsed, km)
     return {
         "km": km,
@@ -296,11 +308,19 @@ def summarise(results: list[EpisodeResult]) -> dict[str, float]:
         "collisions": float(collisions),
         "lane_departures": float(n_int - collisions),
         "whiteness_deg_s": float(np.sqrt(np.mean(rates**2))) if rates.size else float("nan"),
-        "on_policy_acc_5deg": (
-            float(np.mean(gaps < ON_POLICY_TOLERANCE_DEG)) if gaps.size else float("nan")
-        ),
+        "on_policy_acc_5deg": _share_within(gaps),
+        **{
+            key: _share_within(gaps[(asked >= lo) & (asked < hi)])
+            for key, (lo, hi) in zip(ON_POLICY_BUCKET_KEYS, ON_POLICY_BUCKETS_DEG, strict=True)
+        },
         "elapsed_s": float(elapsed),
     }
+
+
+def _share_within(gaps: np.ndarray) -> float:
+    """The share of ``gaps`` below the on-policy tolerance; NaN for none (an empty bucket is
+    never 0 % or 100 %)."""
+    return float(np.mean(gaps < ON_POLICY_TOLERANCE_DEG)) if gaps.size else float("nan")
 
 
 # ---------------------------------------------------------------------------- model policy

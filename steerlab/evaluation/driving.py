@@ -415,6 +415,7 @@ TEXT_COLUMNS = (
     ("collisions", "collisions", "{:.0f}"),
     ("whiteness_deg_s", "whiteness deg/s", "{:.1f}"),
     ("on_policy_acc_5deg", "on-policy acc@5", "{:.1%}"),
+    ("on_policy_acc_5deg_y20-inf", "on-policy acc@5 |y|>=20", "{:.1%}"),
 )
 
 

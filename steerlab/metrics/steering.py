@@ -113,7 +113,8 @@ class MaxAbsError(Metric):
         return self.max_abs
 
 
-def _bucket_name(lo: float, hi: float) -> str:
+def bucket_name(lo: float, hi: float) -> str:
+    """A |steering| bucket's part of a metric name: ``y0-5``, ``y5-20``, ``y20-inf``."""
     return f"y{lo:g}-{hi:g}" if math.isfinite(hi) else f"y{lo:g}-inf"
 
 
@@ -135,7 +136,7 @@ def steering_metrics(
     metrics["rmse"] = MeanSquaredError(squared=False, **kw)
     metrics["max_err"] = MaxAbsError(**kw)
     for lo, hi in buckets_deg:
-        key = f"acc@{bucket_tolerance_deg:g}_{_bucket_name(lo, hi)}"
+        key = f"acc@{bucket_tolerance_deg:g}_{bucket_name(lo, hi)}"
         metrics[key] = BucketAccuracy(lo, hi, bucket_tolerance_deg, **kw)
     # compute_groups=False: the tolerance metrics share a state layout and would be merged
     return MetricCollection(metrics, compute_groups=False)

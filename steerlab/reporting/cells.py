@@ -30,6 +30,9 @@ DRIVE_UNITS = {
     "lane_departures": "count",
     "whiteness_deg_s": "deg/s",
     "on_policy_acc_5deg": "%",
+    "on_policy_acc_5deg_y0-5": "%",
+    "on_policy_acc_5deg_y5-20": "%",
+    "on_policy_acc_5deg_y20-inf": "%",
     "elapsed_s": "s",
 }
 #: units of the values the report derives from MLflow's run info (``runs.WALL_TIME``)

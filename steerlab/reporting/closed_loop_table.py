@@ -65,6 +65,8 @@ CLOSED_LOOP_DRIVE = (
     ("max_abs_lateral_m", "max |lateral| (m)"),
     ("collisions", "collisions"),
     ("whiteness_deg_s", "whiteness (deg/s)"),
+    ("on_policy_acc_5deg", "on-policy acc@5 (%)"),
+    ("on_policy_acc_5deg_y20-inf", "on-policy acc@5, |expert| >= 20 (%)"),
 )
 #: the 95 % intervals bootstrapped over roads (``drive_interval_names``), shown over all
 #: scenarios when the runs logged them: (metric, header)
