@@ -51,6 +51,7 @@ data:
 compute:
   channels_last: true    # NHWC convolutions: faster on CPU (oneDNN) and GPU, same numbers up to rounding
   threads: null          # torch intra-op threads; null = torch's default (one per core)
+  keep_freed_memory: true  # glibc keeps freed memory for the next step instead of unmapping it: no page-fault churn (steerlab/training/compute.py)
 
 # continue a killed or failed run from its last finished epoch (checkpoints/last.ckpt): true =
 # the newest unfinished run of this same configuration under paths.outputs_dir; or PATH = its

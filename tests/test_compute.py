@@ -1,13 +1,16 @@
 """trainer.precision: auto, thread settings, and the numerics of the speed options (channels_last,
 bfloat16 autocast, the one-step LSTM, fused Adam)."""
 
+import platform
+import sys
+
 import pytest
 import torch
 
 from steerlab.errors import ConfigError
 from steerlab.models import SteeringNet
 from steerlab.training import compute
-from steerlab.training.compute import resolve_precision, set_threads
+from steerlab.training.compute import keep_freed_memory, resolve_precision, set_threads
 from steerlab.training.module import SteeringModule
 
 
@@ -116,3 +119,12 @@ def test_module_uses_channels_last_and_fused_adam_on_cpu():
     opt = module.configure_optimizers()
     opt = opt["optimizer"] if isinstance(opt, dict) else opt
     assert opt.defaults["fused"] is True
+
+
+@pytest.mark.skipif(
+    not (sys.platform.startswith("linux") and platform.libc_ver()[0] == "glibc"),
+    reason="mallopt is glibc's",
+)
+def test_keep_freed_memory_sets_glibcs_thresholds_and_can_be_turned_off():
+    assert keep_freed_memory(True) is True  # both mallopt calls took
+    assert keep_freed_memory(False) is False  # off: nothing is set

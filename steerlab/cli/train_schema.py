@@ -114,6 +114,7 @@ class Data(NetworkInput):
 class Compute:
     channels_last: bool
     threads: AtLeastOne | None  # as training.compute.set_threads' check
+    keep_freed_memory: bool
 
 
 @dataclass

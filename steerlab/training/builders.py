@@ -48,7 +48,7 @@ from steerlab.runs.sweeps import hydra_choice, in_multirun
 from steerlab.runs.tracking import resolve_tracking_uri, run_exists
 from steerlab.sim.config import SimConfig
 from steerlab.sim.rig import extreme_cameras
-from steerlab.training.compute import resolve_precision, set_threads
+from steerlab.training.compute import keep_freed_memory, resolve_precision, set_threads
 from steerlab.training.module import SteeringModule
 
 log = logging.getLogger("steerlab.train")
@@ -64,13 +64,14 @@ def validate_config(cfg: DictConfig) -> None:
 
 
 def apply_compute(cfg: DictConfig) -> None:
-    """Resolve ``trainer.precision: auto`` in the config (so the run logs what it used) and set
-    torch's threads (``compute.threads``)."""
+    """Resolve ``trainer.precision: auto`` in the config (so the run logs what it used), set
+    torch's threads (``compute.threads``) and the allocator (``compute.keep_freed_memory``)."""
     cfg.trainer.precision = resolve_precision(
         cfg.trainer.get("precision", "32-true"), cfg.trainer.get("accelerator", "auto")
     )
     with config_scope("compute"):
         set_threads(cfg.get("compute", {}).get("threads"))
+    keep_freed_memory(bool(cfg.get("compute", {}).get("keep_freed_memory", True)))
 
 
 def find_resume(cfg: DictConfig, fingerprint: dict) -> ResumePoint | None:

@@ -1,4 +1,4 @@
-"""How a run uses the hardware: numeric precision, memory format, CPU threads.
+"""How a run uses the hardware: numeric precision, memory format, CPU threads, the allocator.
 
 ``trainer.precision: auto`` (the default) is resolved here, once per run, from what the
 machine can do fast; the resolved value is what the run logs (MLflow param
@@ -12,15 +12,35 @@ machine can do fast; the resolved value is what the run logs (MLflow param
 
 Any Lightning precision (``32-true``, ``bf16-mixed``, ``16-mixed``, ``64-true``, ...) can be
 set instead; ``32-true`` reproduces float32 numbers on every machine.
+
+``keep_freed_memory`` (``compute.keep_freed_memory``, on by default): glibc's allocator serves
+every block above its mmap threshold (128 KiB, rising with use to at most 32 MiB) with a fresh
+``mmap`` and gives it back on ``free``, and trims the heap top past 128 KiB, so the activations
+of each training step (tens of MB) are mapped, faulted in page by page and unmapped again:
+about 13,000 minor page faults a step on the default network (measured with ``/usr/bin/time``,
+120 against 20 steps). Raising the mmap threshold to its 32 MiB ceiling and the trim threshold
+out of reach (``mallopt``, what ``MALLOC_MMAP_THRESHOLD_`` / ``MALLOC_TRIM_THRESHOLD_`` set)
+keeps the freed memory in the process for the next step: about 16 faults a step.
+Numbers do not change. Other C libraries (musl, macOS) are left as they are.
 """
 
 from __future__ import annotations
+
+import ctypes
+import ctypes.util
+import logging
 
 import torch
 
 from steerlab.errors import ConfigError
 
+log = logging.getLogger("steerlab.train")
+
 AUTO = "auto"
+#: glibc's ``mallopt`` parameters (malloc.h) and the values ``keep_freed_memory`` sets
+M_TRIM_THRESHOLD, M_MMAP_THRESHOLD = -1, -3
+MMAP_THRESHOLD_MAX = 32 * 1024 * 1024  # glibc's ceiling on 64-bit (DEFAULT_MMAP_THRESHOLD_MAX)
+TRIM_THRESHOLD_OFF = 2**31 - 1
 CPU_ACCELERATORS = ("cpu",)
 GPU_ACCELERATORS = ("gpu", "cuda")
 
@@ -57,3 +77,24 @@ def set_threads(threads: int | None, option: str = "threads") -> int:
             raise ConfigError(f"{option}={threads} must be >= 1 or null (one per core)", option)
         torch.set_num_threads(int(threads))
     return torch.get_num_threads()
+
+
+def keep_freed_memory(enabled: bool = True) -> bool:
+    """Tell glibc's allocator to keep freed memory for reuse instead of unmapping and trimming
+    it after every step (see the module docstring); returns whether the settings took (False
+    off glibc or when ``enabled`` is False)."""
+    if not enabled:
+        return False
+    name = ctypes.util.find_library("c")
+    try:
+        libc = ctypes.CDLL(name) if name else None
+        mallopt = libc.mallopt if libc is not None else None
+    except (OSError, AttributeError):
+        mallopt = None
+    if mallopt is None:
+        return False
+    ok = mallopt(M_MMAP_THRESHOLD, MMAP_THRESHOLD_MAX) == 1
+    ok = mallopt(M_TRIM_THRESHOLD, TRIM_THRESHOLD_OFF) == 1 and ok
+    if not ok:
+        log.warning("compute.keep_freed_memory: this C library refused mallopt; left as it is")
+    return ok
