@@ -25,6 +25,7 @@ from steerlab.data.inspection import inspect_source
 from steerlab.data.sources import FolderSource
 from steerlab.errors import ConfigError, DataError, OutputWriteError
 from steerlab.files import write_manifest
+from steerlab.files.atomic import HOST_TAG
 from steerlab.files.manifest import ManifestMismatch, check_manifest
 from steerlab.inference.export import abs_error, export_checkpoint
 from steerlab.inference.pyfunc import MAX_REQUEST_FRAMES, SteeringPythonModel
@@ -185,10 +186,14 @@ def test_generated_data_cut_short_is_generated_again(tmp_path):
     frames = next(source.root.glob("train/*/frames.csv"))
     whole = frames.read_text()
     frames.write_text("".join(whole.splitlines(keepends=True)[:5]))  # cut at a row
-    stale = source.base / f".{source.root.name}.tmp-999999-deadbeef"  # a killed generation's
+    # a killed generation's (pid 999999 runs nowhere here), and another host's (kept: its
+    # writer may run there)
+    stale = source.base / f".{source.root.name}.tmp-999999-{HOST_TAG}-deadbeef"
+    foreign = source.base / f".{source.root.name}.tmp-999999-0ther0-deadbeef"
+    foreign.mkdir()
     stale.mkdir()
     source.prepare()
-    assert frames.read_text() == whole and not stale.exists()
+    assert frames.read_text() == whole and not stale.exists() and foreign.exists()
 
 
 def test_a_truncated_frame_cache_is_rebuilt(tmp_path):

@@ -10,9 +10,11 @@ leaves as one ``OutputWriteError`` naming ``final``. Temporary names start with 
 
 from __future__ import annotations
 
+import hashlib
 import json
 import os
 import shutil
+import socket
 import time
 import uuid
 from collections.abc import Iterator
@@ -22,14 +24,20 @@ from typing import Any
 
 from steerlab.errors import is_write_error, write_error
 
-#: the part of every temporary name that marks it as one (``.best.ckpt.tmp-123-ab12cd34.ckpt``)
+#: the part of every temporary name that marks it as one
+#: (``.best.ckpt.tmp-<pid>-<host>-<random>.ckpt``)
 TEMPORARY_MARK = ".tmp-"
+#: this machine in a temporary name: a pid means nothing on another host sharing the folder
+HOST_TAG = hashlib.sha1(socket.gethostname().encode()).hexdigest()[:6]
+#: a temporary of another host is stale only past this age (its writer cannot be asked)
+FOREIGN_MAX_AGE_S = 24 * 3600.0
 
 
 def temporary_name(final: Path) -> Path:
-    """A fresh temporary path beside ``final``: hidden, marked, with ``final``'s suffix."""
+    """A fresh temporary path beside ``final``: hidden, marked with the writer's pid and host,
+    with ``final``'s suffix."""
     final = Path(final)
-    tag = f"{os.getpid()}-{uuid.uuid4().hex[:8]}"
+    tag = f"{os.getpid()}-{HOST_TAG}-{uuid.uuid4().hex[:8]}"
     return final.parent / f".{final.name}{TEMPORARY_MARK}{tag}{final.suffix}"
 
 
@@ -116,12 +124,16 @@ def write_json(final: str | Path, obj: Any, what: str = "", hint: str = "") -> P
     return write_text(final, text, what, hint)
 
 
-def _writer_alive(name: str) -> bool:
-    """Whether the process whose pid a temporary name carries still runs."""
+def _writer_alive(name: str, age_s: float) -> bool:
+    """Whether the writer of a temporary name may still run: its pid runs on this host, or the
+    name is another host's and younger than ``FOREIGN_MAX_AGE_S``."""
     try:
-        pid = int(name.split(TEMPORARY_MARK, 1)[1].split("-", 1)[0])
+        pid_text, host, *_ = name.split(TEMPORARY_MARK, 1)[1].split("-")
+        pid = int(pid_text)
     except (IndexError, ValueError):
         return False
+    if host != HOST_TAG:
+        return age_s < FOREIGN_MAX_AGE_S
     if pid == os.getpid():
         return True
     try:
@@ -135,7 +147,8 @@ def _writer_alive(name: str) -> bool:
 
 def remove_stale_temporaries(folder: str | Path, older_than_s: float = 0.0) -> list[Path]:
     """Remove the temporary files and folders in ``folder`` that a killed writer left: marked
-    names whose process is gone, or older than ``older_than_s`` seconds when that is > 0 (a pid
+    names of this host whose process is gone, of another host (a shared file system) older than
+    ``FOREIGN_MAX_AGE_S``, or any older than ``older_than_s`` seconds when that is > 0 (a pid
     reused since). Returns what was removed."""
     folder = Path(folder)
     if not folder.is_dir():
@@ -149,7 +162,7 @@ def remove_stale_temporaries(folder: str | Path, older_than_s: float = 0.0) -> l
             age = now - path.lstat().st_mtime
         except OSError:
             continue
-        if not _writer_alive(path.name) or (older_than_s > 0 and age > older_than_s):
+        if not _writer_alive(path.name, age) or (older_than_s > 0 and age > older_than_s):
             _remove(path)
             removed.append(path)
     return removed
