@@ -127,8 +127,12 @@ class FolderSource(ReaderSource):
     name = "folder"
     reader = staticmethod(read_folder_dataset)
 
+    #: whether ``scan`` checks the manifest (a source that checked it while preparing does not)
+    verify_manifest_on_scan = True
+
     def scan(self) -> DatasetScan:
-        if self.root is not None and (Path(self.root) / MANIFEST_FILE).is_file():
+        root_manifest = self.root is not None and (Path(self.root) / MANIFEST_FILE).is_file()
+        if self.verify_manifest_on_scan and root_manifest:
             try:
                 check_manifest(self.root)
             except ManifestMismatch as why:

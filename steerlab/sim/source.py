@@ -31,6 +31,7 @@ class SimSource(FolderSource):
     """
 
     generator_version = SIM_VERSION
+    verify_manifest_on_scan = False  # prepare() checked it, or generated the data set again
 
     name = "sim"
 
