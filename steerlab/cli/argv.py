@@ -22,12 +22,12 @@ from pathlib import Path
 from typing import Any
 
 import yaml
-from hydra._internal.utils import get_args_parser
 from hydra.core.override_parser.overrides_parser import OverridesParser
 from hydra.core.override_parser.types import Override, ValueType
 from hydra.errors import HydraException
 
 from steerlab import group_options
+from steerlab.compat.internals import hydra_args_parser
 from steerlab.errors import ConfigError, check_choice
 
 
@@ -43,7 +43,7 @@ class Default:
 def parse_command_line(argv: Sequence[str], command: str) -> argparse.Namespace:
     """``argv`` as Hydra's own argument parser reads it; a bad flag is a ``ConfigError`` (one
     line, where argparse prints its usage and exits)."""
-    parser = get_args_parser()
+    parser = hydra_args_parser()
 
     def refuse(message: str) -> None:
         raise ConfigError(

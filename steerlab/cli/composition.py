@@ -14,13 +14,11 @@ the first runs) and ``--cfg`` all print it.
 
 from __future__ import annotations
 
-import re
 import sys
 from collections.abc import Iterator, Sequence
 from contextlib import contextmanager
 from typing import Any, NamedTuple
 
-import hydra._internal.utils as hydra_utils
 from hydra.errors import ConfigCompositionException, MissingConfigException, OverrideParseException
 from omegaconf import DictConfig
 from omegaconf.errors import ConfigAttributeError, ConfigKeyError, OmegaConfBaseException
@@ -37,6 +35,7 @@ from steerlab.cli.typecheck import (
     unknown_key,
 )
 from steerlab.cli.validation import target_parameters
+from steerlab.compat.internals import HydraText, config_root, reporting_through
 from steerlab.errors import ConfigError
 
 #: the exceptions of Hydra's composition
@@ -46,12 +45,10 @@ HYDRA_ERRORS = (ConfigCompositionException, OverrideParseException)
 @contextmanager
 def hydra_errors_as_user_errors(config_name: str) -> Iterator[None]:
     """Inside, a composition error Hydra would report (``HYDRA_ERRORS``) is printed as one
-    ``steerlab: error:`` line and exits with code 2. Hydra reports every error of a command
-    through ``hydra._internal.utils.run_and_report``; that function is wrapped while the
-    command runs (Hydra offers no hook of its own before a config is composed)."""
-    original = hydra_utils.run_and_report
+    ``steerlab: error:`` line and exits with code 2 (Hydra reports every error of a command
+    through one function of its own, ``compat.internals.reporting_through``)."""
 
-    def run_and_report(func: Any) -> Any:
+    def translating(func: Any) -> Any:
         def translated() -> Any:
             try:
                 return func()
@@ -60,13 +57,10 @@ def hydra_errors_as_user_errors(config_name: str) -> Iterator[None]:
                 print(f"steerlab: error: {error}", file=sys.stderr)
                 sys.exit(2)
 
-        return original(translated)
+        return translated
 
-    hydra_utils.run_and_report = run_and_report
-    try:
+    with reporting_through(translating):
         yield
-    finally:
-        hydra_utils.run_and_report = original
 
 
 def composition_error(exc: BaseException, config_name: str) -> ConfigError:
@@ -76,30 +70,30 @@ def composition_error(exc: BaseException, config_name: str) -> ConfigError:
     if isinstance(exc, OverrideParseException):
         reason = _flat(exc.message).removesuffix(".")
         return ConfigError(f"{exc.override!r} could not be parsed: {reason}")
-    if isinstance(exc, MissingConfigException) or "Could not find '" in message:
+    if isinstance(exc, MissingConfigException) or HydraText.MISSING_OPTION.search(message):
         return _missing_option(message)
     if isinstance(cause, ConfigKeyError | ConfigAttributeError) and message.startswith(
-        "Could not override"
+        HydraText.NO_KEY
     ):
-        line = re.search(r"use \+(\S+)", message)
+        line = HydraText.NO_KEY_ADD.search(message)
         return _unknown_key(cause, line.group(1) if line else None, config_name)
-    if message.startswith("Error merging override") and cause is not None:
+    if message.startswith(HydraText.MERGE) and cause is not None:
         return _merge_error(message.split(" ", 3)[-1], cause, config_name)
-    found = re.match(r"Could not append to config\. An item is already at '(.*)'", message)
+    found = HydraText.APPEND_EXISTS.match(message)
     if found:
         key = found.group(1)
-        line = re.search(r"remove \+ prefix: '(.*)'", message)
+        line = HydraText.APPEND_LINE.search(message)
         plain_line = line.group(1) if line else f"{key}=..."
         return ConfigError(
             f"+{plain_line}: {key} is in the config already: write {plain_line} "
             f"(or ++{plain_line}: set whether there or not)",
             key,
         )
-    found = re.match(r"Could not delete from config\. '(.*)' does not exist", message)
+    found = HydraText.DELETE_MISSING.match(message)
     if found:
         key = found.group(1)
         return ConfigError(f"~{key}: {key} is not in the config: nothing to delete", key)
-    found = re.match(r"Ambiguous value for argument '(.*)'", message)
+    found = HydraText.AMBIGUOUS.match(message)
     if found:
         line = found.group(1)
         key, _, value = line.partition("=")
@@ -108,10 +102,10 @@ def composition_error(exc: BaseException, config_name: str) -> ConfigError:
             f"{key}=[{value}], for a text with commas {key}='{value}'",
             key,
         )
-    found = re.match(r"Sweep parameters '(.*)' requires --multirun", message)
+    found = HydraText.SWEEP_WITHOUT_M.match(message)
     if found:
         return ConfigError(f"{found.group(1)}: a sweep needs -m (--multirun)")
-    found = re.match(r"Multiple values for (\S+)\. To override .* use '\S+ \S+: (.*)'", message)
+    found = HydraText.GROUP_TWICE.match(message)
     if found:
         group, option = found.groups()
         return ConfigError(
@@ -183,7 +177,7 @@ def _merge_error(line: str, cause: OmegaConfBaseException, config_name: str) -> 
     """A value Hydra cannot merge into the config (a mapping where a list is)."""
     key = str(getattr(cause, "full_key", "") or line.partition("=")[0].lstrip("+~"))
     reason = _flat(str(cause).split("\n")[0])
-    found = re.fullmatch(r"Cannot merge (\w+)Config with (\w+)Config", reason)
+    found = HydraText.MERGE_KINDS.fullmatch(reason)
     if found:
         given, there = (_kind(k) for k in found.groups())
         reason = f"{given} cannot replace {there}"
@@ -196,9 +190,9 @@ def _merge_error(line: str, cause: OmegaConfBaseException, config_name: str) -> 
 
 def _missing_option(message: str) -> ConfigError:
     """An option (``group/option``) no file holds, with the group's options."""
-    found = re.search(r"Could not find '([^']*)'", message)
+    found = HydraText.MISSING_OPTION.search(message)
     what = found.group(1) if found else "a config"
-    options = re.findall(r"^\t(\S+)$", message.split("Config search path")[0], re.MULTILINE)
+    options = HydraText.OPTION_LINE.findall(message.split(HydraText.SEARCH_PATH)[0])
     group, _, option = what.rpartition("/")
     if not group:
         return ConfigError(f"no config named {what!r}")
@@ -218,7 +212,7 @@ def _omegaconf_cause(exc: BaseException) -> OmegaConfBaseException | None:
 def _root_data(node: Any) -> Any:
     """The whole config ``node`` is part of, as plain Python ({} if that cannot be had)."""
     try:
-        root = node._get_root()  # OmegaConf's own link from a node to its config
+        root = config_root(node)
         return plain(root) if isinstance(root, DictConfig) else {}
     except Exception:  # a node without its config, or values that cannot be resolved
         return {}
@@ -236,5 +230,5 @@ def _kind(name: str) -> str:
 
 def _flat(text: str) -> str:
     """``text`` on one line, without Hydra's pointers to its docs."""
-    text = re.sub(r"\s*See https?://\S+ for details\.?", "", text)
+    text = HydraText.DOCS_POINTER.sub("", text)
     return " ".join(text.split())

@@ -20,7 +20,6 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from hydra._internal.core_plugins.basic_sweeper import BasicSweeper
 from hydra.core.global_hydra import GlobalHydra
 from hydra.core.override_parser.overrides_parser import OverridesParser
 from hydra.errors import HydraException
@@ -31,13 +30,11 @@ from steerlab import CONF_DIR
 from steerlab.cli.argv import check_group_override, command_defaults
 from steerlab.cli.composition import HYDRA_ERRORS, composition_error
 from steerlab.cli.search_check import check_search_space
+from steerlab.compat.internals import BASIC_SWEEPER, split_sweep
 from steerlab.errors import ConfigError, check_keys, config_scope, exit_on_user_error
 from steerlab.search import SWEEPER_PLUGIN
 from steerlab.search.options import OPTIONS, SearchOptions, plain
 from steerlab.search.space import parse_space
-
-#: Hydra's basic sweeper, as ``hydra.sweeper._target_`` names it
-BASIC_SWEEPER = "hydra._internal.core_plugins.basic_sweeper.BasicSweeper"
 
 
 class CheckSweep(Callback):
@@ -89,7 +86,7 @@ def _jobs(texts: list[str], config_name: str) -> list[list[str]]:
     for override in overrides:
         check_group_override(override, defaults, config_dir, config_name)
     try:
-        (jobs,) = BasicSweeper.split_arguments(overrides, None)
+        jobs = split_sweep(overrides)
     except HydraException as exc:  # a sweep the basic sweeper does not take (interval)
         reason = " ".join(str(exc).split())
         raise ConfigError(f"{reason} (-m takes a,b, choice(...) or range(...))") from None

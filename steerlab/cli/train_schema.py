@@ -13,11 +13,9 @@ from __future__ import annotations
 
 import math
 import re
-import typing
 from dataclasses import dataclass
 from typing import Annotated, Any, Literal
 
-from lightning.fabric.plugins.precision.precision import _PRECISION_INPUT
 from lightning.pytorch.accelerators import AcceleratorRegistry
 from lightning.pytorch.strategies import StrategyRegistry
 
@@ -34,6 +32,7 @@ from steerlab.cli.group_schemas import (
     Tags,
 )
 from steerlab.cli.typecheck import Check, OpenNode, Range, TargetNode
+from steerlab.compat.internals import lightning_precisions
 from steerlab.data.camera import ORIENTATION_NORMS
 from steerlab.data.canonical import CAMERA_MODES
 from steerlab.models.pilotnet import ACTIVATIONS, FUSIONS, INITS
@@ -42,11 +41,7 @@ from steerlab.training.units import UNITS
 
 #: Lightning's precisions (``32-true``, ``bf16-mixed``, ``16``, ...) and ``auto``
 #: (``steerlab.training.compute``), as text (``trainer.precision=16`` arrives as a number)
-PRECISIONS = tuple(
-    dict.fromkeys(
-        ("auto", *(str(a) for t in typing.get_args(_PRECISION_INPUT) for a in t.__args__))
-    )
-)
+PRECISIONS = ("auto", *lightning_precisions())
 Precision = Annotated[
     int | str, Check(lambda v: str(v) in PRECISIONS, "one of: " + ", ".join(PRECISIONS))
 ]

@@ -23,12 +23,12 @@ from pathlib import Path
 from typing import Any
 
 from hydra import compose, initialize_config_dir
-from hydra.core.global_hydra import GlobalHydra
 from hydra.core.override_parser.overrides_parser import OverridesParser
 from hydra.errors import HydraException
 from omegaconf import DictConfig, OmegaConf
 
 from steerlab import CONF_DIR
+from steerlab.compat.internals import hydra_set_aside
 from steerlab.errors import ConfigError, check_choice
 from steerlab.runs.contract import (
     DAGGER_PREFIX,
@@ -101,18 +101,13 @@ def list_experiments(conf_dir: Path = CONF_DIR) -> list[str]:
 def _compose_api(conf_dir: Path) -> Iterator[None]:
     """Hydra's compose API on ``conf_dir``, also inside a running Hydra app (the report
     command): Hydra keeps one global instance, so the app's is set aside for the block."""
-    global_hydra = GlobalHydra.instance()
-    outer = global_hydra.hydra if global_hydra.is_initialized() else None
-    global_hydra.clear()
-    try:
-        with initialize_config_dir(
+    with (
+        hydra_set_aside(),
+        initialize_config_dir(
             version_base="1.3", config_dir=str(conf_dir), job_name="steerlab_report"
-        ):
-            yield
-    finally:
-        if outer is not None:
-            GlobalHydra.instance().clear()
-            GlobalHydra.instance().initialize(outer)
+        ),
+    ):
+        yield
 
 
 def _compose(where: str, overrides: list[str], config_name: str = "train") -> DictConfig:

@@ -21,6 +21,8 @@ from mlflow.data.sources import LocalArtifactDatasetSource
 from mlflow.entities import DatasetInput, InputTag
 from mlflow.utils.mlflow_tags import MLFLOW_DATASET_CONTEXT
 
+from steerlab.compat.internals import dataset_entity
+
 #: the splits a training run logs, in this order
 SPLITS = ("train", "val", "test")
 
@@ -90,7 +92,7 @@ class SplitDataset(Dataset):
 def dataset_inputs(datasets: list[SplitDataset]) -> list[DatasetInput]:
     """The MLflow inputs of ``datasets``, each with its split as context."""
     return [
-        DatasetInput(d._to_mlflow_entity(), tags=[InputTag(MLFLOW_DATASET_CONTEXT, d.split)])
+        DatasetInput(dataset_entity(d), tags=[InputTag(MLFLOW_DATASET_CONTEXT, d.split)])
         for d in datasets
     ]
 

@@ -26,9 +26,9 @@ from typing import Any
 from hydra.core.hydra_config import HydraConfig
 from hydra.experimental.callback import Callback
 from hydra.types import RunMode
-from lightning.fabric.utilities.logger import _convert_params, _flatten_dict
 from omegaconf import DictConfig, OmegaConf
 
+from steerlab.compat.internals import flat_params
 from steerlab.runs.contract import TAG_ERROR, TAG_RUN_NAME, logged_params
 from steerlab.runs.resume import read_run_state, write_run_state
 from steerlab.runs.tracking import TrackedRun, mlflow_logger_configs, start_run
@@ -124,7 +124,7 @@ def _mark_failed_in_mlflow(cfg: DictConfig, out_dir: Path, message: str, tags: d
         OmegaConf.select(lcfg, "artifact_location"),
     )
     # the params a training run logs, flattened as Lightning's logger flattens them
-    run.log_params(_flatten_dict(_convert_params(logged_params(cfg))))
+    run.log_params(flat_params(logged_params(cfg)))
     run.end("FAILED")
 
 

@@ -12,6 +12,7 @@ from pathlib import Path
 import numpy as np
 from omegaconf import DictConfig, OmegaConf
 
+from steerlab.compat.internals import logger_tracking_uri
 from steerlab.data.datamodule import SteeringDataModule
 from steerlab.data.frame_contract import FrameContract
 from steerlab.display.plots import plot_prediction_trace, plot_steering_distribution
@@ -135,9 +136,15 @@ def write_artifacts(
         print(f"\nbest checkpoint ({best.describe(cfg.trainer.get('max_epochs'))}): {best.path}")
     print(f"\nrun folder: {out_dir}")
     if mlflow is not None:
-        print(f"MLflow: run {mlflow.run_id} ({name}) in {mlflow._tracking_uri}")
-        address = ui_address(mlflow.experiment_id, mlflow.run_id, "http://127.0.0.1:5000")
-        print(f"MLflow UI: mlflow ui --backend-store-uri {mlflow._tracking_uri}, then {address}")
+        _print_mlflow_run(mlflow, name)
+
+
+def _print_mlflow_run(mlflow, name: str) -> None:
+    """Where the run is in MLflow, and the UI command that shows it."""
+    uri = logger_tracking_uri(mlflow)
+    print(f"MLflow: run {mlflow.run_id} ({name}) in {uri}")
+    address = ui_address(mlflow.experiment_id, mlflow.run_id, "http://127.0.0.1:5000")
+    print(f"MLflow UI: mlflow ui --backend-store-uri {uri}, then {address}")
 
 
 def raw_cameras(cache) -> dict[str, dict[str, float | None]]:

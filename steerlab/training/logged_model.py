@@ -23,10 +23,10 @@ import mlflow
 import numpy as np
 import torch
 from mlflow.models import Model, ModelSignature
-from mlflow.tracking._tracking_service.utils import _use_tracking_uri
 from mlflow.types import Schema, TensorSpec
 
 import steerlab
+from steerlab.compat.internals import logger_tracking_uri, tracking_uri_for
 from steerlab.data.frame_contract import FrameContract
 from steerlab.inference import pyfunc
 from steerlab.models import SteeringNet
@@ -131,7 +131,7 @@ def log_steering_model(
     # MLflow's fluent API (Model.log) pointed at the run's store for the block, then back to
     # what it was, unset included (setting back mlflow.get_tracking_uri() would make MLflow's
     # default store, ./mlruns, that of whatever runs next)
-    with tempfile.TemporaryDirectory() as tmp, _use_tracking_uri(tracking_uri):
+    with tempfile.TemporaryDirectory() as tmp, tracking_uri_for(tracking_uri):
         ckpt = save_steering_checkpoint(net, net_kwargs, contract, Path(tmp) / "model.ckpt")
         # made here, in the run's experiment: Model.log would make it in the fluent API's
         # experiment (Default, artifacts under ./mlruns)
@@ -191,7 +191,7 @@ def log_run_model(cfg, module, dm, mlflow_logger) -> LoggedSteeringModel | None:
         camera = pyfunc.camera_array(intrinsics, mount)
     client = mlflow_logger.experiment
     logged = log_steering_model(
-        mlflow_logger._tracking_uri,
+        logger_tracking_uri(mlflow_logger),
         mlflow_logger.run_id,
         module.net,
         dict(module.hparams.net or {}),

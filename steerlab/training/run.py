@@ -18,6 +18,7 @@ import lightning as L
 from lightning.fabric.utilities.exceptions import MisconfigurationException
 from omegaconf import DictConfig
 
+from steerlab.compat.internals import logger_tracking_uri
 from steerlab.errors import as_user_error
 from steerlab.registry.sources import generator_version
 from steerlab.runs.checkpoints import load_steering_checkpoint
@@ -101,7 +102,7 @@ def train(cfg: DictConfig, init_weights: str | Path | None = None) -> dict[str, 
             out_dir,
             fingerprint,
             mlflow_run_id=mlflow.run_id if mlflow is not None else None,
-            tracking_uri=mlflow._tracking_uri if mlflow is not None else None,
+            tracking_uri=logger_tracking_uri(mlflow) if mlflow is not None else None,
             resumed=point is not None,
         )
     if mlflow is not None:
@@ -118,7 +119,7 @@ def train(cfg: DictConfig, init_weights: str | Path | None = None) -> dict[str, 
             mark_run_failed(
                 out_dir,
                 user_error or exc,
-                mlflow._tracking_uri if mlflow is not None else None,
+                logger_tracking_uri(mlflow) if mlflow is not None else None,
                 mlflow.run_id if mlflow is not None else None,
             )
         raise
