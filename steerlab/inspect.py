@@ -17,15 +17,12 @@ keys are documented in ``steerlab.data.inspection``, the library behind this com
 from __future__ import annotations
 
 import contextlib
-import re
 import sys
-from collections.abc import Sequence
 from pathlib import Path
 
 import hydra
 from omegaconf import DictConfig, OmegaConf
 
-from steerlab import group_options
 from steerlab.cli.scaffold import command
 from steerlab.data.inspection import (
     format_json,
@@ -34,22 +31,11 @@ from steerlab.data.inspection import (
     summarise,
     write_histogram,
 )
-from steerlab.errors import check_choice, config_scope
+from steerlab.errors import config_scope
 from steerlab.registry.sources import source_from_config
 
 
-def check_group_overrides(argv: Sequence[str], groups: tuple[str, ...] = ("dataset",)) -> list[str]:
-    """``argv`` unchanged, or ``ConfigError`` for ``dataset=NAME`` (a config group) with no
-    ``conf/dataset/NAME.yaml``: Hydra would refuse it too, but with its own multi-line message
-    and exit code 1."""
-    for arg in argv:
-        m = re.fullmatch(r"\+{0,2}([\w/]+)=([\w-]+)", arg)
-        if m and m.group(1) in groups:
-            check_choice(m.group(1), m.group(2), group_options(m.group(1)))
-    return list(argv)
-
-
-@command("inspect", rewrite_argv=check_group_overrides)
+@command("inspect")
 def main(cfg: DictConfig) -> dict:
     """The command: inspect the data set, write the histogram, print the summary (the options'
     types and ranges are checked before, ``steerlab.cli.schema``)."""

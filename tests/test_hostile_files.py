@@ -31,7 +31,8 @@ from steerlab.inference.export import abs_error, export_checkpoint
 from steerlab.inference.pyfunc import MAX_REQUEST_FRAMES, SteeringPythonModel
 from steerlab.runs import tracking
 from steerlab.runs.checkpoints import load_steering_checkpoint
-from steerlab.runs.resume import find_resume_point, fingerprint_hash, write_run_state
+from steerlab.runs.fingerprints import fingerprint_hash
+from steerlab.runs.resume import find_resume_point, write_run_state
 from steerlab.sim.source import SimSource
 
 TINY_SIM = {"n_train": 2, "n_val": 1, "n_test": 1, "frames_per_sequence": 12}

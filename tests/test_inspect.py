@@ -257,17 +257,6 @@ def test_cli_unknown_dataset_and_bad_option_are_one_line_errors(cli):
     assert proc.stdout == ""
 
 
-def test_known_dataset_names_come_from_the_config_folder():
-    from steerlab import CONF_DIR
-    from steerlab.inspect import check_group_overrides
-
-    for name in (p.stem for p in (CONF_DIR / "dataset").glob("*.yaml")):
-        check_group_overrides([f"dataset={name}"])
-    with pytest.raises(ConfigError, match="dataset='nope'"):
-        check_group_overrides(["dataset=nope"])
-    check_group_overrides(["dataset.root=/x", "output=json"])  # not group choices
-
-
 def test_a_split_of_nan_labels_has_no_statistics(rec):
     scan = read_folder_dataset(rec)
     scan.splits["val"][0].steering_deg = np.full(20, np.nan, dtype=np.float32)

@@ -19,12 +19,12 @@ import torch
 
 from steerlab.errors import ConfigError
 from steerlab.runs.contract import BEST_CHECKPOINT
+from steerlab.runs.fingerprints import fingerprint_hash
 from steerlab.runs.resume import (
     LAST_CHECKPOINT,
     RNGState,
     RunAlreadyFinished,
     find_resume_point,
-    fingerprint_hash,
     write_run_state,
 )
 
@@ -216,3 +216,25 @@ def test_sigkill_mid_epoch_then_resume_ends_at_the_uninterrupted_metrics(tmp_pat
     out, _ = again.communicate(timeout=300)
     assert again.returncode == 2
     assert "has finished; nothing to resume" in out
+
+
+def test_the_resume_fingerprint_places_the_run_folder_and_leaves_the_config_as_it_is():
+    from omegaconf import OmegaConf
+
+    from steerlab.runs.fingerprints import RUN_FOLDER, run_fingerprint
+
+    cfg = OmegaConf.create(
+        {
+            "resume": True,
+            "paths": {"output_dir": "/runs/today"},
+            "callbacks": {"dirpath": "${paths.output_dir}/checkpoints"},
+            "hydra": {"job": {"name": "train"}},
+        }
+    )
+    before = OmegaConf.to_container(cfg)
+    fingerprint = run_fingerprint(cfg)
+    assert fingerprint == {
+        "paths": {"output_dir": RUN_FOLDER},
+        "callbacks": {"dirpath": f"{RUN_FOLDER}/checkpoints"},
+    }
+    assert OmegaConf.to_container(cfg) == before

@@ -26,12 +26,14 @@ from collections.abc import Mapping, Sequence
 import numpy as np
 
 from steerlab.evaluation.closed_loop import EpisodeResult, rates_of_sums
+from steerlab.metrics.bootstrap import (
+    BOOTSTRAP_SEED,
+    CONFIDENCE,
+    N_BOOTSTRAP,
+    draw_counts,
+    percentile_interval,
+)
 from steerlab.runs.contract import DRIVE_INTERVAL_METRICS, DRIVE_OVERALL, drive_interval_key
-
-CONFIDENCE = 0.95
-#: bootstrap replicates and the seed that makes a report's intervals repeatable
-N_BOOTSTRAP = 2000
-BOOTSTRAP_SEED = 0
 
 
 def episode_sums(results: Sequence[EpisodeResult]) -> np.ndarray:
@@ -59,11 +61,9 @@ def interval(
     "interventions_per_km_ci95": [lo, hi]}`` (nan bounds when a replicate has none)."""
     total = sum(np.asarray(c, dtype=float) @ s for c, s in zip(counts, sums, strict=True))
     per_km, autonomy = rates_of_sums(total[:, 0], total[:, 1], total[:, 2] / 1000.0)
-    tail = 100.0 * (1.0 - confidence) / 2.0
     out = {}
     for metric, reps in zip(DRIVE_INTERVAL_METRICS, _by_metric(autonomy, per_km), strict=True):
-        lo, hi = np.percentile(reps, [tail, 100.0 - tail])
-        out[drive_interval_key(metric)] = [float(lo), float(hi)]
+        out[drive_interval_key(metric)] = list(percentile_interval(reps, confidence))
     return out
 
 
@@ -77,7 +77,7 @@ def resample_counts(world: str, episodes: int, n_boot: int, seed: int) -> np.nda
     """``(n_boot, episodes)``: each replicate's draw of ``episodes`` of the world's episodes
     with replacement (how often each is drawn), from ``seed`` and the world's name."""
     rng = np.random.default_rng([int(seed), zlib.crc32(world.encode())])
-    return rng.multinomial(episodes, np.full(episodes, 1.0 / episodes), size=n_boot)
+    return draw_counts(rng, episodes, n_boot)
 
 
 def road_intervals(

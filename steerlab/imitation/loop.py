@@ -50,7 +50,8 @@ from steerlab.runs.contract import (
     drive_metric_name,
     logged_params,
 )
-from steerlab.runs.resume import read_run_state, run_fingerprint
+from steerlab.runs.fingerprints import run_fingerprint
+from steerlab.runs.resume import read_run_state
 from steerlab.runs.sweeps import hydra_choice
 from steerlab.runs.tracking import TrackedRun, start_run
 from steerlab.sim.config import SimConfig

@@ -23,7 +23,7 @@ from pathlib import Path
 from typing import Any
 
 from steerlab.errors import ConfigError
-from steerlab.runs.resume import fingerprint_hash
+from steerlab.runs.fingerprints import fingerprint_hash
 
 STATE_FILE = "dagger_state.json"
 TMP = ".tmp"

@@ -42,12 +42,13 @@ from steerlab.runs.contract import (
     parse_drive_metric_name,
     split_metric_name,
 )
+from steerlab.sim.scenario import WORLDS
 
 #: the metric whose presence makes a closed-loop table (``steerlab.train`` with
 #: ``closed_loop.enabled=true`` logs it)
 DRIVE_MARKER = drive_metric_name("autonomy")
 #: the simulator's driving scenarios in the order of ``conf/closed_loop/default.yaml``
-DRIVE_SCENARIOS = ("highway", "rural", "urban", "obstacles")
+DRIVE_SCENARIOS = WORLDS
 #: the open-loop columns: (key, split, metric, header)
 CLOSED_LOOP_OPEN = (
     ("val:acc@5", "val", "acc@5", "val acc@5 (%)"),

@@ -38,11 +38,15 @@ import numpy as np
 import pandas as pd
 from scipy import stats
 
-CONFIDENCE = 0.95
+from steerlab.metrics.bootstrap import (
+    BOOTSTRAP_SEED,
+    CONFIDENCE,
+    N_BOOTSTRAP,
+    draw_counts,
+    percentile_interval,
+)
+
 POWER = 0.8
-#: bootstrap replicates and the random seed that makes a report's intervals repeatable
-N_BOOTSTRAP = 2000
-BOOTSTRAP_SEED = 0
 #: the most seeds ``seeds_needed`` looks at; a larger need is reported as None (out of reach)
 MAX_SEEDS = 10_000
 #: the metrics a comparison covers: accuracy at 5 deg (%), SD of the predictions and MAE (deg)
@@ -149,19 +153,12 @@ def sequence_bootstrap(
         if row.sequences != ref.sequences:
             raise ValueError("the paired runs were tested on different sequences")
         if row.sequences not in draws:  # counts of each sequence in each replicate
-            k = len(row.sequences)
-            draws[row.sequences] = rng.multinomial(k, np.full(k, 1.0 / k), size=n_boot)
+            draws[row.sequences] = draw_counts(rng, len(row.sequences), n_boot)
         counts = draws[row.sequences].astype(float)
         a, b = metrics_from_sums(counts @ row.sums), metrics_from_sums(counts @ ref.sums)
         for m in COMPARED_METRICS:
             total[m] += a[m] - b[m]
-    tail = 100.0 * (1.0 - confidence) / 2.0
-    out = {}
-    for m in COMPARED_METRICS:
-        mean = total[m] / len(pairs)
-        lo, hi = np.percentile(mean, [tail, 100.0 - tail])
-        out[m] = (float(lo), float(hi))
-    return out
+    return {m: percentile_interval(total[m] / len(pairs), confidence) for m in COMPARED_METRICS}
 
 
 def excludes_zero(*intervals: tuple[float, float]) -> bool:

@@ -19,6 +19,7 @@ its experiment lacks with that run (``steerlab.reporting.selection``).
 
 from __future__ import annotations
 
+import copy
 import hashlib
 import json
 from typing import Any
@@ -27,7 +28,7 @@ from mlflow import MlflowClient
 from mlflow.entities import ViewType
 from omegaconf import DictConfig, OmegaConf, open_dict
 
-from steerlab.runs.contract import TAG_CONFIG_FINGERPRINT
+from steerlab.runs.contract import TAG_CONFIG_FINGERPRINT, resolved_config
 
 #: dotted config keys that cannot change a run's results (see the module docstring)
 NOT_RESULTS = (
@@ -89,9 +90,37 @@ def results_config(cfg: DictConfig, generator_version: int | None = None) -> dic
 
 
 def results_fingerprint(cfg: DictConfig, generator_version: int | None = None) -> str:
-    """The hash (16 hex digits) of ``results_config(cfg, generator_version)``."""
-    text = json.dumps(results_config(cfg, generator_version), sort_keys=True, default=str)
+    """The hash of ``results_config(cfg, generator_version)``."""
+    return fingerprint_hash(results_config(cfg, generator_version))
+
+
+def fingerprint_hash(config: dict) -> str:
+    """THE hash of a config (16 hex digits of the SHA-256 of its sorted JSON): of the results
+    fingerprint's config, and of the resume fingerprint."""
+    text = json.dumps(config, sort_keys=True, default=str)
     return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+# --------------------------------------------------------------------------- resume
+#: config keys that may differ between a run and its resumption
+NOT_RESUMED = ("resume",)
+#: the run folder in a resume fingerprint (a resumed run has its own folder until it is pointed
+#: at the run's)
+RUN_FOLDER = "<run folder>"
+
+
+def config_fingerprint(config: dict) -> dict:
+    """The part of a resolved config (``contract.resolved_config`` with ``paths.output_dir`` set
+    to ``RUN_FOLDER``) that a resumed run must share with the run it continues."""
+    return {k: v for k, v in config.items() if k not in NOT_RESUMED}
+
+
+def run_fingerprint(cfg: DictConfig) -> dict:
+    """The resume fingerprint of a training config: its resolved config with the run folder
+    ``RUN_FOLDER`` (in a copy: ``cfg`` is left as it is)."""
+    detached = copy.deepcopy(cfg)  # its interpolations resolve within the copy
+    detached.paths.output_dir = RUN_FOLDER
+    return config_fingerprint(resolved_config(detached))
 
 
 def finished_run_with(client: MlflowClient, fingerprint: str):

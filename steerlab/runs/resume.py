@@ -20,7 +20,6 @@ uninterrupted run would have.
 
 from __future__ import annotations
 
-import hashlib
 import json
 import random
 from dataclasses import dataclass
@@ -30,39 +29,14 @@ from typing import Any
 import lightning as L
 import numpy as np
 import torch
-from omegaconf import DictConfig
 
 from steerlab.errors import ConfigError
 from steerlab.files import write_text
 from steerlab.runs.checkpoints import read_checkpoint_file
-from steerlab.runs.contract import LAST_CHECKPOINT, resolved_config
+from steerlab.runs.contract import LAST_CHECKPOINT
+from steerlab.runs.fingerprints import fingerprint_hash
 
 RUN_STATE = "run_state.json"
-#: config keys that may differ between a run and its resumption
-_NOT_FINGERPRINTED = ("resume",)
-_RUN_FOLDER = "<run folder>"
-
-
-def config_fingerprint(config: dict) -> dict:
-    """The part of a resolved config (``contract.resolved_config`` with ``paths.output_dir`` set
-    to a placeholder) that a resumed run must share with the run it continues."""
-    return {k: v for k, v in config.items() if k not in _NOT_FINGERPRINTED}
-
-
-def run_fingerprint(cfg: DictConfig) -> dict:
-    """The fingerprint of a training config: its resolved config with the run folder replaced by
-    a placeholder (a resumed run has its own folder until it is pointed at the run's)."""
-    saved = cfg.paths.output_dir
-    cfg.paths.output_dir = _RUN_FOLDER
-    try:
-        return config_fingerprint(resolved_config(cfg))
-    finally:
-        cfg.paths.output_dir = saved
-
-
-def fingerprint_hash(fingerprint: dict) -> str:
-    text = json.dumps(fingerprint, sort_keys=True, default=str)
-    return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 
 @dataclass(frozen=True)

@@ -99,7 +99,9 @@ SCENARIOS: dict[str, Scenario] = {
 }
 #: scenario names a config may give (``mixed`` draws one of ``SCENARIOS`` per sequence)
 SCENARIO_CHOICES = (*SCENARIOS, "mixed")
-MIXED = ("highway", "rural", "urban", "obstacles")
+#: the four worlds, in the order the configs list them and the tables show them
+WORLDS = ("highway", "rural", "urban", "obstacles")
+MIXED = WORLDS
 
 
 def pick_scenario(name: str, rng: np.random.Generator) -> Scenario:

@@ -32,8 +32,8 @@ from steerlab.runs.contract import (
     mlflow_metric_name,
 )
 from steerlab.runs.datasets import log_dataset_inputs
-from steerlab.runs.fingerprints import results_fingerprint
-from steerlab.runs.resume import run_fingerprint, start_run_state, write_run_state
+from steerlab.runs.fingerprints import results_fingerprint, run_fingerprint
+from steerlab.runs.resume import start_run_state, write_run_state
 from steerlab.runs.sweeps import mark_run_failed
 from steerlab.runs.tracking import (
     SteerlabMLFlowLogger,
