@@ -27,6 +27,7 @@ from omegaconf import DictConfig, OmegaConf
 
 from steerlab.cli.scaffold import command
 from steerlab.errors import check_choice
+from steerlab.evaluation.drive_options import ClosedLoopOptions
 from steerlab.evaluation.driving import (
     REPORT_KEYS,
     format_text,
@@ -45,9 +46,10 @@ def drive(cfg: DictConfig) -> dict:
     check_choice("output", cfg.output, OUTPUTS)
     ckpt = Path(str(cfg.ckpt)).expanduser()
     cl = OmegaConf.to_container(cfg.closed_loop, resolve=True)
-    net, contract = load_steering_checkpoint(ckpt, device=str(cl.get("device", "cpu")))
+    opts = ClosedLoopOptions.from_node(cl)
+    net, contract = load_steering_checkpoint(ckpt, device=opts.device)
     out_dir = Path(cfg.paths.output_dir)
-    report = run_closed_loop(net, contract, cl, out_dir)
+    report = run_closed_loop(net, contract, opts, out_dir)
     if cfg.get("mlflow", True):
         uri = cfg.paths.mlflow_uri
         rid = log_drive_run(

@@ -17,7 +17,7 @@ from steerlab.errors import ConfigError
 from steerlab.evaluation.closed_loop import InterventionRule, drive_seed
 from steerlab.imitation import loop
 from steerlab.imitation.collect import DriveSpec, _pieces, beta_at, collect_drives, dagger_seed
-from steerlab.imitation.loop import DaggerOptions
+from steerlab.imitation.options import DaggerOptions
 from steerlab.sim import SimConfig
 from steerlab.sim.source import SimSource
 from steerlab.sim.world import SimWorld, sequence_seed
@@ -50,7 +50,9 @@ def test_a_drive_is_cut_at_each_intervention_and_short_pieces_are_dropped():
 
 
 def test_options_are_checked_with_the_key_named():
-    with pytest.raises(ConfigError, match=r"dagger.beta_decay=1.5 must be in \[0, 1\]"):
+    with pytest.raises(
+        ConfigError, match=r"dagger.beta_decay=1.5 is not valid: expected a number in \[0, 1\]"
+    ):
         DaggerOptions(beta_decay=1.5)
     with pytest.raises(ConfigError, match="dagger.init"):
         DaggerOptions(init="warm")

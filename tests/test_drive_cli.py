@@ -146,19 +146,20 @@ def test_missing_checkpoint(tmp_path, cli):
 def _drive(tiny_checkpoints, out: Path, cache: Path | None, **options) -> tuple[dict, str]:
     """A short drive of a tiny checkpoint (2 roads of 40 m per scenario): the printed report
     and ``episodes.csv``."""
+    from steerlab.evaluation.drive_options import ClosedLoopOptions
     from steerlab.evaluation.driving import REPORT_KEYS, run_closed_loop
     from steerlab.runs.checkpoints import load_steering_checkpoint
 
     net, contract = load_steering_checkpoint(tiny_checkpoints.get("none")[0])
-    cl = {
-        "scenarios": ["rural", "obstacles"],
+    given = {
+        "scenarios": ("rural", "obstacles"),
         "episodes": 2,
         "distance_m": 40.0,
         "video": None,
         "baseline_cache": None if cache is None else str(cache),
-        **options,
     }
-    report = run_closed_loop(net, contract, cl, out)
+    opts = ClosedLoopOptions(**{**given, **options})
+    report = run_closed_loop(net, contract, opts, out)
     return {k: report[k] for k in REPORT_KEYS}, (out / "episodes.csv").read_text()
 
 

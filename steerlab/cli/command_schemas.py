@@ -10,13 +10,11 @@ from steerlab.cli.group_schemas import (
     ClosedLoop,
     Crop,
     Dataset,
-    FilePath,
     NetworkInput,
-    NonNegative,
     Output,
     Tags,
 )
-from steerlab.cli.typecheck import Range
+from steerlab.schema.annotations import FilePath, NonNegative, Range
 
 #: a node ``debug=smoke`` (``conf/debug/smoke.yaml``, the training command's too) sets where the
 #: command reads none of it

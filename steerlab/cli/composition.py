@@ -23,20 +23,19 @@ from hydra.errors import ConfigCompositionException, MissingConfigException, Ove
 from omegaconf import DictConfig
 from omegaconf.errors import ConfigAttributeError, ConfigKeyError, OmegaConfBaseException
 
-from steerlab.cli.schema import schema_of
-from steerlab.cli.typecheck import (
+from steerlab.cli.schema import plain, schema_of
+from steerlab.compat.internals import HydraText, config_root, reporting_through
+from steerlab.errors import ConfigError
+from steerlab.schema.annotations import (
     OpenNode,
     TargetNode,
     declared_keys,
     describe,
     field_type,
     node_type,
-    plain,
     unknown_key,
 )
-from steerlab.cli.validation import target_parameters
-from steerlab.compat.internals import HydraText, config_root, reporting_through
-from steerlab.errors import ConfigError
+from steerlab.schema.validation import target_parameters
 
 #: the exceptions of Hydra's composition
 HYDRA_ERRORS = (ConfigCompositionException, OverrideParseException)

@@ -1,27 +1,22 @@
 """Typed config groups that several commands compose: ``dataset`` (every data set, the
 simulator's ``dataset.sim`` included), the network input size (``data.height``/``width``) and
-``closed_loop``. See ``steerlab.cli.typecheck`` for the annotations and ``steerlab.cli.schema``
+``closed_loop``. See ``steerlab.schema.annotations`` for the annotations and ``steerlab.cli.schema``
 for which ranges are declared here and which the library checks."""
 
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Annotated, Any, Literal
+from typing import Any, Literal
 
-from steerlab.cli.typecheck import Check, Range
 from steerlab.data.cache import INTERPOLATIONS
 from steerlab.data.problems import BAD_FRAME_POLICIES
 from steerlab.data.readers.livi import IMAGE_SETS
 from steerlab.data.readers.udacity import CAMERAS
+from steerlab.evaluation.drive_options import ClosedLoopOptions
+from steerlab.schema.annotations import AtLeastOne, FilePath, Positive
 from steerlab.sim.config import SimConfig
 from steerlab.sim.scenario import SCENARIOS
 
-Positive = Annotated[float, Range(gt=0)]
-NonNegative = Annotated[float, Range(ge=0)]
-AtLeastOne = Annotated[int, Range(ge=1)]
-Count = Annotated[int, Range(ge=0)]
-#: a file or folder (relative ones are relative to the current folder)
-FilePath = str
 #: ``output=``: what a command prints
 Output = Literal["text", "json"]
 Policy = Literal[BAD_FRAME_POLICIES]
@@ -127,28 +122,8 @@ Interpolation = Literal[tuple(INTERPOLATIONS)]
 
 
 # --------------------------------------------------------------------------- closed loop
-@dataclass
-class ClosedLoop:
-    """``closed_loop``: driving after training (``train``) or of a checkpoint (``drive``).
-    Its values are read when the drive starts, after training: so they are all checked here."""
-
-    enabled: bool
-    scenarios: Annotated[
-        list[Scenario], Check(bool, "a non-empty list of: " + ", ".join(SCENARIOS))
-    ]
-    episodes: AtLeastOne
-    distance_m: Positive
-    seed: Count
-    max_path_error_m: Positive
-    takeover_s: NonNegative
-    context: AtLeastOne | None
-    baselines: bool
-    baseline_cache: FilePath | None  # the baselines' drives kept per road set
-    video: Scenario | None
-    video_max_frames: Count
-    device: str
-    workers: AtLeastOne  # processes driving the roads (the report is the same)
-    sim: SimConfig  # overrides of the simulator config driven in
+#: ``closed_loop``: its schema is the library's own options class
+ClosedLoop = ClosedLoopOptions
 
 
 Tags = dict[str, Any]

@@ -25,9 +25,9 @@ from omegaconf import DictConfig, OmegaConf
 from steerlab import group_options
 from steerlab.cli.composition import HYDRA_ERRORS, composition_error
 from steerlab.cli.schema import check, checked_data, schema_of
-from steerlab.cli.typecheck import field_type
-from steerlab.cli.validation import check_value
 from steerlab.errors import ConfigError, check_choice
+from steerlab.schema.annotations import field_type
+from steerlab.schema.validation import check_value
 from steerlab.search.space import Param, SearchSpace
 from steerlab.sim.config import SimConfig
 

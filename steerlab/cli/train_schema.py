@@ -20,23 +20,29 @@ from lightning.pytorch.accelerators import AcceleratorRegistry
 from lightning.pytorch.strategies import StrategyRegistry
 
 from steerlab.cli.group_schemas import (
-    AtLeastOne,
     ClosedLoop,
-    Count,
     Dataset,
-    FilePath,
     Interpolation,
     NetworkInput,
-    NonNegative,
-    Positive,
     Tags,
 )
-from steerlab.cli.typecheck import Check, OpenNode, Range, TargetNode
 from steerlab.compat.internals import lightning_precisions
 from steerlab.data.camera import ORIENTATION_NORMS
 from steerlab.data.canonical import CAMERA_MODES
+from steerlab.imitation.options import DaggerOptions
 from steerlab.models.pilotnet import ACTIVATIONS, FUSIONS, INITS
 from steerlab.models.steering_net import FEATURE_NORMS
+from steerlab.schema.annotations import (
+    AtLeastOne,
+    Check,
+    Count,
+    FilePath,
+    NonNegative,
+    OpenNode,
+    Positive,
+    Range,
+    TargetNode,
+)
 from steerlab.training.units import UNITS
 
 #: Lightning's precisions (``32-true``, ``bf16-mixed``, ``16``, ...) and ``auto``
@@ -324,3 +330,12 @@ class TrainConfig:
     optimized_metric: str
     log_model: bool
     register_as: RegisteredModelName | None
+
+
+@dataclass
+class DaggerConfig(TrainConfig):
+    """``conf/dagger.yaml``: the training config, ``output`` and the ``dagger:`` node (whose
+    schema is the library's own ``DaggerOptions``)."""
+
+    output: Literal["text", "json"]
+    dagger: DaggerOptions

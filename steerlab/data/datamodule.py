@@ -221,6 +221,10 @@ class SteeringDataModule(L.LightningDataModule):
                 raise ConfigError(f"{name}={value} must be >= 1", name)
         if num_workers < 0:
             raise ConfigError(f"num_workers={num_workers} must be >= 0", "num_workers")
+        if eval_context is not None and int(eval_context) < 1:
+            raise ConfigError(
+                f"eval_context={eval_context} must be >= 1 or None (stateful)", "eval_context"
+            )
         assumed = source.assumed_intrinsics() if canonical is not None else None
         if assumed:
             raise ConfigError(

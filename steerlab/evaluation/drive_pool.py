@@ -95,7 +95,7 @@ def drive_roads(
     processes with their own copies of the policies (``PolicySpec``). ``work`` must be
     picklable (a module-level function, or a ``functools.partial`` of one) and so must the
     roads and what ``work`` returns. ``workers`` >= 1 (``closed_loop.workers``, checked by
-    ``driving.DriveOptions``)."""
+    ``drive_options.ClosedLoopOptions``)."""
     if workers == 1 or len(roads) <= 1:
         for road in roads:
             yield work(policies, road)

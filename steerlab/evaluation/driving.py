@@ -45,13 +45,12 @@ from steerlab.data.frame_contract import FrameContract
 from steerlab.display.plots import plot_trajectory
 from steerlab.display.text_table import text_table
 from steerlab.display.video import DriveVideo
-from steerlab.errors import ConfigError, check_choice
+from steerlab.errors import ConfigError
 from steerlab.evaluation.baseline_cache import load, road_set_key, save
 from steerlab.evaluation.closed_loop import (
     METRIC_KEYS,
     EpisodeResult,
     ExpertPolicy,
-    InterventionRule,
     ModelPolicy,
     ZeroPolicy,
     drive_episode,
@@ -60,6 +59,7 @@ from steerlab.evaluation.closed_loop import (
     summarise,
 )
 from steerlab.evaluation.drive_intervals import road_intervals
+from steerlab.evaluation.drive_options import ClosedLoopOptions
 from steerlab.evaluation.drive_pool import drive_roads
 from steerlab.files import atomic_path, write_text
 from steerlab.runs.contract import (
@@ -79,7 +79,6 @@ from steerlab.runs.contract import (
 from steerlab.runs.tracking import find_run, tracked_run
 from steerlab.sim.config import SimConfig
 from steerlab.sim.generate import recommended_crop
-from steerlab.sim.scenario import SCENARIOS
 
 log = logging.getLogger("steerlab.drive")
 
@@ -112,79 +111,27 @@ def drive_contract(contract: FrameContract, config: SimConfig) -> FrameContract:
         ) from None
 
 
-@dataclass(frozen=True)
-class DriveOptions:
-    """The checked ``closed_loop`` options of ``run_closed_loop``."""
-
-    scenarios: list[str]
-    episodes: int
-    distance_m: float
-    video: str | None
-    video_max_frames: int
-    rule: InterventionRule
-    seed: int
-    baseline_cache: str | None = None
-    workers: int = 1
-
-    @classmethod
-    def from_config(cls, cl: dict) -> DriveOptions:
-        scenarios = list(cl.get("scenarios") or [])
-        if not scenarios:
-            raise ConfigError("closed_loop.scenarios is empty; valid: " + ", ".join(SCENARIOS))
-        for sc in scenarios:
-            check_choice("closed_loop.scenarios", sc, tuple(SCENARIOS))
-        episodes = int(cl.get("episodes", 1))
-        distance = float(cl.get("distance_m", 500.0))
-        if episodes < 1 or not distance > 0:
-            raise ConfigError(
-                f"closed_loop.episodes={episodes} must be >= 1 and closed_loop.distance_m="
-                f"{distance} > 0 (metres)"
-            )
-        video_sc = cl.get("video")
-        if video_sc is not None:
-            check_choice("closed_loop.video", video_sc, tuple(scenarios))
-        rule = InterventionRule(
-            float(cl.get("max_path_error_m", 1.0)), float(cl.get("takeover_s", 3.0))
-        )
-        frames = int(cl.get("video_max_frames", 600))
-        cache = cl.get("baseline_cache")
-        workers = int(cl.get("workers", 1))
-        if workers < 1:
-            raise ConfigError(f"closed_loop.workers={workers} must be >= 1 (processes)")
-        return cls(
-            scenarios,
-            episodes,
-            distance,
-            video_sc,
-            frames,
-            rule,
-            int(cl.get("seed", 0)),
-            baseline_cache=None if cache is None else str(cache),
-            workers=workers,
-        )
-
-
 def run_closed_loop(
-    net, contract: FrameContract, cl: dict, out_dir: Path, name: str = "model"
+    net, contract: FrameContract, opts: ClosedLoopOptions, out_dir: Path, name: str = "model"
 ) -> dict:
-    """Drive ``net`` (its frame ``contract``, the checkpoint's) as configured by ``cl`` (the
-    ``closed_loop`` config node); write the artifacts into ``out_dir``; return the report
+    """Drive ``net`` (its frame ``contract``, the checkpoint's) as ``opts`` say (the
+    ``closed_loop`` options); write the artifacts into ``out_dir``; return the report
     (module docstring) with ``artifacts``. ``closed_loop.workers`` > 1 drives the roads in
     that many processes (``drive_pool``: from a script, call this under
     ``if __name__ == "__main__":``)."""
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    opts = DriveOptions.from_config(cl)
-    base = drive_config(contract, cl.get("sim"))
+    opts.check_video_driven()
+    base = drive_config(contract, opts.sim)
     model = ModelPolicy(
         net,
         drive_contract(contract, base),
         name=name,
-        device=str(cl.get("device", "cpu")),
-        context=cl.get("context"),
+        device=str(opts.device),
+        context=opts.context,
     )
     policies = [model]
-    if cl.get("baselines", True):
+    if opts.baselines:
         policies += [ExpertPolicy(), ZeroPolicy()]
     baselines = [p.name for p in policies[1:]]
     results: dict[str, dict[str, list[EpisodeResult]]] = {p.name: {} for p in policies}
@@ -240,7 +187,7 @@ class _Driven:
     frames: int
 
 
-def _roads(opts: DriveOptions, base: SimConfig, baselines: list[str]) -> tuple[list, dict]:
+def _roads(opts: ClosedLoopOptions, base: SimConfig, baselines: list[str]) -> tuple[list, dict]:
     """Every road to drive, scenario by scenario (``_Road``), and the road-set key of each
     scenario whose baselines are driven and then kept (``closed_loop.baseline_cache``)."""
     roads, unkept = [], {}
@@ -257,7 +204,7 @@ def _roads(opts: DriveOptions, base: SimConfig, baselines: list[str]) -> tuple[l
     return roads, unkept
 
 
-def _kept_baselines(opts: DriveOptions, key: dict, names: list[str]) -> dict | None:
+def _kept_baselines(opts: ClosedLoopOptions, key: dict, names: list[str]) -> dict | None:
     """The cached baseline episodes of a road set (``baseline_cache``), or None."""
     if not opts.baseline_cache or not names:
         return None
@@ -269,7 +216,7 @@ def _kept_baselines(opts: DriveOptions, key: dict, names: list[str]) -> dict | N
     return kept
 
 
-def _drive_road(opts: DriveOptions, out_dir: Path, policies: list, road: _Road) -> _Driven:
+def _drive_road(opts: ClosedLoopOptions, out_dir: Path, policies: list, road: _Road) -> _Driven:
     """``road`` driven by each policy (a baseline's episode read from the cache when kept),
     the model's video and the trajectory plot of episode 0 (in this process or a worker of
     ``drive_pool``)."""
@@ -298,7 +245,9 @@ def _drive_road(opts: DriveOptions, out_dir: Path, policies: list, road: _Road) 
     return _Driven(on_road, artifacts, int(on_road[model.name].time_s.size))
 
 
-def _drive_one(opts: DriveOptions, world, policy, video_dir: Path | None, road: _Road, artifacts):
+def _drive_one(
+    opts: ClosedLoopOptions, world, policy, video_dir: Path | None, road: _Road, artifacts
+):
     """One policy's drive of ``world``; the video of the model's first episode of the video
     scenario (``video_dir``: the model's out folder)."""
     video = None

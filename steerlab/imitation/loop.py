@@ -22,15 +22,15 @@ import os
 import sys
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
 from pathlib import Path
 
 from omegaconf import DictConfig, OmegaConf, open_dict
 
 from steerlab.display.plots import plot_learning_curve
-from steerlab.errors import ConfigError, check_choice, config_scope
+from steerlab.errors import ConfigError
 from steerlab.evaluation.closed_loop import InterventionRule
 from steerlab.imitation.collect import DriveSpec, beta_at, collect_drives
+from steerlab.imitation.options import DaggerOptions
 from steerlab.imitation.state import DaggerState, Iteration, find_resumable, new_state
 from steerlab.runs.checkpoints import load_steering_checkpoint
 from steerlab.runs.contract import (
@@ -55,54 +55,9 @@ from steerlab.runs.resume import read_run_state
 from steerlab.runs.sweeps import hydra_choice
 from steerlab.runs.tracking import TrackedRun, start_run
 from steerlab.sim.config import SimConfig
-from steerlab.sim.scenario import SCENARIOS
 from steerlab.training.run import train
 
 log = logging.getLogger("steerlab.dagger")
-INITS = ("scratch", "finetune")
-
-
-@dataclass(frozen=True)
-class DaggerOptions:
-    """The ``dagger:`` config node, checked (module docstring of ``steerlab.dagger``)."""
-
-    iterations: int = 3
-    beta_decay: float = 0.5
-    init: str = "scratch"
-    scenarios: tuple[str, ...] = ("rural", "highway")
-    roads: int = 8
-    distance_m: float = 500.0
-    seed: int = 0
-    min_frames: int = 16
-    epochs: int | None = None  # training epochs of iterations >= 1 (None: trainer.max_epochs)
-    start: str | None = None  # a finished, driven training run folder to take as iteration 0
-
-    def __post_init__(self) -> None:
-        with config_scope("dagger"):
-            if not 0 <= self.iterations <= 20:
-                raise ConfigError(f"dagger.iterations={self.iterations} must be in 0..20")
-            if not 0.0 <= self.beta_decay <= 1.0:
-                raise ConfigError(f"dagger.beta_decay={self.beta_decay} must be in [0, 1]")
-            check_choice("dagger.init", self.init, INITS)
-            if not self.scenarios:
-                raise ConfigError("dagger.scenarios is empty; valid: " + ", ".join(SCENARIOS))
-            for sc in self.scenarios:
-                check_choice("dagger.scenarios", sc, tuple(SCENARIOS))
-            if self.roads < 1:
-                raise ConfigError(f"dagger.roads={self.roads} must be >= 1")
-            if not self.distance_m > 0:
-                raise ConfigError(f"dagger.distance_m={self.distance_m} must be > 0 (metres)")
-            if self.min_frames < 1:
-                raise ConfigError(f"dagger.min_frames={self.min_frames} must be >= 1 (frames)")
-            if self.epochs is not None and self.epochs < 1:
-                raise ConfigError(f"dagger.epochs={self.epochs} must be >= 1 or null")
-
-    @classmethod
-    def from_config(cls, node) -> DaggerOptions:
-        d = OmegaConf.to_container(node, resolve=True) if OmegaConf.is_config(node) else node
-        d = dict(d or {})
-        d["scenarios"] = tuple(d.get("scenarios") or ())
-        return cls(**d)
 
 
 def dagger_fingerprint(cfg: DictConfig) -> dict:
@@ -165,7 +120,7 @@ def _checked_options(cfg: DictConfig) -> DaggerOptions:
     """The ``dagger:`` options, once ``cfg`` is checked to be a DAgger config (the simulator's
     data, MLflow, a usable ``dagger.start``); the MLflow experiment is ``dagger`` unless an
     ``experiment=`` names one."""
-    opts = DaggerOptions.from_config(cfg.dagger)
+    opts = DaggerOptions(**OmegaConf.to_container(cfg.dagger, resolve=True))
     if hydra_choice("experiment") == NO_VALUE:  # else the experiment's MLflow experiment
         cfg.task_name = DAGGER_PREFIX
     if cfg.dataset.name != "sim":

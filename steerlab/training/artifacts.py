@@ -17,6 +17,7 @@ from steerlab.data.datamodule import SteeringDataModule
 from steerlab.data.frame_contract import FrameContract
 from steerlab.display.plots import plot_prediction_trace, plot_steering_distribution
 from steerlab.evaluation.camera_leak import camera_leak, leak_line, leak_metrics, sequence_biases
+from steerlab.evaluation.drive_options import ClosedLoopOptions
 from steerlab.evaluation.driving import drive_metrics, format_text, run_closed_loop
 from steerlab.evaluation.predictions import (
     results_table,
@@ -211,9 +212,9 @@ def drive_after_training(
 ) -> dict[str, float]:
     """Closed-loop driving of the tested (best) weights with the data's frame ``contract``;
     metrics ``drive/...`` into the run."""
-    cl = OmegaConf.to_container(cfg.closed_loop, resolve=True)
+    opts = ClosedLoopOptions.from_node(OmegaConf.to_container(cfg.closed_loop, resolve=True))
     t0 = time.perf_counter()
-    report = run_closed_loop(module.net, contract, cl, out_dir / "drive", name)
+    report = run_closed_loop(module.net, contract, opts, out_dir / "drive", name)
     metrics = drive_metrics(report)
     if mlflow is not None:
         mlflow.log_metrics(metrics)

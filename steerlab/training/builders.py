@@ -29,8 +29,7 @@ from steerlab.data.canonical import (
 from steerlab.data.datamodule import SteeringDataModule
 from steerlab.data.frame_contract import FrameContract
 from steerlab.data.sources import DatasetSource
-from steerlab.errors import ConfigError, DataError, check_choice, config_scope
-from steerlab.models import FUSIONS
+from steerlab.errors import ConfigError, DataError, config_scope
 from steerlab.registry.sources import source_from_config
 from steerlab.runs.checkpoints import checked_checkpoint_io
 from steerlab.runs.contract import (
@@ -52,15 +51,6 @@ from steerlab.training.compute import keep_freed_memory, resolve_precision, set_
 from steerlab.training.module import SteeringModule
 
 log = logging.getLogger("steerlab.train")
-
-
-def validate_config(cfg: DictConfig) -> None:
-    """Checks of composed values that no library class reports under their config name
-    (``fusion.norm`` and ``loss.*`` are checked, under those names, where they are used)."""
-    check_choice("fusion.at", cfg.fusion.at, FUSIONS)
-    ctx = cfg.data.eval_context
-    if ctx is not None and ctx < 1:
-        raise ConfigError(f"data.eval_context={ctx} must be >= 1 or null (stateful)")
 
 
 def apply_compute(cfg: DictConfig) -> None:

@@ -54,7 +54,6 @@ from steerlab.training.builders import (
     reusable_run,
     split_datasets,
     training_run_tags,
-    validate_config,
 )
 from steerlab.training.callbacks import best_checkpoint
 from steerlab.training.logged_model import log_run_model
@@ -71,7 +70,6 @@ def train(cfg: DictConfig, init_weights: str | Path | None = None) -> dict[str, 
     as DAgger's ``dagger.init=finetune`` does) instead of its initialisation; the optimiser and
     the schedule start afresh."""
     t0 = time.perf_counter()
-    validate_config(cfg)
     for lcfg in mlflow_logger_configs(cfg):  # a damaged or locked store, before any data
         uri = resolve_tracking_uri(lcfg.get("tracking_uri"))
         check_sqlite_store(uri, "logger.mlflow.tracking_uri")

@@ -1,5 +1,5 @@
 """A composed config checked against its schema dataclass by pydantic, and pydantic's errors as
-steerlab's one line (``steerlab.cli.schema``; the annotations are ``steerlab.cli.typecheck``'s).
+steerlab's one line (the annotations are ``steerlab.schema.annotations``').
 
 Each schema dataclass becomes a pydantic model (``model_of``, made once per dataclass) whose
 scalars are strict (``1`` is not ``true``, ``"1"`` is not a number; a float is never NaN or
@@ -10,7 +10,7 @@ holds only its declared keys (``extra="forbid"``) unless its dataclass is a ``Ta
 so a key a node lacks is not required (``???`` keys are left out before the check).
 
 The first error pydantic reports becomes a ``ConfigError`` naming the full dotted key, the value
-and what the key expects, as ``typecheck.describe`` says it::
+and what the key expects, as ``annotations.describe`` says it::
 
     model.optimizer.lr=0 is not valid: expected a number > 0
     fusion.at='conv9' is not valid; choose one of: none, input, conv1, ...
@@ -21,12 +21,11 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+import importlib
 import inspect
 import typing
 from typing import Annotated, Any, Literal, Union
 
-from hydra.utils import get_object
-from omegaconf import OmegaConf
 from pydantic import (
     AfterValidator,
     AllowInfNan,
@@ -39,7 +38,8 @@ from pydantic import (
     model_validator,
 )
 
-from steerlab.cli.typecheck import (
+from steerlab.errors import ConfigError, check_choice
+from steerlab.schema.annotations import (
     Check,
     OpenNode,
     Range,
@@ -52,11 +52,9 @@ from steerlab.cli.typecheck import (
     is_union,
     members_of,
     node_type,
-    plain,
     split,
     unknown_key,
 )
-from steerlab.errors import ConfigError, check_choice
 
 _SCALARS = {
     bool: Annotated[bool, Strict()],
@@ -66,15 +64,21 @@ _SCALARS = {
 }
 
 
-def check_node(node: Any, schema: type, key: str = "") -> None:
-    """Raise ``ConfigError`` for the first value of ``node`` (a config node, or plain Python)
+def check_node(data: Any, schema: type, key: str = "") -> None:
+    """Raise ``ConfigError`` for the first value of ``data`` (a config node as plain Python)
     that ``schema`` (a dataclass) refuses; ``key`` is the node's own key (prefix of the
     messages)."""
-    data = plain(node) if OmegaConf.is_config(node) else node
     try:
         adapter(schema).validate_python(data)
     except ValidationError as exc:
         raise as_config_error(exc, schema, data, key) from None
+
+
+def check_options(options: Any, key: str) -> None:
+    """Raise ``ConfigError`` for the first field of ``options`` (an instance of a schema
+    dataclass: a library option class checking itself) that its own annotations refuse;
+    ``key``: the config node it is (the messages' prefix)."""
+    check_node(dataclasses.asdict(options), type(options), key)
 
 
 def check_value(value: Any, tp: Any, key: str) -> None:
@@ -180,12 +184,27 @@ def target_parameters(target: str) -> list[str] | None:
     """The parameters of the class (or function) ``target`` names; None where any name goes
     (``**kwargs``) or the class cannot be found (instantiating it will say so)."""
     try:
-        params = inspect.signature(get_object(target)).parameters.values()
+        params = inspect.signature(_object_at(target)).parameters.values()
     except Exception:  # not importable here, or no signature: the instantiation says more
         return None
     if any(p.kind is inspect.Parameter.VAR_KEYWORD for p in params):
         return None
     return [p.name for p in params if p.kind is not inspect.Parameter.VAR_POSITIONAL]
+
+
+def _object_at(dotted: str) -> Any:
+    """The object a dotted path names (``lightning.pytorch.Trainer``): its longest importable
+    module, then attributes."""
+    parts = dotted.split(".")
+    for cut in range(len(parts), 0, -1):
+        try:
+            obj = importlib.import_module(".".join(parts[:cut]))
+        except ImportError:
+            continue
+        for name in parts[cut:]:
+            obj = getattr(obj, name)
+        return obj
+    raise ImportError(dotted)
 
 
 # --------------------------------------------------------------------------- the message
@@ -212,7 +231,8 @@ def as_config_error(exc: ValidationError, schema: type, data: Any, prefix: str) 
     value = _at(data, path)
     choices = choices_of(tp)
     if choices is not None and kind == "literal_error":
-        return _choice_error(key, err["input"] if isinstance(value, list) else value, choices)
+        one = err["input"] if isinstance(value, list | tuple) else value
+        return _choice_error(key, one, choices)
     return ConfigError(f"{key}={_shown(value)} is not valid: expected {describe(tp)}", key)
 
 

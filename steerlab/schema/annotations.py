@@ -1,6 +1,6 @@
-"""The annotations of the config schemas (``steerlab.cli.schema``), what a message says each one
-expects, and where a dotted key leads in a schema. The checking itself is pydantic's
-(``steerlab.cli.validation``).
+"""The annotations of the config schemas (the dataclasses the library's option classes and
+``steerlab.cli``'s command schemas are), what a message says each one expects, and where a
+dotted key leads in a schema. The checking itself is pydantic's (``steerlab.schema.validation``).
 
 Annotations understood: ``int``, ``float`` (an integer is a number too; never NaN or
 infinite), ``bool``, ``str`` (none of them converted from another type: ``1`` is not
@@ -30,9 +30,6 @@ import typing
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Annotated, Any, Literal, Union
-
-from omegaconf import DictConfig, ListConfig, OmegaConf
-from omegaconf.errors import InterpolationResolutionError
 
 _NAMES = {int: "an integer", float: "a number", bool: "true or false", str: "a string"}
 _PLURALS = {int: "integers", float: "numbers", bool: "booleans", str: "strings"}
@@ -166,38 +163,6 @@ def declared_keys(tp: Any) -> list[str]:
     return [f.name for f in dataclasses.fields(tp)] if dataclasses.is_dataclass(tp) else []
 
 
-# --------------------------------------------------------------------------- the config as data
-def plain(node: Any, skip: Sequence[str] = ()) -> Any:
-    """``node`` (a config node) as plain Python, interpolations resolved; keys left ``???``,
-    keys whose interpolation cannot be resolved, keys starting with ``_`` (but ``_target_``)
-    and ``node``'s keys in ``skip`` are left out: they are not checked."""
-    if isinstance(node, DictConfig):
-        out = {}
-        for name in node:
-            if name in skip or (str(name).startswith("_") and name != "_target_"):
-                continue
-            if OmegaConf.is_missing(node, name):
-                continue
-            try:
-                value = node[name]
-                out[name] = plain(value)
-            except (InterpolationResolutionError, _Unresolved):
-                continue
-        return out
-    if isinstance(node, ListConfig):
-        try:
-            return OmegaConf.to_container(node, resolve=True)
-        except InterpolationResolutionError:
-            raise _Unresolved from None
-    return node
-
-
-class _Unresolved(Exception):
-    """A list whose interpolation cannot be resolved here: the command meets the error where
-    it reads the value, as without the check (``out: .../${report.experiment}`` with the
-    experiment left ``???`` is the report's "experiment is required")."""
-
-
 # --------------------------------------------------------------------------- annotations
 @functools.cache
 def hints(schema: type) -> dict[str, Any]:
@@ -222,10 +187,10 @@ def members_of(tp: Any) -> list:
 
 
 def choices_of(tp: Any) -> list | None:
-    """The choices of ``Literal[...]``, ``Literal[...] | None`` (null among them) or
-    ``list[Literal[...]]``; None for any other type."""
+    """The choices of ``Literal[...]``, ``Literal[...] | None`` (null among them),
+    ``list[Literal[...]]`` or ``tuple[Literal[...], ...]``; None for any other type."""
     base, _ = split(tp)
-    if typing.get_origin(base) is list and typing.get_args(base):
+    if typing.get_origin(base) in (list, tuple) and typing.get_args(base):
         base, _ = split(typing.get_args(base)[0])
     if typing.get_origin(base) is Literal:
         return list(typing.get_args(base))
@@ -258,3 +223,12 @@ def _plural(tp: Any) -> str:
     if base in _PLURALS:
         return _PLURALS[base] if base is tp else f"{_PLURALS[base]} ({describe(tp)})"
     return f"values ({describe(tp)})"
+
+
+# --------------------------------------------------------------------------- common types
+Positive = Annotated[float, Range(gt=0)]
+NonNegative = Annotated[float, Range(ge=0)]
+AtLeastOne = Annotated[int, Range(ge=1)]
+Count = Annotated[int, Range(ge=0)]
+#: a file or folder (relative ones are relative to the current folder)
+FilePath = str
