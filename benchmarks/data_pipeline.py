@@ -29,7 +29,7 @@ import numpy as np
 import torch
 
 from steerlab.data.datamodule import SteeringDataModule
-from steerlab.data.sources import FolderSource
+from steerlab.data.dataset_sources import FolderSource
 from steerlab.models import SteeringNet
 from steerlab.sim import SimConfig, generate_dataset
 from steerlab.training.losses import build_loss

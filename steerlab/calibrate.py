@@ -7,7 +7,7 @@ decoded, show no complete board or differ in size from the first one used are sk
 their reason. Writes the calibration YAML of steerlab's folder format (fx, fy, cx, cy, width,
 height, distortion [k1, k2, p1, p2, k3]) plus ``rms_px``, ``boards_used`` and ``pattern``, and
 prints a summary (``output=json``: one JSON object). The library is
-``steerlab.inference.chessboard`` (``calibrate_from_images``).
+``steerlab.data.chessboard`` (``calibrate_from_images``).
 """
 
 from __future__ import annotations
@@ -20,8 +20,8 @@ import hydra
 from omegaconf import DictConfig, ListConfig, OmegaConf
 
 from steerlab.cli.scaffold import command
+from steerlab.data.chessboard import CalibrationResult, calibrate_from_images
 from steerlab.errors import ConfigError, check_choice
-from steerlab.inference.chessboard import CalibrationResult, calibrate_from_images
 
 OUTPUTS = ("text", "json")
 

@@ -25,7 +25,7 @@ from omegaconf import DictConfig
 
 from steerlab.cli.scaffold import command
 from steerlab.display.text_table import text_table
-from steerlab.evaluation.driving import REPORT_KEYS, json_ready
+from steerlab.evaluation.drive_report import REPORT_KEYS, json_ready
 from steerlab.imitation.loop import run_dagger
 
 

@@ -28,13 +28,8 @@ from omegaconf import DictConfig, OmegaConf
 from steerlab.cli.scaffold import command
 from steerlab.errors import check_choice
 from steerlab.evaluation.drive_options import ClosedLoopOptions
-from steerlab.evaluation.driving import (
-    REPORT_KEYS,
-    format_text,
-    json_ready,
-    log_drive_run,
-    run_closed_loop,
-)
+from steerlab.evaluation.drive_report import REPORT_KEYS, format_text, json_ready, log_drive_run
+from steerlab.evaluation.driving import run_closed_loop
 from steerlab.runs.checkpoints import load_steering_checkpoint
 
 OUTPUTS = ("text", "json")

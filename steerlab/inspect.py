@@ -23,6 +23,7 @@ from pathlib import Path
 import hydra
 from omegaconf import DictConfig, OmegaConf
 
+from steerlab.catalog.datasets import source_from_config
 from steerlab.cli.scaffold import command
 from steerlab.data.inspection import (
     format_json,
@@ -32,7 +33,6 @@ from steerlab.data.inspection import (
     write_histogram,
 )
 from steerlab.errors import config_scope
-from steerlab.registry.sources import source_from_config
 
 
 @command("inspect")

@@ -23,7 +23,7 @@ from helpers.tiny_nets import TinyCheckpoints
 from omegaconf import DictConfig, open_dict
 
 from steerlab.data.datamodule import SteeringDataModule
-from steerlab.data.sources import FolderSource
+from steerlab.data.dataset_sources import FolderSource
 
 # Lightning is imported here, while the root logger has no handlers (pytest adds its capture
 # handlers for each test): then, as in a command's own process, it gives its loggers console

@@ -12,8 +12,8 @@ from helpers.folder_data import make_folder_dataset
 from helpers.layouts import write_livi, write_pandora, write_udacity_recording
 
 from steerlab.data.datamodule import SteeringDataModule
+from steerlab.data.dataset_sources import FolderSource, LiviSource, PandoraSource, UdacitySource
 from steerlab.data.problems import DataProblemsError, Problem, resolve_problems
-from steerlab.data.sources import FolderSource, LiviSource, PandoraSource, UdacitySource
 from steerlab.errors import ConfigError
 
 LIVI = {"train": {"1": 10, "2": 12}, "val": {"3": 10}, "test": {"4": 8}}

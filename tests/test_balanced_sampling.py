@@ -16,6 +16,7 @@ from torch.utils.data import DataLoader, WeightedRandomSampler
 
 from steerlab.data.cache import FrameCache, SequenceEntry
 from steerlab.data.datamodule import ClipDataset, SteeringDataModule
+from steerlab.data.dataset_sources import FolderSource
 from steerlab.data.sampling import (
     ClipSampling,
     clip_magnitudes,
@@ -24,7 +25,6 @@ from steerlab.data.sampling import (
     draw_shares,
     weighted_sampler,
 )
-from steerlab.data.sources import FolderSource
 from steerlab.errors import ConfigError, key_scope
 
 SEQ_LEN = 4

@@ -14,8 +14,8 @@ from helpers.chessboard import known_camera, standard_views, write_views
 from helpers.commands import one_error_line, run_command
 
 from steerlab.data.calibration import read_calibration
+from steerlab.data.chessboard import CalibrationResult, calibrate_from_images, find_corners
 from steerlab.errors import ConfigError, DataError
-from steerlab.inference.chessboard import CalibrationResult, calibrate_from_images, find_corners
 
 CAM = known_camera()  # 640x480, fx=520, fy=508, cx=331.5, cy=226, barrel distortion
 

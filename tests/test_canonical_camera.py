@@ -19,7 +19,7 @@ from steerlab.data.canonical import (
 from steerlab.data.frame_contract import FrameContract
 from steerlab.errors import ConfigError, DataError
 from steerlab.sim.config import SimConfig
-from steerlab.sim.render import Renderer
+from steerlab.sim.render.renderer import Renderer
 from steerlab.sim.rig import sample_rig
 from steerlab.sim.world import SimWorld
 

@@ -24,8 +24,8 @@ from steerlab.data.cache import build_frame_cache
 from steerlab.data.calibration import write_calibration
 from steerlab.data.camera import Intrinsics, orientation_maps
 from steerlab.data.canonical import CameraWarp, CanonicalCamera, Mount
+from steerlab.data.dataset_sources import FolderSource
 from steerlab.data.frame_contract import FrameContract
-from steerlab.data.sources import FolderSource
 from steerlab.errors import ConfigError, DataError
 from steerlab.evaluation.closed_loop import ModelPolicy, drive_seed, drive_world
 from steerlab.inference.frame_sources import open_source
@@ -286,7 +286,7 @@ def test_a_user_trains_predicts_drives_and_serves_with_the_canonical_camera(
 
 def test_a_data_set_without_intrinsics_is_refused_in_one_line(tmp_path):
     from steerlab.data.datamodule import SteeringDataModule  # the library door, as a notebook
-    from steerlab.data.sources import LiviSource, UdacitySource
+    from steerlab.data.dataset_sources import LiviSource, UdacitySource
 
     for source in (LiviSource(tmp_path), UdacitySource(tmp_path)):
         with pytest.raises(ConfigError, match="ships no calibration") as info:

@@ -26,11 +26,11 @@ from steerlab import (
     report,
     train,
 )
+from steerlab.catalog.datasets import source_from_config
 from steerlab.cli import schema
 from steerlab.cli.scaffold import command
 from steerlab.errors import ConfigError, config_scope, key_scope
 from steerlab.models import PilotNetEncoder, SteeringNet
-from steerlab.registry.sources import source_from_config
 
 COMMANDS = {
     m.main.config_name: m.main for m in (train, inspect, drive, predict, export, calibrate, dagger)

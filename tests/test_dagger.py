@@ -19,7 +19,7 @@ from steerlab.imitation import loop
 from steerlab.imitation.collect import DriveSpec, _pieces, beta_at, collect_drives, dagger_seed
 from steerlab.imitation.options import DaggerOptions
 from steerlab.sim import SimConfig
-from steerlab.sim.source import SimSource
+from steerlab.sim.sim_source import SimSource
 from steerlab.sim.world import SimWorld, sequence_seed
 
 

@@ -147,7 +147,8 @@ def _drive(tiny_checkpoints, out: Path, cache: Path | None, **options) -> tuple[
     """A short drive of a tiny checkpoint (2 roads of 40 m per scenario): the printed report
     and ``episodes.csv``."""
     from steerlab.evaluation.drive_options import ClosedLoopOptions
-    from steerlab.evaluation.driving import REPORT_KEYS, run_closed_loop
+    from steerlab.evaluation.drive_report import REPORT_KEYS
+    from steerlab.evaluation.driving import run_closed_loop
     from steerlab.runs.checkpoints import load_steering_checkpoint
 
     net, contract = load_steering_checkpoint(tiny_checkpoints.get("none")[0])

@@ -53,7 +53,7 @@ def test_a_failed_write_in_a_command_is_one_line(capsys):
 
 def test_full_disk_while_building_the_cache_keeps_no_half_written_cache(tmp_path, monkeypatch):
     from steerlab.data import cache as cache_module
-    from steerlab.data.sources import FolderSource
+    from steerlab.data.dataset_sources import FolderSource
 
     root = make_folder_dataset(tmp_path / "rec", {"train": [6], "val": [4], "test": [4]})
     source = FolderSource(root)

@@ -21,9 +21,9 @@ from steerlab.data.camera import (
     normalise_orientation_maps,
 )
 from steerlab.data.datamodule import SteeringDataModule
+from steerlab.data.dataset_sources import FolderSource
 from steerlab.data.frame_contract import FrameContract, crop_bounds, parse_crop
 from steerlab.data.readers.folder import read_folder_dataset
-from steerlab.data.sources import FolderSource
 from steerlab.errors import ConfigError, DataError, config_scope
 
 SIM = FrameContract(Crop(top=56, bottom=128), 66, 200, raw_size=(320, 160), dataset="sim")

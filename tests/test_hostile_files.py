@@ -21,8 +21,8 @@ from mlflow.exceptions import MlflowException
 from steerlab.cli.argv import quote_plain_values
 from steerlab.data.cache import build_frame_cache
 from steerlab.data.calibration import read_calibration
+from steerlab.data.dataset_sources import FolderSource
 from steerlab.data.inspection import inspect_source
-from steerlab.data.sources import FolderSource
 from steerlab.errors import ConfigError, DataError, OutputWriteError
 from steerlab.files import write_manifest
 from steerlab.files.atomic import HOST_TAG
@@ -33,7 +33,7 @@ from steerlab.runs import tracking
 from steerlab.runs.checkpoints import load_steering_checkpoint
 from steerlab.runs.fingerprints import fingerprint_hash
 from steerlab.runs.resume import find_resume_point, write_run_state
-from steerlab.sim.source import SimSource
+from steerlab.sim.sim_source import SimSource
 
 TINY_SIM = {"n_train": 2, "n_val": 1, "n_test": 1, "frames_per_sequence": 12}
 

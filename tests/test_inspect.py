@@ -13,6 +13,8 @@ from helpers.commands import one_error_line, run_command
 from helpers.folder_data import LENGTHS
 
 from steerlab.data.camera import Crop
+from steerlab.data.dataset_sources import FolderSource
+from steerlab.data.frame_checks import check_images
 from steerlab.data.inspection import (
     format_json,
     format_text,
@@ -21,8 +23,6 @@ from steerlab.data.inspection import (
     write_histogram,
 )
 from steerlab.data.readers.folder import read_folder_dataset
-from steerlab.data.sources import FolderSource
-from steerlab.data.validate import check_images
 from steerlab.errors import ConfigError
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 import torch
 
-from steerlab.evaluation.driving import drive_metrics
+from steerlab.evaluation.drive_report import drive_metrics
 from steerlab.metrics.steering import (
     BucketAccuracy,
     PredictionStd,

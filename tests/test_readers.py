@@ -17,11 +17,11 @@ from helpers.layouts import (
 
 from steerlab.data.calibration import write_calibration
 from steerlab.data.camera import Crop, Intrinsics
+from steerlab.data.frame_checks import check_images
 from steerlab.data.readers.livi import read_livi
 from steerlab.data.readers.pandora import PANDORA_CROP, read_pandora
 from steerlab.data.readers.udacity import read_udacity
 from steerlab.data.readers.udacity_sim import image_timestamp_s, read_udacity_sim
-from steerlab.data.validate import check_images
 from steerlab.errors import ConfigError
 
 

@@ -11,7 +11,7 @@ import pytest
 from steerlab.errors import ConfigError
 from steerlab.sim import Road, SimConfig, SimWorld
 from steerlab.sim.appearance import Appearance, sample_weather_appearance
-from steerlab.sim.render import Renderer
+from steerlab.sim.render.renderer import Renderer
 from steerlab.sim.rig import default_rig
 from steerlab.sim.road import CrossSection
 from steerlab.sim.scenario import MIXED, SCENARIOS

@@ -23,8 +23,8 @@ import pytest
 from helpers.folder_data import make_folder_dataset
 
 from steerlab.data.datamodule import SteeringDataModule
+from steerlab.data.dataset_sources import FolderSource
 from steerlab.data.readers.folder import read_folder_dataset
-from steerlab.data.sources import FolderSource
 from steerlab.evaluation.predictions import write_per_sequence_csv
 from steerlab.evaluation.split_scores import gap_closed, score_split
 from steerlab.runs.contract import gap_metric_name, mlflow_metric_name, split_metric_name

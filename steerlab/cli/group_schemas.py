@@ -103,7 +103,7 @@ class UdacitySimDataset(UdacityDataset):
     chunk_frames: int | None
 
 
-#: ``dataset``, told apart by ``dataset.name`` (in the order of ``registry.sources.SOURCES``)
+#: ``dataset``, told apart by ``dataset.name`` (in the order of ``catalog.datasets.SOURCES``)
 Dataset = (
     SimDataset | FolderDataset | LiviDataset | PandoraDataset | UdacityDataset | UdacitySimDataset
 )

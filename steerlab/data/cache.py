@@ -43,6 +43,7 @@ from tqdm.auto import tqdm
 
 from steerlab.data.camera import Crop, network_orientation_maps, orientation_maps
 from steerlab.data.canonical import CameraWarp, CanonicalCamera, mount_from_metadata
+from steerlab.data.frame_checks import all_problems, flagged_frames, read_checked_image
 from steerlab.data.problems import (
     DataProblemsError,
     DatasetScan,
@@ -51,7 +52,6 @@ from steerlab.data.problems import (
     resolve_problems,
 )
 from steerlab.data.sequence import SPLITS, Sequence
-from steerlab.data.validate import all_problems, flagged_frames, read_checked_image
 from steerlab.errors import ConfigError, check_choice, is_write_error, write_error
 from steerlab.files import (
     ManifestMismatch,

@@ -16,6 +16,7 @@ from steerlab.data.augment import ClipAugment, mirror_orientation_maps
 from steerlab.data.cache import INTERPOLATIONS, FrameCache, build_frame_cache
 from steerlab.data.camera import ORIENTATION_NORMS, Intrinsics
 from steerlab.data.canonical import CanonicalCamera, Mount, mount_from_metadata
+from steerlab.data.dataset_sources import DatasetSource
 from steerlab.data.frame_contract import FrameContract
 from steerlab.data.sampling import (
     TURN_DEG,
@@ -25,7 +26,6 @@ from steerlab.data.sampling import (
     magnitude_weights,
     weighted_sampler,
 )
-from steerlab.data.sources import DatasetSource
 from steerlab.errors import ConfigError, DataError, check_choice, check_keys, key_scope
 
 log = logging.getLogger("steerlab.data")

@@ -19,7 +19,7 @@ The command is ``python -m steerlab.inspect`` (``steerlab/inspect.py``).
   deviation (``np.std``). It is null when the split has no finite steering value.
 * ``intrinsics`` are those of the first sequence (train, then val, then test); null when there
   is none, or when ``dataset.crop`` leaves no pixels of its images.
-* ``problems`` are ``steerlab.data.validate.all_problems``: the reader's, then the images'
+* ``problems`` are ``steerlab.data.frame_checks.all_problems``: the reader's, then the images'
   (with ``check_images=true``), then the empty splits; then one per sequence whose images
   ``dataset.crop`` leaves empty. If a reader stops on a file it cannot parse (rather than
   reporting it), the splits are empty and the one problem names the reader and the error.
@@ -27,7 +27,7 @@ The command is ``python -m steerlab.inspect`` (``steerlab/inspect.py``).
 Example (plain Python, e.g. in a notebook)::
 
     from steerlab.data.inspection import inspect_source, format_text
-    from steerlab.data.sources import FolderSource
+    from steerlab.data.dataset_sources import FolderSource
     summary = inspect_source(FolderSource("recordings/"), height=66, width=200)
     print(format_text(summary))
 """
@@ -42,10 +42,10 @@ import numpy as np
 import yaml
 
 from steerlab.data.camera import Intrinsics
+from steerlab.data.dataset_sources import DatasetSource
+from steerlab.data.frame_checks import all_problems, check_images
 from steerlab.data.problems import DatasetScan, Problem
 from steerlab.data.sequence import SPLITS, Sequence
-from steerlab.data.sources import DatasetSource
-from steerlab.data.validate import all_problems, check_images
 from steerlab.errors import ConfigError, DataError
 
 #: |steering| below this many degrees counts as "straight" in the text output

@@ -9,7 +9,7 @@ from __future__ import annotations
 import pandas as pd
 from mlflow import MlflowClient
 
-from steerlab.registry.sources import generator_version
+from steerlab.catalog.datasets import generator_version
 from steerlab.reporting.grid import row_fingerprints, run_title
 from steerlab.reporting.mlflow_runs import load_runs
 from steerlab.reporting.selection import Problem, Selection

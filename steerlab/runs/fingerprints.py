@@ -67,7 +67,7 @@ GENERATED_DATASETS = ("sim",)
 def results_config(cfg: DictConfig, generator_version: int | None = None) -> dict[str, Any]:
     """The part of a training config that decides its results: resolved, without Hydra's node,
     ``NOT_RESULTS`` and ``paths`` (and ``dataset.root`` for a generated data set), with the
-    generator's version of a generated data set (``registry.sources.generator_version``: the
+    generator's version of a generated data set (``catalog.datasets.generator_version``: the
     same config makes other data after a new generator)."""
     plain = OmegaConf.to_container(cfg, resolve=False)
     plain.pop("hydra", None)

@@ -29,7 +29,7 @@ from steerlab.sim.generate import (
     simulate_sequence,
     write_simulated_sequence,
 )
-from steerlab.sim.render import Pose, Renderer
+from steerlab.sim.render.renderer import Pose, Renderer
 from steerlab.sim.rig import CameraRig, default_rig, sample_rig
 from steerlab.sim.road import (
     LANE_CENTRE_M,

@@ -58,7 +58,7 @@ from steerlab.errors import DataError
 from steerlab.files import atomic_dir, remove_stale_temporaries, write_manifest
 from steerlab.sim.config import DEFAULT_CROP, SIM_VERSION, SimConfig
 from steerlab.sim.expert import ExpertDriver
-from steerlab.sim.render import Pose
+from steerlab.sim.render.renderer import Pose
 from steerlab.sim.viewpoint import draw_viewpoint, viewpoint_frames
 from steerlab.sim.world import STATE_COLUMNS, SimWorld, sequence_seed
 

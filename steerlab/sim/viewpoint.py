@@ -34,7 +34,7 @@ import math
 
 import numpy as np
 
-from steerlab.sim.render import Pose
+from steerlab.sim.render.renderer import Pose
 from steerlab.sim.world import STATE_COLUMNS, SimWorld
 
 #: Mixed into each copy's seed so that its draws are independent of the sequence's own.

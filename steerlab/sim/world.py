@@ -27,7 +27,7 @@ from steerlab.sim import road as rd
 from steerlab.sim.appearance import Appearance, sample_appearance, sample_weather_appearance
 from steerlab.sim.config import SimConfig
 from steerlab.sim.expert import path_following_wheel_deg
-from steerlab.sim.render import Pose, Renderer
+from steerlab.sim.render.renderer import Pose, Renderer
 from steerlab.sim.rig import CameraRig, sample_rig
 from steerlab.sim.scenario import Scenario, pick_scenario
 from steerlab.sim.scene import Obstacle, Scene, place_obstacles, place_side_roads

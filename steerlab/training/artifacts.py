@@ -18,7 +18,8 @@ from steerlab.data.frame_contract import FrameContract
 from steerlab.display.plots import plot_prediction_trace, plot_steering_distribution
 from steerlab.evaluation.camera_leak import camera_leak, leak_line, leak_metrics, sequence_biases
 from steerlab.evaluation.drive_options import ClosedLoopOptions
-from steerlab.evaluation.driving import drive_metrics, format_text, run_closed_loop
+from steerlab.evaluation.drive_report import drive_metrics, format_text
+from steerlab.evaluation.driving import run_closed_loop
 from steerlab.evaluation.predictions import (
     results_table,
     write_per_sequence_csv,

@@ -20,6 +20,7 @@ from lightning.pytorch.loggers import Logger
 from mlflow import MlflowClient
 from omegaconf import DictConfig, OmegaConf
 
+from steerlab.catalog.datasets import source_from_config
 from steerlab.data.canonical import (
     CANONICAL_KEYS,
     CameraWarp,
@@ -27,10 +28,9 @@ from steerlab.data.canonical import (
     Mount,
 )
 from steerlab.data.datamodule import SteeringDataModule
+from steerlab.data.dataset_sources import DatasetSource
 from steerlab.data.frame_contract import FrameContract
-from steerlab.data.sources import DatasetSource
 from steerlab.errors import ConfigError, DataError, config_scope
-from steerlab.registry.sources import source_from_config
 from steerlab.runs.checkpoints import checked_checkpoint_io
 from steerlab.runs.contract import (
     CHOICE_TAGS,

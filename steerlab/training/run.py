@@ -18,9 +18,9 @@ import lightning as L
 from lightning.fabric.utilities.exceptions import MisconfigurationException
 from omegaconf import DictConfig
 
+from steerlab.catalog.datasets import generator_version
 from steerlab.compat.internals import logger_tracking_uri
 from steerlab.errors import as_user_error
-from steerlab.registry.sources import generator_version
 from steerlab.runs.checkpoints import load_steering_checkpoint
 from steerlab.runs.contract import (
     DATA_TIME_METRIC,

@@ -11,7 +11,7 @@ directly under ``<root>`` and are split by sequence with a seeded ratio.
 
 ``frames.csv`` has a header line. Required columns: ``image`` (file name under ``images/``),
 ``timestamp_s`` (seconds, increasing). ``steering_deg`` (steering-wheel angle in degrees,
-negative = left, within +-720: ``data.validate.MAX_STEERING_DEG``) is required in the train and
+negative = left, within +-720: ``data.frame_checks.MAX_STEERING_DEG``) is required in the train and
 val splits (a sequence there without it is a problem of that sequence: an error, or left out
 and counted with ``on_bad_frame=skip``); a test sequence without it is unlabelled.
 Optional: ``frame`` (integer index), ``speed_mps``, ``throttle``, ``brake``, and
@@ -156,7 +156,7 @@ def read_sequence(
 
     timestamps = column("timestamp_s")
     labels.timestamps(timestamps, lines, "timestamp_s")
-    with np.errstate(over="ignore"):  # beyond float32: infinite, named by data.validate
+    with np.errstate(over="ignore"):  # beyond float32: infinite, named by data.frame_checks
         steering = column("steering_deg").astype(np.float32) if "steering_deg" in col else None
     if steering is None and split in LABELLED_SPLITS:  # never trained on without a word
         labels.problem(

@@ -12,7 +12,7 @@ from typing import NamedTuple
 import numpy as np
 
 from steerlab.sim.appearance import Appearance
-from steerlab.sim.render_layers import RenderLayers
+from steerlab.sim.render.layers import RenderLayers
 from steerlab.sim.rig import CameraRig
 from steerlab.sim.scene import Obstacle, Scene
 

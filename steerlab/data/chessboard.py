@@ -1,7 +1,7 @@
 """Camera calibration from chessboard photos: intrinsics and distortion for the folder format
 (the core of ``python -m steerlab.calibrate``).
 
-    from steerlab.inference.chessboard import calibrate_from_images
+    from steerlab.data.chessboard import calibrate_from_images
     result = calibrate_from_images("photos/", pattern=(9, 6))
     result.write("calibration.yaml")
 

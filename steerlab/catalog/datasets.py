@@ -1,12 +1,12 @@
-"""The registry of data set sources: what ``dataset=<name>`` names.
+"""The catalog of data set sources: what ``dataset=<name>`` names.
 
-It sits above both the readers (``steerlab.data.sources``) and the simulator
-(``steerlab.sim.source``), so that neither imports the other's layer.
+It sits above both the readers (``steerlab.data.dataset_sources``) and the simulator
+(``steerlab.sim.sim_source``), so that neither imports the other's layer.
 """
 
 from __future__ import annotations
 
-from steerlab.data.sources import (
+from steerlab.data.dataset_sources import (
     DatasetSource,
     FolderSource,
     LiviSource,
@@ -15,7 +15,7 @@ from steerlab.data.sources import (
     UdacitySource,
 )
 from steerlab.errors import ConfigError, check_choice, key_scope
-from steerlab.sim.source import SimSource
+from steerlab.sim.sim_source import SimSource
 
 #: ``dataset.name`` -> source class
 SOURCES: dict[str, type[DatasetSource]] = {

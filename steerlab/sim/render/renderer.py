@@ -17,10 +17,10 @@ shimmer as the car moves.
 Images are composed as float32 colour planes (3, H, W) and returned as ``uint8 (H, W, 3)`` RGB.
 
 This module holds ``Pose`` and ``Renderer`` (the frame loop); the jobs are in their own
-modules: ``render_layers`` (the pose-independent precomputation: rays, ground footprints,
-fog, sky gradient, hood), ``render_sky`` (clouds, hills), ``render_ground`` (road surface,
-markings, textures, side roads, shadows), ``render_obstacles`` (ray-cast boxes) and
-``render_filters`` (box filters and texture wrapping).
+modules: ``render.layers`` (the pose-independent precomputation: rays, ground footprints,
+fog, sky gradient, hood), ``render.sky`` (clouds, hills), ``render.ground`` (road surface,
+markings, textures, side roads, shadows), ``render.obstacles`` (ray-cast boxes) and
+``render.filters`` (box filters and texture wrapping).
 """
 
 from __future__ import annotations
@@ -33,10 +33,10 @@ import numpy as np
 
 from steerlab.sim import road as rd
 from steerlab.sim.appearance import Appearance
-from steerlab.sim.render_ground import GroundShader
-from steerlab.sim.render_layers import build_layers
-from steerlab.sim.render_obstacles import draw_obstacles
-from steerlab.sim.render_sky import SkyShader
+from steerlab.sim.render.ground import GroundShader
+from steerlab.sim.render.layers import build_layers
+from steerlab.sim.render.obstacles import draw_obstacles
+from steerlab.sim.render.sky import SkyShader
 from steerlab.sim.rig import CameraRig
 from steerlab.sim.scene import Scene
 

@@ -9,9 +9,9 @@ import logging
 from pathlib import Path
 
 from steerlab.data.camera import Crop
+from steerlab.data.dataset_sources import FolderSource
 from steerlab.data.problems import DatasetScan
 from steerlab.data.readers.folder import CALIBRATION_FILE, FRAMES_FILE, read_sequence, sequence_dirs
-from steerlab.data.sources import FolderSource
 from steerlab.errors import ConfigError, DataError, is_write_error, write_error
 from steerlab.files import ManifestMismatch, check_manifest
 from steerlab.sim.config import DEFAULT_CROP, SIM_VERSION, SimConfig

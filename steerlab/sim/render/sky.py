@@ -1,7 +1,7 @@
 """The sky of the renderer: clouds on a plane 1.5 km up (world-anchored noise, so they drift
 past as the car moves) and two layers of distant hills, a far range and a near tree line (a
 function of azimuth only, so they turn with the car but never come closer). The sky gradient
-itself is part of the precomputed background (``steerlab.sim.render_layers``).
+itself is part of the precomputed background (``steerlab.sim.render.layers``).
 """
 
 from __future__ import annotations
@@ -12,8 +12,8 @@ import cv2
 import numpy as np
 
 from steerlab.sim.appearance import CLOUD_TEXTURE_SIZE, Appearance, cloud_texture
-from steerlab.sim.render_filters import wrap
-from steerlab.sim.render_layers import RenderLayers
+from steerlab.sim.render.filters import wrap
+from steerlab.sim.render.layers import RenderLayers
 from steerlab.sim.rig import CameraRig
 
 CLOUD_TEXEL_M = 40.0

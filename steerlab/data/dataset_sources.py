@@ -4,8 +4,8 @@ A source turns its configuration into a ``DatasetScan`` (sequences by split plus
 its reader found) and says what identifies its data for the frame cache. Each reader-backed
 source takes exactly its reader function's keyword options (so ``dataset.<option>`` is checked
 against them), plus ``root`` and ``on_bad_frame``. The simulator's source is
-``steerlab.sim.source.SimSource``; the registry of sources by ``dataset.name`` is
-``steerlab.registry.sources``.
+``steerlab.sim.sim_source.SimSource``; the catalog of sources by ``dataset.name`` is
+``steerlab.catalog.datasets``.
 """
 
 from __future__ import annotations

@@ -23,8 +23,8 @@ from steerlab.sim.appearance import (
     Appearance,
     ground_texture,
 )
-from steerlab.sim.render_filters import box, dash, footprint, wrap
-from steerlab.sim.render_layers import RenderLayers
+from steerlab.sim.render.filters import box, dash, footprint, wrap
+from steerlab.sim.render.layers import RenderLayers
 from steerlab.sim.scene import Scene
 
 _F32 = np.float32

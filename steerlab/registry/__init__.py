@@ -1,1 +1,0 @@
-"""What a config name picks: the data set sources by ``dataset.name`` (``sources``)."""
