@@ -161,7 +161,7 @@ def test_a_required_option_left_out_is_named(cli, command):
 
 
 def test_two_runs_started_in_the_same_second_get_their_own_folders(tmp_path):
-    from steerlab.runs.folders import CheckRunFolder
+    from steerlab.cli.hydra_callbacks import CheckRunFolder
 
     folders = []
     for _ in range(3):  # the same ${now:...} second: the same configured folder each time

@@ -16,7 +16,8 @@ from helpers.loky_probe import forkserver_pool_in_loky_worker
 from helpers.report_store import new_store
 from omegaconf import OmegaConf
 
-from steerlab.runs.tracking import PrepareMLflowStore, prepare_store
+from steerlab.cli.hydra_callbacks import PrepareMLflowStore
+from steerlab.runs.tracking import prepare_store
 
 LOSSES = ["mae", "mse", "steeringloss", "steeringloss2"]
 
@@ -76,10 +77,10 @@ def test_callback_prepares_the_store_the_jobs_use(tmp_path, monkeypatch):
     assert callbacks[0] == "steerlab.cli.sweep_check.CheckSweep"  # before the store is made
     assert set(callbacks) == {
         "steerlab.cli.sweep_check.CheckSweep",
-        "steerlab.runs.tracking.PrepareMLflowStore",
-        "steerlab.runs.tracking.StandardStartMethod",
-        "steerlab.runs.sweeps.SweepSummary",
-        "steerlab.runs.folders.CheckRunFolder",
+        "steerlab.cli.hydra_callbacks.PrepareMLflowStore",
+        "steerlab.cli.hydra_callbacks.StandardStartMethod",
+        "steerlab.cli.hydra_callbacks.SweepSummary",
+        "steerlab.cli.hydra_callbacks.CheckRunFolder",
     }
     # the store's tables made already (their creation: the prepare_store tests above)
     uri = new_store(tmp_path / "outputs" / "mlflow.db")

@@ -24,7 +24,6 @@ from pathlib import Path
 from typing import Any
 
 from hydra.core.hydra_config import HydraConfig
-from hydra.experimental.callback import Callback
 from hydra.types import RunMode
 from omegaconf import DictConfig, OmegaConf
 
@@ -132,37 +131,3 @@ def _config_tags(lcfg: DictConfig) -> dict[str, Any]:
     """The tags the logger's config gives its run (``tags``: a search trial's ``optuna_trial``)."""
     tags = OmegaConf.select(lcfg, "tags")
     return OmegaConf.to_container(tags, resolve=True) if isinstance(tags, DictConfig) else {}
-
-
-class SweepSummary(Callback):
-    """Hydra callback: after a multirun, name the jobs that failed (their ``error.txt``) and exit
-    with code 2 if any did."""
-
-    def __init__(self) -> None:
-        self.sweep_dir: Path | None = None
-
-    def on_multirun_start(self, config: DictConfig, **kwargs: Any) -> None:
-        self.sweep_dir = Path(str(config.hydra.sweep.dir))
-
-    def on_multirun_end(self, config: DictConfig, **kwargs: Any) -> None:
-        if self.sweep_dir is None or not self.sweep_dir.is_dir():
-            return
-        failed = sorted(self.sweep_dir.glob(f"**/{ERROR_FILE}"), key=_job_number)
-        if not failed:
-            return
-        jobs = len([p for p in self.sweep_dir.iterdir() if (p / ".hydra").is_dir()])
-        lines = [
-            f"steerlab: error: {len(failed)} of {jobs} sweep jobs failed (FAILED runs in MLflow; "
-            f"the other jobs' results are complete):"
-        ]
-        for path in failed:
-            overrides, _, message = path.read_text().partition("\n")
-            first = message.strip().splitlines()[0] if message.strip() else "?"
-            lines.append(f"  job {path.parent.name} ({overrides or 'no overrides'}): {first}")
-        print("\n".join(lines), file=sys.stderr)
-        sys.exit(2)
-
-
-def _job_number(path: Path) -> tuple[int, str]:
-    name = path.parent.name
-    return (int(name), name) if name.isdigit() else (sys.maxsize, name)

@@ -15,7 +15,6 @@ Writes after that are serialised by SQLite itself: MLflow sets ``PRAGMA busy_tim
 from __future__ import annotations
 
 import logging
-import multiprocessing
 import os
 import sqlite3
 import time
@@ -25,7 +24,6 @@ from pathlib import Path
 from typing import Any
 
 from filelock import FileLock
-from hydra.experimental.callback import Callback
 from lightning.pytorch.loggers import MLFlowLogger
 from omegaconf import DictConfig, OmegaConf
 
@@ -196,41 +194,6 @@ def mlflow_logger_configs(config: DictConfig) -> list[DictConfig]:
     """The MLflow loggers among ``config.logger`` (none with ``logger=none`` or ``csv``)."""
     loggers = OmegaConf.select(config, "logger") or {}
     return [lg for lg in loggers.values() if "MLFlowLogger" in str(lg.get("_target_", ""))]
-
-
-class PrepareMLflowStore(Callback):
-    """Hydra callback: prepare the MLflow store once before a multirun's jobs start.
-
-    Registered in ``conf/hydra/default.yaml``. Reads the store, experiment and artifact
-    location from the composed logger config (``paths.mlflow_uri``, which
-    ``MLFLOW_TRACKING_URI`` overrides, and ``task_name`` by default), exactly as the jobs will
-    resolve them. With ``logger=none`` or ``csv`` it does nothing. Options that the sweep
-    itself varies (e.g. ``experiment=table1,table2``) are prepared by each job's logger.
-    """
-
-    def on_multirun_start(self, config: DictConfig, **kwargs: Any) -> None:
-        for lcfg in mlflow_logger_configs(config):
-            uri = OmegaConf.select(lcfg, "tracking_uri")
-            name = OmegaConf.select(lcfg, "experiment_name") or "lightning_logs"
-            exp_id = prepare_store(uri, name, OmegaConf.select(lcfg, "artifact_location"))
-            log.info(
-                "MLflow store %s: experiment %s (id %s)", resolve_tracking_uri(uri), name, exp_id
-            )
-
-
-class StandardStartMethod(Callback):
-    """Hydra callback: give a job in a joblib (loky) worker the standard process start method.
-
-    A loky worker process reports ``multiprocessing.get_start_method() == "loky"``, and the
-    children that any stdlib pool in the job starts (the simulator's forkserver pool, DataLoader
-    workers) inherit that name but cannot resolve it: they die and the pool restarts them
-    forever. Reset to the platform default before the job runs; elsewhere a no-op.
-    """
-
-    def on_job_start(self, config: DictConfig, **kwargs: Any) -> None:
-        method = multiprocessing.get_start_method(allow_none=True)
-        if method is not None and method not in multiprocessing.get_all_start_methods():
-            multiprocessing.set_start_method(None, force=True)
 
 
 class SteerlabMLFlowLogger(MLFlowLogger):

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import multiprocessing
 
-from steerlab.runs.tracking import StandardStartMethod
+from steerlab.cli.hydra_callbacks import StandardStartMethod
 
 
 def forkserver_pool_in_loky_worker() -> tuple[str | None, list[int]]:
