@@ -25,7 +25,6 @@ from pathlib import Path
 
 import cv2
 import numpy as np
-from omegaconf import ListConfig
 from tqdm import tqdm
 
 from steerlab.data.calibration import write_calibration
@@ -92,7 +91,7 @@ def check_pattern(pattern: object) -> tuple[int, int]:
         "give two integers >= 2, the inner corners per row and per column "
         "(a board of 10x7 squares is pattern=[9,6])"
     )
-    if isinstance(pattern, (str, bytes)) or not isinstance(pattern, Sequence | ListConfig):
+    if isinstance(pattern, (str, bytes)) or not isinstance(pattern, Sequence):
         raise ConfigError(f"pattern={pattern!r} is not valid; {hint}")
     values = list(pattern)
     if len(values) != 2:
