@@ -11,6 +11,7 @@ from pathlib import Path
 from typing import Any
 
 from steerlab.data.frame_contract import FrameContract
+from steerlab.display.numbers import formatted
 from steerlab.display.text_table import text_table
 from steerlab.runs.contract import (
     DRIVE_INTERVAL_METRICS,
@@ -105,9 +106,7 @@ def _cell(value, form: str) -> str:
     if isinstance(value, (list, tuple)):
         bounds = [_cell(v, form) for v in value]
         return "-" if "-" in bounds else "-".join(bounds).replace("%-", "-")
-    if value is None or not math.isfinite(value):
-        return "-"
-    return form.format(value)
+    return formatted(value, form)
 
 
 def log_drive_run(

@@ -17,6 +17,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from steerlab.data.cache import FrameCache
+from steerlab.display.numbers import number, percent
 from steerlab.display.text_table import text_table
 from steerlab.evaluation.predictions import compute_metrics, expert_ceiling, zero_baseline
 from steerlab.runs.contract import (
@@ -140,7 +141,7 @@ def score_split(
 
 def gap_line(scores: Scores) -> str:
     """The share of the zero-to-ceiling gap closed, as a line under the results table."""
-    parts = [f"{m} {_percent(v)}" for m, v in scores.gap.items()]
+    parts = [f"{m} {percent(v)}" for m, v in scores.gap.items()]
     return f"share of the gap from the {ZERO_ROW} to the {CEILING_ROW} closed: " + ", ".join(parts)
 
 
@@ -158,16 +159,10 @@ def world_table(scores: SplitScores, keys: tuple[str, ...] = GAP_METRICS) -> str
         for k in keys:
             cells += [_value(k, s.model.get(k)), _value(k, s.zeros.get(k))]
             if ceiling:
-                cells += [_value(k, (s.ceiling or {}).get(k)), _percent(s.gap.get(k))]
+                cells += [_value(k, (s.ceiling or {}).get(k)), percent(s.gap.get(k))]
         body.append(cells)
     return text_table(header, body, rule="-")
 
 
 def _value(key: str, v: float | None) -> str:
-    if v is None or v != v:
-        return "-"
-    return _percent(v) if key.startswith("acc") else f"{v:.2f}"
-
-
-def _percent(v: float | None) -> str:
-    return "-" if v is None or v != v else f"{100 * v:.1f}%"
+    return percent(v) if key.startswith("acc") else number(v)

@@ -18,6 +18,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import pandas as pd
 
+from steerlab.display.numbers import interval, number
 from steerlab.errors import check_choice
 from steerlab.reporting.cells import Cell, is_percent
 from steerlab.reporting.closed_loop_table import has_drive_metrics
@@ -222,16 +223,6 @@ def _compare_metric(sel, metric, runs, ref_runs, mine, theirs, sums_of, paper_ga
 
 
 # --------------------------------------------------------------------------- outputs
-def _num(value: float | None, digits: int = 2, sign: bool = False) -> str:
-    if value is None or not math.isfinite(value):
-        return "-"
-    return f"{value:+.{digits}f}" if sign else f"{value:.{digits}f}"
-
-
-def _interval(iv: tuple[float, float] | None) -> str:
-    if iv is None or not all(math.isfinite(x) for x in iv):
-        return "-"
-    return f"[{iv[0]:+.2f}, {iv[1]:+.2f}]"
 
 
 def comparison_table(comparison: Comparison, sel: Selection) -> ReportTable:
@@ -261,15 +252,15 @@ def comparison_table(comparison: Comparison, sel: Selection) -> ReportTable:
             if c is None:
                 texts = {"diff": "reference"}
             else:
-                boot = "" if c.ci95_bootstrap is None else f" / {_interval(c.ci95_bootstrap)}"
+                boot = "" if c.ci95_bootstrap is None else f" / {interval(c.ci95_bootstrap)}"
                 needed = c.seeds_for_paper_gap
                 texts = {
-                    "diff": _num(c.diff, sign=True) + (" *" if c.significant else ""),
-                    "t": _interval(c.ci95),
-                    "boot": _interval(c.ci95_bootstrap),
-                    "both": _interval(c.ci95) + boot,
-                    "detectable": _num(c.detectable),
-                    "paper": _num(c.paper_gap, sign=True),
+                    "diff": number(c.diff, sign=True) + (" *" if c.significant else ""),
+                    "t": interval(c.ci95),
+                    "boot": interval(c.ci95_bootstrap),
+                    "both": interval(c.ci95) + boot,
+                    "detectable": number(c.detectable),
+                    "paper": number(c.paper_gap, sign=True),
                     "needed": "-" if needed is None else str(needed),
                 }
             for col in cols:
