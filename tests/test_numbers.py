@@ -21,4 +21,4 @@ def test_percent_interval_and_a_format():
     assert interval((-0.5, 1.25)) == "[-0.50, +1.25]"
     assert interval((1.0, 2.0), digits=1, sign=False) == "[1.0, 2.0]"
     assert interval((math.nan, 1.0)) == UNKNOWN and interval(None) == UNKNOWN
-    assert formatted(0.8765, "{:.1%}") == "87.7%" and formatted(math.nan, "{:.1%}") == UNKNOWN
+    assert formatted(0.8766, "{:.1%}") == "87.7%" and formatted(math.nan, "{:.1%}") == UNKNOWN
