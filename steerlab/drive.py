@@ -45,7 +45,7 @@ def drive(cfg: DictConfig) -> dict:
     net, contract = load_steering_checkpoint(ckpt, device=opts.device)
     out_dir = Path(cfg.paths.output_dir)
     report = run_closed_loop(net, contract, opts, out_dir)
-    if cfg.get("mlflow", True):
+    if cfg.mlflow:
         uri = cfg.paths.mlflow_uri
         rid = log_drive_run(
             uri,

@@ -74,7 +74,7 @@ def run_predict(cfg: DictConfig) -> PredictResult:
     """The command's work from its composed config."""
     ckpt = _required(cfg, "ckpt", "a training checkpoint")
     source_path = _required(cfg, "source", "a video file or a folder of images")
-    device = _check_device(cfg.get("device", "cpu"))
+    device = _check_device(cfg.device)
     threads = _option(cfg, "threads", int, "an integer >= 1 or null (one per core)")
     fps = _option(cfg, "fps", float, "frames per second of an image folder, > 0")
     max_frames = _option(cfg, "max_frames", int, "an integer >= 1 or null (all frames)")
@@ -85,12 +85,10 @@ def run_predict(cfg: DictConfig) -> PredictResult:
         ckpt,
         cfg.get("calibration"),
         device=device,
-        rescale=bool(cfg.get("rescale", False)),
+        rescale=bool(cfg.rescale),
         crop=crop,
     )
-    return predict_to_folder(
-        predictor, source, cfg.paths.output_dir, overlay=bool(cfg.get("overlay", True))
-    )
+    return predict_to_folder(predictor, source, cfg.paths.output_dir, overlay=bool(cfg.overlay))
 
 
 @command("predict")

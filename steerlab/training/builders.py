@@ -56,12 +56,10 @@ log = logging.getLogger("steerlab.train")
 def apply_compute(cfg: DictConfig) -> None:
     """Resolve ``trainer.precision: auto`` in the config (so the run logs what it used), set
     torch's threads (``compute.threads``) and the allocator (``compute.keep_freed_memory``)."""
-    cfg.trainer.precision = resolve_precision(
-        cfg.trainer.get("precision", "32-true"), cfg.trainer.get("accelerator", "auto")
-    )
+    cfg.trainer.precision = resolve_precision(cfg.trainer.precision, cfg.trainer.accelerator)
     with config_scope("compute"):
-        set_threads(cfg.get("compute", {}).get("threads"))
-    keep_freed_memory(bool(cfg.get("compute", {}).get("keep_freed_memory", True)))
+        set_threads(cfg.compute.threads)
+    keep_freed_memory(bool(cfg.compute.keep_freed_memory))
 
 
 def find_resume(cfg: DictConfig, fingerprint: dict) -> ResumePoint | None:
@@ -208,7 +206,7 @@ def build_module(cfg: DictConfig, contract: FrameContract) -> SteeringModule:
             scheduler=model.get("scheduler"),
             eval_context=cfg.data.eval_context,
             preprocess=contract.to_dict(),
-            channels_last=bool(cfg.get("compute", {}).get("channels_last", False)),
+            channels_last=bool(cfg.compute.channels_last),
         )
 
 
@@ -274,7 +272,7 @@ def reusable_run(cfg: DictConfig, fingerprint: str):
 
 def failed_job_tags(cfg: DictConfig) -> dict[str, object]:
     """The tags of a sweep job that failed, perhaps before its data source was made."""
-    name = str(cfg.dataset.get("name", "-"))
-    tags = training_run_tags(cfg, name, cfg.dataset.get("root", "-"))
+    name = str(cfg.dataset.name)
+    tags = training_run_tags(cfg, name, cfg.dataset.root)
     tags[TAG_RUN_NAME] = config_run_name(cfg, name)
     return tags

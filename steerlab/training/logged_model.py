@@ -182,7 +182,7 @@ def log_run_model(cfg, module, dm, mlflow_logger) -> LoggedSteeringModel | None:
     was tested) with the data's frame contract (``dm.contract``) as its MLflow model
     (``log_model``; ``register_as``), its example the first raw frames of the first test
     sequence and its camera; tag the run with the model id and print where it is."""
-    if not cfg.get("log_model", True) or mlflow_logger is None:
+    if not cfg.log_model or mlflow_logger is None:
         return None
     frames, intrinsics = dm.raw_example(frames=2)
     camera = None

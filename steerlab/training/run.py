@@ -163,11 +163,11 @@ def fit_and_test(
     metrics = {k: float(v) for k, v in trainer.callback_metrics.items()}
     metrics["data/train_frames"] = float(dm.split_steering("train").size)
     best = best_checkpoint(trainer)
-    if cfg.get("test", True):
+    if cfg.test:
         metrics.update(evaluate_best(trainer, module, dm, best.path if best else None))
     if trainer.is_global_zero:
         write_artifacts(cfg, module, dm, metrics, out_dir, name, mlflow, best)
-        if cfg.get("test", True):  # the tested weights, linked to the test metrics
+        if cfg.test:  # the tested weights, linked to the test metrics
             log_run_model(cfg, module, dm, mlflow)
         if cfg.closed_loop.enabled:
             metrics.update(drive_after_training(cfg, module, dm.contract, out_dir, name, mlflow))
