@@ -21,8 +21,8 @@ from __future__ import annotations
 
 import dataclasses
 import functools
-import importlib
 import inspect
+import pydoc
 import typing
 from typing import Annotated, Any, Literal, Union
 
@@ -184,27 +184,12 @@ def target_parameters(target: str) -> list[str] | None:
     """The parameters of the class (or function) ``target`` names; None where any name goes
     (``**kwargs``) or the class cannot be found (instantiating it will say so)."""
     try:
-        params = inspect.signature(_object_at(target)).parameters.values()
+        params = inspect.signature(pydoc.locate(target)).parameters.values()
     except Exception:  # not importable here, or no signature: the instantiation says more
         return None
     if any(p.kind is inspect.Parameter.VAR_KEYWORD for p in params):
         return None
     return [p.name for p in params if p.kind is not inspect.Parameter.VAR_POSITIONAL]
-
-
-def _object_at(dotted: str) -> Any:
-    """The object a dotted path names (``lightning.pytorch.Trainer``): its longest importable
-    module, then attributes."""
-    parts = dotted.split(".")
-    for cut in range(len(parts), 0, -1):
-        try:
-            obj = importlib.import_module(".".join(parts[:cut]))
-        except ImportError:
-            continue
-        for name in parts[cut:]:
-            obj = getattr(obj, name)
-        return obj
-    raise ImportError(dotted)
 
 
 # --------------------------------------------------------------------------- the message
