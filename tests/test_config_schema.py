@@ -21,6 +21,7 @@ from steerlab import (
     drive,
     export,
     group_options,
+    heldout,
     inspect,
     predict,
     report,
@@ -33,7 +34,8 @@ from steerlab.errors import ConfigError, config_scope, key_scope
 from steerlab.models import PilotNetEncoder, SteeringNet
 
 COMMANDS = {
-    m.main.config_name: m.main for m in (train, inspect, drive, predict, export, calibrate, dagger)
+    m.main.config_name: m.main
+    for m in (train, inspect, drive, predict, export, calibrate, dagger, heldout)
 }
 COMMANDS["report"] = report.main
 #: the wrongly typed values of the task, each with its key

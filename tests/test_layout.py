@@ -54,7 +54,7 @@ from pathlib import Path
 
 PACKAGE = "steerlab"
 SOURCE_ROOT = Path(__file__).resolve().parents[1]
-MAX_TOP_LEVEL_FILES = 10
+MAX_TOP_LEVEL_FILES = 11  # __init__, errors and the nine commands
 MAX_LINES = 500
 MAX_FUNCTION_LINES = 80
 ARCHITECTURE = SOURCE_ROOT / "docs" / "architecture.md"

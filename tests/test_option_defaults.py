@@ -13,6 +13,7 @@ from omegaconf import OmegaConf
 from steerlab import CONF_DIR
 from steerlab.evaluation.drive_options import ClosedLoopOptions
 from steerlab.imitation.options import DaggerOptions
+from steerlab.training.held_out_camera import HeldOutCameraOptions
 
 #: (the config, its node, the node's options class, keys whose YAML value is a path under
 #: ``paths`` that a notebook has no default for)
@@ -20,7 +21,12 @@ NODES = [
     ("dagger", "dagger", DaggerOptions, ()),
     ("train", "closed_loop", ClosedLoopOptions, ("baseline_cache",)),
     ("drive", "closed_loop", ClosedLoopOptions, ("baseline_cache",)),
+    ("heldout", "heldout", HeldOutCameraOptions, ()),
 ]
+
+
+#: the values a config requires (``???``) before it composes
+_REQUIRED = {"drive": ["ckpt=x"], "heldout": ["run=x"]}
 
 
 def _listed(value):
@@ -30,7 +36,7 @@ def _listed(value):
 @pytest.mark.parametrize(("config_name", "node", "options", "paths"), NODES)
 def test_the_yaml_holds_the_options_defaults(config_name, node, options, paths):
     with initialize_config_dir(version_base="1.3", config_dir=str(CONF_DIR)):
-        cfg = compose(config_name, overrides=["ckpt=x"] if config_name == "drive" else [])
+        cfg = compose(config_name, overrides=_REQUIRED.get(config_name, []))
     yaml = OmegaConf.to_container(cfg[node], resolve=False)
     defaults = {k: _listed(v) for k, v in dataclasses.asdict(options()).items()}
     assert list(yaml) == list(defaults), "the YAML's keys, in the schema's order"

@@ -66,3 +66,44 @@ def test_the_camera_table_takes_each_row_from_its_tagged_runs(tmp_path):
     leak = {r.id: r.cells["bias_corr_cx"] for r in report.extended.rows}
     assert leak["extended-sim-none-native"].text == "0.70 ± 0.00 (n=3)"
     assert leak["extended-sim-input-canonical"].mean == pytest.approx(0.1)
+
+
+def test_the_held_out_camera_table_pairs_each_run_with_its_own_cameras(tmp_path):
+    """Runs evaluated through a held-out camera (python -m steerlab.heldout) get a table of
+    their own: own and held-out values side by side, and each run's held-out minus own value
+    (points) as a mean with a t interval over the paired seeds, hand-computed here."""
+    uri = new_store(tmp_path / "mlflow.db")
+    drops = {0: 1.0, 1: 2.0, 2: 3.0}  # held-out acc@5 is the run's own minus 1, 2, 3 points
+
+    def metrics(run):
+        own = 0.80 + 0.10 * (run["camera"] == "canonical")
+        out = {"test/acc@5": own, "test/sd": 5.0, "val/acc@5": 0.8}
+        if run["camera"] == "canonical":
+            out |= {
+                "heldout_camera/test/acc@5": own - drops[run["seed"]] / 100,
+                "heldout_camera/baseline_zero/test/acc@5": 0.70,
+                "heldout_camera/drive/overall/autonomy": 0.75,
+                "heldout_camera/own_camera/drive/overall/autonomy": 0.80,
+                "heldout_camera/drive/zero/overall/autonomy": 0.40,
+            }
+        return out
+
+    grid = {"fusion": ["none", "input"], "camera": ["native", "canonical"], "seed": [0, 1, 2]}
+    fill_store(uri, "camera", grid, metrics)
+    report = make_report("camera", uri, tmp_path / "report", summary_run=False, seeds=[0, 1, 2])
+    table = report.held_out
+    assert table is not None and (tmp_path / "report" / "held_out_camera_table.md").is_file()
+    rows = {r.id: r.cells for r in table.rows}
+    canonical = rows["held_out_camera-sim-none-canonical"]
+    assert canonical["test:acc@5:own"].mean == pytest.approx(90.0)
+    assert canonical["test:acc@5"].mean == pytest.approx(88.0)
+    # mean -2, sample sd 1, t(0.975, 2) = 4.303: -2 -/+ 4.303 / sqrt(3) = [-4.5, +0.5]
+    assert canonical["test:acc@5:delta"].text == "-2.0 [-4.5, +0.5] (n=3)"
+    assert canonical["drive:autonomy:delta"].text.startswith("-5.0 [")
+    # a native run has no held-out values: its cells say so, the table still has its row
+    native = rows["held_out_camera-sim-none-native"]
+    assert native["test:acc@5"].text == "-" and native["test:acc@5:delta"].text == "-"
+    # the reference rows that the runs logged: the all-zeros baseline and zero steering
+    assert rows["held_out_camera-sim-baseline"]["test:acc@5"].mean == pytest.approx(70.0)
+    assert rows["held_out_camera-sim-zero"]["drive:autonomy"].mean == pytest.approx(40.0)
+    assert "held-out-camera" in report.dom_ids()["sections"]

@@ -40,6 +40,7 @@ SCHEMAS = {
     "drive": "steerlab.cli.command_schemas:DriveConfig",
     "predict": "steerlab.cli.command_schemas:PredictConfig",
     "export": "steerlab.cli.command_schemas:ExportConfig",
+    "heldout": "steerlab.cli.train_schema:HeldOutConfig",
     "inspect": "steerlab.cli.command_schemas:InspectConfig",
     "calibrate": "steerlab.cli.command_schemas:CalibrateConfig",
     "report": "steerlab.cli.command_schemas:ReportConfig",

@@ -1,4 +1,5 @@
-"""The typed training config (``conf/train.yaml`` and its groups): ``TrainConfig``.
+"""The typed training config (``conf/train.yaml`` and its groups): ``TrainConfig``; DAgger's
+(``DaggerConfig``) and the held-out camera's evaluation of a trained run (``HeldOutConfig``).
 
 Ranges are declared for values the library reads late or not at all (the optimiser and the
 schedule at the first training step, Lightning's trainer options after the data is prepared)
@@ -43,6 +44,7 @@ from steerlab.schema.annotations import (
     Range,
     TargetNode,
 )
+from steerlab.training.held_out_camera import HeldOutCameraOptions
 from steerlab.training.units import UNITS
 
 #: Lightning's precisions (``32-true``, ``bf16-mixed``, ``16``, ...) and ``auto``
@@ -339,3 +341,15 @@ class DaggerConfig(TrainConfig):
 
     output: Literal["text", "json"]
     dagger: DaggerOptions
+
+
+@dataclass
+class HeldOutConfig:
+    """``conf/heldout.yaml``: a finished run through a held-out camera (the ``heldout:`` node's
+    schema is the library's own ``HeldOutCameraOptions``)."""
+
+    task_name: str
+    run: FilePath  # a run folder or a glob: the command checks what it finds
+    heldout: HeldOutCameraOptions
+    redo: bool
+    mlflow: bool

@@ -18,6 +18,8 @@ from steerlab.reporting.tables import ReportTable, slug
 CLOSED_LOOP_SECTION = "closed-loop"
 #: the id of the HTML section holding the comparison with the reference row
 COMPARISON_SECTION = "comparison"
+#: the section of the held-out camera table
+HELD_OUT_SECTION = "held-out-camera"
 CSS = """
 body { font-family: system-ui, sans-serif; margin: 2em; color: #1d1d1f; max-width: 1400px; }
 h1 { font-size: 1.5em; } h2 { font-size: 1.2em; margin-top: 2em; }
@@ -79,10 +81,12 @@ def html_report(
     meta: dict[str, str] | None = None,
     closed_loop: ReportTable | None = None,
     comparison: ReportTable | None = None,
+    held_out: ReportTable | None = None,
 ) -> str:
     """One self-contained HTML page: the tables (the comparison with the reference row, when
     given, in ``<section id="comparison">`` after the paper table; the closed-loop table, when
-    there is one, in ``<section id="closed-loop">`` after that), the problem list, the figures as
+    there is one, in ``<section id="closed-loop">`` after that; the held-out camera table in
+    ``<section id="held-out-camera">`` after that), the problem list, the figures as
     ``data:`` URIs; inline CSS, no scripts, no external references (``html_dom_ids`` names its
     ids)."""
     esc = html.escape
@@ -127,6 +131,13 @@ def html_report(
             _html_table(closed_loop),
             "</section>",
         ]
+    if held_out is not None:
+        parts += [
+            f'<section id="{HELD_OUT_SECTION}">',
+            "<h2>Held-out camera table</h2>",
+            _html_table(held_out),
+            "</section>",
+        ]
     parts += ["<h2>Extended table</h2>", _html_table(extended)]
     parts.append("<h2>Figures</h2>")
     for name, path in figures.items():
@@ -147,6 +158,7 @@ def html_dom_ids(
     figures: Iterable[str],
     closed_loop: ReportTable | None = None,
     comparison: ReportTable | None = None,
+    held_out: ReportTable | None = None,
 ) -> dict:
     """The element ids ``html_report`` writes, for a (browser) test to look for::
 
@@ -164,9 +176,10 @@ def html_dom_ids(
     ``<li class="problem <kind>">``.
     """
     figs = [_figure_id(n) for n in figures]
-    tables = [t for t in (paper, comparison, closed_loop, extended) if t is not None]
+    tables = [t for t in (paper, comparison, closed_loop, held_out, extended) if t is not None]
     sections = [COMPARISON_SECTION] if comparison is not None else []
     sections += [CLOSED_LOOP_SECTION] if closed_loop is not None else []
+    sections += [HELD_OUT_SECTION] if held_out is not None else []
     return {
         "tables": [f"{t.name}-table" for t in tables],
         "status": "report-status",

@@ -24,6 +24,7 @@ from steerlab.reporting.comparison import (
 from steerlab.reporting.figures import distribution_figure, trace_figure
 from steerlab.reporting.formats import to_csv, to_latex, to_markdown
 from steerlab.reporting.grid import ExpectedGrid, expected_grid
+from steerlab.reporting.held_out_table import build_held_out_table
 from steerlab.reporting.html import html_dom_ids, html_report
 from steerlab.reporting.mlflow_runs import load_runs, read_predictions, store_uri
 from steerlab.reporting.selection import Problem, Selection, select
@@ -49,6 +50,8 @@ class Report:
     #: every row against the reference row (``comparison.compare``) and its table
     comparison: Comparison | None = None
     comparison_table: ReportTable | None = None
+    #: the held-out camera table; None when no run was evaluated through one
+    held_out: ReportTable | None = None
 
     @property
     def complete(self) -> bool:
@@ -61,7 +64,12 @@ class Report:
     def dom_ids(self) -> dict:
         """The element ids of ``report.html`` (see ``html_dom_ids``)."""
         return html_dom_ids(
-            self.paper, self.extended, self.figures, self.closed_loop, self.comparison_table
+            self.paper,
+            self.extended,
+            self.figures,
+            self.closed_loop,
+            self.comparison_table,
+            self.held_out,
         )
 
 
@@ -124,10 +132,12 @@ def make_report(
         )
     paper, extended = build_paper_table(sel, partial), build_extended_table(sel, partial)
     closed_loop = build_closed_loop_table(sel, partial)
+    held_out = build_held_out_table(sel, partial)
     comparison = compare(sel, lambda run_id: read_predictions(uri, run_id), reference)
     versus = comparison_table(comparison, sel)
     versus.long_form = comparison_frame(comparison)
-    tables = [paper, versus, extended] + ([] if closed_loop is None else [closed_loop])
+    extra = [t for t in (closed_loop, held_out) if t is not None]
+    tables = [paper, versus, extended, *extra]
 
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
@@ -135,11 +145,11 @@ def make_report(
     figures = _draw_figures(uri, sel, out)
     files += list(figures.values())
     page = out / "report.html"
-    write_text(
-        page, html_report(paper, extended, figures, _page_meta(uri, sel), closed_loop, versus)
-    )
+    meta = _page_meta(uri, sel)
+    write_text(page, html_report(paper, extended, figures, meta, closed_loop, versus, held_out))
     files.append(page)
     report = Report(sel, paper, extended, figures, files, uri, out, closed_loop=closed_loop)
+    report.held_out = held_out
     report.comparison, report.comparison_table = comparison, versus
     if summary_run:
         selection = f"budget={sel.budget};datasets={','.join(datasets) if datasets else 'all'}"
@@ -150,7 +160,7 @@ def make_report(
             paper,
             selection,
             tags={"experiment": experiment, "budget": sel.budget or "-"},
-            tables=[versus] + ([] if closed_loop is None else [closed_loop]),
+            tables=[versus, *extra],
         )
     return report
 
@@ -211,6 +221,9 @@ def summary_text(report: Report) -> str:
     if report.closed_loop is not None:
         closed = to_markdown(report.closed_loop, problems=False).rstrip()
         lines += ["", "Closed-loop table:", "", closed]
+    if report.held_out is not None:
+        held_out = to_markdown(report.held_out, problems=False).rstrip()
+        lines += ["", "Held-out camera table:", "", held_out]
     bad = [p for p in report.problems if p.kind in Problem.INCOMPLETE]
     notes = [p for p in report.problems if p.kind not in Problem.INCOMPLETE]
     if bad:

@@ -12,7 +12,8 @@ module: no Lightning, no torch; OmegaConf only).
   ``test/highway/acc@5``, ``baseline_zero/test/acc@5``, ``baseline_ceiling/test/mae``; the
   share of the gap, ``gap_metric_name``), and the closed-loop metric names
   (``drive_metric_name`` / ``parse_drive_metric_name``, the intervals'
-  ``drive_interval_names``);
+  ``drive_interval_names``), and a run's metrics through a held-out camera
+  (``held_out_metric_name``: ``heldout_camera/test/acc@5``);
 * the experiment kind tag (``TAG_EXPERIMENT_KIND``) and the logged model's name;
 * checkpoint files of a training run (``CHECKPOINT_DIR``, ``LAST_CHECKPOINT``,
   ``BEST_CHECKPOINT``).
@@ -298,3 +299,22 @@ def dagger_run_names(base: str, iteration: int | None = None) -> str:
     """``dagger-<base>``: the parent run; ``<base>-dagger<i>``: iteration ``i``'s training run
     (``base`` is the training run name, ``run_name``)."""
     return f"{DAGGER_PREFIX}-{base}" if iteration is None else f"{base}-{DAGGER_PREFIX}{iteration}"
+
+
+# --------------------------------------------------------------------------- held-out camera
+#: the prefix of a training run's metrics through a camera it never saw (``steerlab.heldout``):
+#: its test split rendered through that camera and its drive through it
+HELD_OUT_PREFIX = "heldout_camera"
+#: the part of a held-out name for the run's own cameras driven on the same roads (the paired
+#: reference of the held-out drive)
+OWN_CAMERA = "own_camera"
+#: the tag of a training run evaluated through a held-out camera: which camera, how many roads
+TAG_HELD_OUT_CAMERA = "heldout_camera"
+
+
+def held_out_metric_name(name: str, own_camera: bool = False) -> str:
+    """A run's metric ``name`` (``test/acc@5``, ``drive/overall/autonomy``) measured through the
+    held-out camera: ``heldout_camera/test/acc@5``; ``own_camera``: the same metric through the
+    run's own cameras on the held-out drive's roads,
+    ``heldout_camera/own_camera/drive/overall/autonomy``."""
+    return f"{HELD_OUT_PREFIX}/{OWN_CAMERA}/{name}" if own_camera else f"{HELD_OUT_PREFIX}/{name}"
