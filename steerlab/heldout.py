@@ -37,7 +37,7 @@ log = logging.getLogger("steerlab.heldout")
 COLUMNS = (
     ("test acc@5", "test/acc@5", "test/acc@5", True),
     ("test MAE (deg)", "test/mae", "test/mae", False),
-    ("bias r(cx)", "test/bias_corr_cx", "test/bias_corr_cx", False),
+    ("mean |bias| (deg)", "test/bias_abs_mean_deg", "test/bias_abs_mean_deg", False),
     ("autonomy", drive_metric_name("autonomy"), None, True),
     ("interventions/km", drive_metric_name("interventions_per_km"), None, False),
 )

@@ -32,6 +32,10 @@ def test_correlation_by_hand():
     assert correlation([1, 2, 3], [2, 4, 7]) == pytest.approx(5 / math.sqrt(2 * 38 / 3))
     assert math.isnan(correlation([1, 2], [3, 4]))  # fewer than 3 pairs
     assert math.isnan(correlation([1, 1, 1], [3, 4, 5]))  # no variation
+    # one camera for every sequence (a held-out camera's cx): no variation either, though
+    # numpy's std of the repeated float is not exactly 0
+    one_camera = [185.1] * 7
+    assert np.std(one_camera) != 0 and math.isnan(correlation(one_camera, range(7)))
 
 
 def test_a_bias_that_follows_cx_is_a_correlation_of_one():

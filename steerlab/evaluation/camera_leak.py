@@ -39,13 +39,18 @@ def sequence_biases(rows: Sequence[tuple]) -> dict[str, float]:
 
 
 def correlation(x: Sequence[float], y: Sequence[float]) -> float:
-    """Pearson's r of ``x`` and ``y``; NaN with fewer than 3 pairs or no variation."""
+    """Pearson's r of ``x`` and ``y``; NaN with fewer than 3 pairs or no variation (a spread
+    within float rounding of the values, as of one camera's cx for every sequence, is none)."""
     x, y = np.asarray(x, float), np.asarray(y, float)
     keep = np.isfinite(x) & np.isfinite(y)
     x, y = x[keep], y[keep]
-    if len(x) < 3 or np.std(x) == 0 or np.std(y) == 0:
+    if len(x) < 3 or not (_varies(x) and _varies(y)):
         return math.nan
     return float(np.corrcoef(x, y)[0, 1])
+
+
+def _varies(v: np.ndarray) -> bool:
+    return float(np.ptp(v)) > 1e-9 * max(1.0, float(np.abs(v).max()))
 
 
 def camera_leak(

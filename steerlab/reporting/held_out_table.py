@@ -54,7 +54,9 @@ HELD_OUT_NOTE = (
     "first roads of each world, as many as the held-out drive drove); held-out: the same test "
     "frames rendered through the held-out camera (tag heldout_camera of each run: its field of "
     "view and principal point, outside the training cameras) and the same roads driven "
-    "through it (python -m steerlab.heldout). Cells: mean ± std over seeds (n = runs). "
+    "through it (python -m steerlab.heldout). Mean |bias|: the mean over the test sequences of "
+    "|mean error| (the held-out camera has one principal point, so no correlation with cx). "
+    "Cells: mean ± std over seeds (n = runs). "
     "Δ: each run's held-out value minus its own (points), mean over seeds [Student t 95 % "
     "interval over the paired seeds; - for fewer than 2]. Reference rows: on the held-out "
     "frames and roads, averaged over the runs."
@@ -89,7 +91,7 @@ def columns() -> list[tuple[Column, dict[str, str]]]:
         _open("acc@5", "test acc@5, held-out (%)", "test:acc@5"),
         (Column(DIFFERENCES[0][0], DIFFERENCES[0][2], DIFFERENCES[0][1]), {}),
         _open("mae", "test MAE, held-out (deg)", "test:mae"),
-        _open("bias_corr_cx", "bias r(cx), held-out", "test:bias_corr_cx"),
+        _open("bias_abs_mean_deg", "mean |bias|, held-out (deg)", "test:bias_abs_mean_deg"),
         _drive("autonomy", "autonomy, own (%)", "drive:autonomy:own", own=True),
         _drive("autonomy", "autonomy, held-out (%)", "drive:autonomy"),
         (Column(DIFFERENCES[1][0], DIFFERENCES[1][2], DIFFERENCES[1][1]), {}),
