@@ -23,6 +23,7 @@ import sys
 from lightning.fabric.utilities.exceptions import MisconfigurationException
 from omegaconf import DictConfig
 
+from steerlab.cli.hydra_runtime import hydra_job
 from steerlab.cli.scaffold import command
 from steerlab.display.text_table import text_table
 from steerlab.evaluation.drive_report import REPORT_KEYS, json_ready
@@ -55,7 +56,7 @@ def main(cfg: DictConfig) -> None:
     as_json = cfg.output == "json"
     quiet = contextlib.redirect_stdout(sys.stderr) if as_json else contextlib.nullcontext()
     with quiet:
-        result = run_dagger(cfg)
+        result = run_dagger(cfg, job=hydra_job())
     if as_json:
         out = {
             "iterations": result["iterations"],

@@ -11,16 +11,19 @@ checked against the schema before the study opens (``steerlab.cli.sweep_check``)
 from __future__ import annotations
 
 import logging
+from pathlib import Path
 
 from lightning.fabric.utilities.exceptions import MisconfigurationException
 from omegaconf import DictConfig
 
+from steerlab.cli.hydra_runtime import hydra_job
 from steerlab.cli.scaffold import command
 from steerlab.errors import as_user_error
 from steerlab.runs.resume import RunAlreadyFinished
 from steerlab.runs.sweeps import record_failed_job
 from steerlab.search import SWEEPER_PLUGIN
 from steerlab.training.builders import failed_job_tags
+from steerlab.training.composed import logged_params, resolved_config
 from steerlab.training.run import train
 
 log = logging.getLogger("steerlab.train")
@@ -33,7 +36,15 @@ def job_failed(cfg: DictConfig, exc: Exception) -> None:
         log.info("resume=true: this job finished before, in %s; skipped", exc.folder)
         return None
     user_error = as_user_error(exc, (MisconfigurationException,))
-    record_failed_job(cfg, user_error or exc, failed_job_tags(cfg))
+    job = hydra_job()
+    record_failed_job(
+        Path(cfg.paths.output_dir),
+        user_error or exc,
+        failed_job_tags(cfg, job),
+        logged_params(cfg),
+        resolved_config(cfg).get("logger"),
+        job,
+    )
     if user_error is None:
         raise exc
     return None
@@ -46,7 +57,7 @@ def job_failed(cfg: DictConfig, exc: Exception) -> None:
     plugins=(SWEEPER_PLUGIN,),  # hydra/sweeper=steerlab_optuna (hparams_search=...)
 )
 def main(cfg: DictConfig) -> float | None:
-    metrics = train(cfg)
+    metrics = train(cfg, job=hydra_job())
     value = metrics.get(cfg.optimized_metric)
     return None if value is None else float(value)
 

@@ -16,7 +16,7 @@ from omegaconf import OmegaConf
 
 from steerlab import CONF_DIR
 from steerlab.runs.contract import TAG_CONFIG_FINGERPRINT
-from steerlab.runs.fingerprints import results_config, results_fingerprint
+from steerlab.training.composed import results_config, results_fingerprint
 from steerlab.training.run import reused_metrics
 
 

@@ -93,7 +93,7 @@ class PrepareMLflowStore(Callback):
     """
 
     def on_multirun_start(self, config: DictConfig, **kwargs: Any) -> None:
-        for lcfg in mlflow_logger_configs(config):
+        for lcfg in mlflow_logger_configs(config.get("logger")):
             uri = OmegaConf.select(lcfg, "tracking_uri")
             name = OmegaConf.select(lcfg, "experiment_name") or "lightning_logs"
             exp_id = prepare_store(uri, name, OmegaConf.select(lcfg, "artifact_location"))

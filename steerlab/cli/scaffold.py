@@ -139,6 +139,6 @@ def register_plugins(names: Sequence[str]) -> None:
 
 def _in_multirun() -> bool:
     # only a command that records failed sweep jobs asks; runs.sweeps imports Lightning
-    from steerlab.runs.sweeps import in_multirun
+    from steerlab.cli.hydra_runtime import in_multirun
 
     return in_multirun()

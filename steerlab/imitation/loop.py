@@ -48,13 +48,12 @@ from steerlab.runs.contract import (
     dagger_metric_name,
     dagger_run_names,
     drive_metric_name,
-    logged_params,
 )
-from steerlab.runs.fingerprints import run_fingerprint
 from steerlab.runs.resume import read_run_state
-from steerlab.runs.sweeps import hydra_choice
+from steerlab.runs.sweeps import HydraJob
 from steerlab.runs.tracking import TrackedRun, start_run
 from steerlab.sim.config import SimConfig
+from steerlab.training.composed import logged_params, run_fingerprint
 from steerlab.training.run import train
 
 log = logging.getLogger("steerlab.dagger")
@@ -67,7 +66,11 @@ def dagger_fingerprint(cfg: DictConfig) -> dict:
     return fp
 
 
-def run_dagger(cfg: DictConfig, on_iteration: Callable[[int], None] | None = None) -> dict:
+def run_dagger(
+    cfg: DictConfig,
+    on_iteration: Callable[[int], None] | None = None,
+    job: HydraJob | None = None,
+) -> dict:
     """Run (or, ``resume``, continue) DAgger as ``cfg`` says; the result::
 
     {"iterations": [{"iteration", "train_frames", "autonomy", "interventions_per_km",
@@ -75,8 +78,12 @@ def run_dagger(cfg: DictConfig, on_iteration: Callable[[int], None] | None = Non
      "final": <the closed-loop report of the last iteration's model>,
      "mlflow_parent_run_id": str, "folder": str}
 
-    ``on_iteration(i)`` is called before iteration ``i`` starts (a test stops a run there)."""
-    opts = _checked_options(cfg)
+    ``on_iteration(i)`` is called before iteration ``i`` starts (a test stops a run there).
+    ``job``: where the command runs in Hydra (``cli.hydra_runtime.hydra_job()``: its
+    ``experiment=`` choice names the MLflow experiment and tags the iterations); None:
+    outside Hydra."""
+    job = job or HydraJob()
+    opts = _checked_options(cfg, job)
     state, resumed = _open_state(cfg)
     uri = str(cfg.paths.mlflow_uri)
     base = config_run_name(cfg, "sim")
@@ -89,7 +96,7 @@ def run_dagger(cfg: DictConfig, on_iteration: Callable[[int], None] | None = Non
                 continue
             if on_iteration is not None:
                 on_iteration(i)
-            _run_one(cfg, opts, spec, state, i, parent, base)
+            _run_one(cfg, opts, spec, state, i, parent, base, job)
         curve = plot_learning_curve(
             [it.iteration for it in state.iterations],
             [it.autonomy for it in state.iterations],
@@ -116,12 +123,12 @@ def run_dagger(cfg: DictConfig, on_iteration: Callable[[int], None] | None = Non
     }
 
 
-def _checked_options(cfg: DictConfig) -> DaggerOptions:
+def _checked_options(cfg: DictConfig, job: HydraJob) -> DaggerOptions:
     """The ``dagger:`` options, once ``cfg`` is checked to be a DAgger config (the simulator's
     data, MLflow, a usable ``dagger.start``); the MLflow experiment is ``dagger`` unless an
     ``experiment=`` names one."""
     opts = DaggerOptions(**OmegaConf.to_container(cfg.dagger, resolve=True))
-    if hydra_choice("experiment") == NO_VALUE:  # else the experiment's MLflow experiment
+    if job.choice("experiment") == NO_VALUE:  # else the experiment's MLflow experiment
         cfg.task_name = DAGGER_PREFIX
     if cfg.dataset.name != "sim":
         raise ConfigError(
@@ -171,6 +178,7 @@ def _run_one(
     i: int,
     parent: TrackedRun,
     base: str,
+    job: HydraJob,
 ) -> None:
     """Iteration ``i`` (iteration 0 adopted from ``dagger.start`` when given), added to the
     saved state and to the parent run's learning curve."""
@@ -178,7 +186,7 @@ def _run_one(
     if i == 0 and opts.start is not None:
         it = adopt_run(Path(opts.start), uri)
     else:
-        it = _iteration(cfg, opts, spec, state, i, parent.run_id, base)
+        it = _iteration(cfg, opts, spec, state, i, parent.run_id, base, job)
         TrackedRun.existing(uri, it.mlflow_run_id).log_metrics(
             {DAGGER_WALL_TIME_METRIC: sum(x.seconds for x in state.iterations) + it.seconds}
         )
@@ -239,6 +247,7 @@ def _iteration(
     i: int,
     parent_id: str,
     base: str,
+    job: HydraJob,
 ) -> Iteration:
     t0 = time.perf_counter()
     collected, beta = 0, 1.0
@@ -265,7 +274,7 @@ def _iteration(
     if i > 0 and opts.epochs is not None:
         icfg.trainer.max_epochs = opts.epochs
     init = previous if (opts.init == "finetune" and previous is not None) else None
-    metrics = train(icfg, init_weights=init)
+    metrics = train(icfg, init_weights=init, job=job)
     run_state = read_run_state(run_tmp) or {}
     run_id = str(run_state.get("mlflow_run_id"))
     os.replace(run_tmp, run_dir)

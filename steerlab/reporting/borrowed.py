@@ -14,7 +14,8 @@ from steerlab.reporting.grid import row_fingerprints, run_title
 from steerlab.reporting.mlflow_runs import load_runs
 from steerlab.reporting.selection import Problem, Selection
 from steerlab.runs.contract import TAG_CONFIG_FINGERPRINT
-from steerlab.runs.fingerprints import finished_run_with, results_fingerprint
+from steerlab.runs.fingerprints import finished_run_with
+from steerlab.training.composed import results_fingerprint
 
 
 def fill_reused(sel: Selection, tracking_uri: str) -> Selection:

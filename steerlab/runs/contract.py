@@ -1,11 +1,12 @@
 """The run contract: every name that one steerlab module writes and another reads (a light
-module: no Lightning, no torch; OmegaConf only).
+module: no Lightning, no torch, no OmegaConf: configs come as mappings).
 
 * run names: ``<dataset>-<loss>-<fusion>-s<seed>`` (``run_name``), what MLflow shows for a
   training run and what ``steerlab.report`` expects of a grid's runs;
 * tags: the grid tags that place a run in an experiment's grid (``GRID_TAGS``, ``run_tags``)
   and the other tags shared between commands (``TAG_*``);
-* the run's config: resolved (``resolved_config``) and as MLflow params (``logged_params``);
+* the run's config: the keys its MLflow params leave out (``NOT_LOGGED``; the params themselves
+  are ``training.composed.logged_params``);
 * metric names: how a steerlab metric is stored in MLflow (``mlflow_metric_name``: MLflow
   metric names may not contain '@', so ``val/acc@5`` is stored as ``val/acc_at_5``), the
   open-loop names of a split, per world and of its reference rows (``split_metric_name``:
@@ -26,8 +27,6 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any, NamedTuple
 
-from omegaconf import DictConfig, OmegaConf
-
 
 def mlflow_metric_name(name: str) -> str:
     """The name under which steerlab stores a metric in MLflow (``acc@5`` -> ``acc_at_5``)."""
@@ -41,10 +40,12 @@ def run_name(dataset: str, loss: str, fusion: str, seed: Any) -> str:
     return f"{dataset}-{loss}-{fusion}-s{seed}"
 
 
-def config_run_name(cfg: DictConfig, dataset: str) -> str:
+def config_run_name(config: Mapping[str, Any], dataset: str) -> str:
     """A training config's run name: its ``run_name`` if set, else ``run_name(...)`` of its
     ``loss.name``, ``fusion.at`` and ``seed``."""
-    return cfg.get("run_name") or run_name(dataset, cfg.loss.name, cfg.fusion.at, cfg.seed)
+    return config.get("run_name") or run_name(
+        dataset, config["loss"]["name"], config["fusion"]["at"], config["seed"]
+    )
 
 
 def drive_run_name(train_folder: str | Path) -> str:
@@ -88,8 +89,19 @@ TAG_LOGGED_MODEL_ID = "logged_model_id"
 CHOICE_TAGS = ("budget", "experiment")
 
 
+def select(config: Mapping[str, Any], key: str, default: Any = None) -> Any:
+    """The value at the dotted ``key`` of a config (a mapping of mappings), or ``default`` when
+    a part of the key is missing (a value that is null stays None)."""
+    node: Any = config
+    for part in key.split("."):
+        if not isinstance(node, Mapping) or part not in node:
+            return default
+        node = node[part]
+    return node
+
+
 def run_tags(
-    cfg: DictConfig, dataset: str, dataset_root: Any, choices: Mapping[str, str]
+    config: Mapping[str, Any], dataset: str, dataset_root: Any, choices: Mapping[str, str]
 ) -> dict[str, object]:
     """The MLflow tags of a training run of ``cfg``: the grid tags (``GRID_TAGS``; ``variant``
     is ``variant.name``, ``-`` for a config without one; ``camera`` is ``camera.mode``;
@@ -98,14 +110,14 @@ def run_tags(
     return {
         "dataset": dataset,
         TAG_DATASET_ROOT: str(dataset_root),
-        "loss": cfg.loss.name,
-        "fusion": cfg.fusion.at,
-        "camera": OmegaConf.select(cfg, "camera.mode", default="native"),
-        "seed": cfg.seed,
-        "variant": OmegaConf.select(cfg, "variant.name", default=NO_VALUE),
+        "loss": config["loss"]["name"],
+        "fusion": config["fusion"]["at"],
+        "camera": select(config, "camera.mode", default="native"),
+        "seed": config["seed"],
+        "variant": select(config, "variant.name", default=NO_VALUE),
         **{group: choices.get(group, NO_VALUE) for group in CHOICE_TAGS},
-        TAG_PRECISION: cfg.trainer.precision,
-        TAG_OUTPUT_DIR: str(cfg.paths.output_dir),
+        TAG_PRECISION: config["trainer"]["precision"],
+        TAG_OUTPUT_DIR: str(config["paths"]["output_dir"]),
     }
 
 
@@ -113,22 +125,6 @@ def run_tags(
 #: config keys a training run does not log as params (a resumed run logs the same params
 #: into the same run, and MLflow refuses a changed value)
 NOT_LOGGED = ("resume",)
-
-
-def resolved_config(cfg: DictConfig) -> dict[str, Any]:
-    """A run's configuration with every interpolation resolved, without Hydra's own node: what
-    ``config.yaml`` holds, and what the params and the resume fingerprint are made of."""
-    return {
-        k: OmegaConf.to_container(v, resolve=True) if OmegaConf.is_config(v) else v
-        for k, v in cfg.items_ex(resolve=False)
-        if k != "hydra"
-    }
-
-
-def logged_params(cfg: DictConfig) -> dict[str, Any]:
-    """The MLflow params of a training run: ``resolved_config`` less ``NOT_LOGGED``. A failed
-    sweep job logs the same (``steerlab.runs.sweeps``)."""
-    return {k: v for k, v in resolved_config(cfg).items() if k not in NOT_LOGGED}
 
 
 # --------------------------------------------------------------------------- checkpoints

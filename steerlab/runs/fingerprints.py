@@ -19,16 +19,13 @@ its experiment lacks with that run (``steerlab.reporting.selection``).
 
 from __future__ import annotations
 
-import copy
 import hashlib
 import json
-from typing import Any
 
 from mlflow import MlflowClient
 from mlflow.entities import ViewType
-from omegaconf import DictConfig, OmegaConf, open_dict
 
-from steerlab.runs.contract import TAG_CONFIG_FINGERPRINT, resolved_config
+from steerlab.runs.contract import TAG_CONFIG_FINGERPRINT
 
 #: dotted config keys that cannot change a run's results (see the module docstring)
 NOT_RESULTS = (
@@ -64,39 +61,10 @@ NOT_RESULTS = (
 GENERATED_DATASETS = ("sim",)
 
 
-def results_config(cfg: DictConfig, generator_version: int | None = None) -> dict[str, Any]:
-    """The part of a training config that decides its results: resolved, without Hydra's node,
-    ``NOT_RESULTS`` and ``paths`` (and ``dataset.root`` for a generated data set), with the
-    generator's version of a generated data set (``catalog.datasets.generator_version``: the
-    same config makes other data after a new generator)."""
-    plain = OmegaConf.to_container(cfg, resolve=False)
-    plain.pop("hydra", None)
-    copy = OmegaConf.create(plain)  # a detached copy: the caller's config is left as it was
-    with open_dict(copy):
-        for key in NOT_RESULTS:
-            parent, _, leaf = key.rpartition(".")
-            node = OmegaConf.select(copy, parent) if parent else copy
-            if isinstance(node, DictConfig) and leaf in node:
-                del node[leaf]
-        if OmegaConf.select(copy, "dataset.name") in GENERATED_DATASETS:
-            del copy.dataset["root"]
-        if "output_dir" in copy.get("paths", {}):  # Hydra's run folder: none when composed
-            del copy.paths["output_dir"]
-    resolved = OmegaConf.to_container(copy, resolve=True)
-    resolved.pop("paths", None)
-    if generator_version is not None:
-        resolved["generator_version"] = int(generator_version)
-    return resolved
-
-
-def results_fingerprint(cfg: DictConfig, generator_version: int | None = None) -> str:
-    """The hash of ``results_config(cfg, generator_version)``."""
-    return fingerprint_hash(results_config(cfg, generator_version))
-
-
 def fingerprint_hash(config: dict) -> str:
     """THE hash of a config (16 hex digits of the SHA-256 of its sorted JSON): of the results
-    fingerprint's config, and of the resume fingerprint."""
+    fingerprint's config (``training.composed.results_fingerprint``), and of the resume
+    fingerprint."""
     text = json.dumps(config, sort_keys=True, default=str)
     return hashlib.sha256(text.encode()).hexdigest()[:16]
 
@@ -110,17 +78,10 @@ RUN_FOLDER = "<run folder>"
 
 
 def config_fingerprint(config: dict) -> dict:
-    """The part of a resolved config (``contract.resolved_config`` with ``paths.output_dir`` set
-    to ``RUN_FOLDER``) that a resumed run must share with the run it continues."""
+    """The part of a resolved config (``training.composed.resolved_config`` with
+    ``paths.output_dir`` set to ``RUN_FOLDER``) that a resumed run must share with the run it
+    continues."""
     return {k: v for k, v in config.items() if k not in NOT_RESUMED}
-
-
-def run_fingerprint(cfg: DictConfig) -> dict:
-    """The resume fingerprint of a training config: its resolved config with the run folder
-    ``RUN_FOLDER`` (in a copy: ``cfg`` is left as it is)."""
-    detached = copy.deepcopy(cfg)  # its interpolations resolve within the copy
-    detached.paths.output_dir = RUN_FOLDER
-    return config_fingerprint(resolved_config(detached))
 
 
 def finished_run_with(client: MlflowClient, fingerprint: str):

@@ -20,15 +20,13 @@ from __future__ import annotations
 
 import logging
 import sys
+from collections.abc import Mapping
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from hydra.core.hydra_config import HydraConfig
-from hydra.types import RunMode
-from omegaconf import DictConfig, OmegaConf
-
 from steerlab.compat.internals import flat_params
-from steerlab.runs.contract import TAG_ERROR, TAG_RUN_NAME, logged_params
+from steerlab.runs.contract import NO_VALUE, TAG_ERROR, TAG_RUN_NAME
 from steerlab.runs.resume import read_run_state, write_run_state
 from steerlab.runs.tracking import TrackedRun, mlflow_logger_configs, start_run
 
@@ -37,36 +35,43 @@ log = logging.getLogger(__name__)
 ERROR_FILE = "error.txt"
 
 
-def in_multirun() -> bool:
-    return HydraConfig.initialized() and HydraConfig.get().mode == RunMode.MULTIRUN
+@dataclass(frozen=True)
+class HydraJob:
+    """Where a job runs, as values (``steerlab.cli.hydra_runtime.hydra_job`` reads them from
+    Hydra's runtime): the option chosen for each config group, whether it is a job of a
+    multirun, and its command-line overrides. ``HydraJob()``: outside Hydra (a notebook)."""
+
+    choices: Mapping[str, str] = field(default_factory=dict)
+    multirun: bool = False
+    overrides: tuple[str, ...] = ()
+
+    def choice(self, group: str) -> str:
+        """The option chosen for ``group`` (``-`` outside Hydra or if none)."""
+        return str(self.choices.get(group) or NO_VALUE)
 
 
-def hydra_choice(group: str) -> str:
-    """The option chosen for a config group in this Hydra run ("-" outside Hydra or if none)."""
-    if not HydraConfig.initialized():
-        return "-"
-    return str(HydraConfig.get().runtime.choices.get(group) or "-")
-
-
-def _job_overrides() -> list[str]:
-    if not HydraConfig.initialized():
-        return []
-    return [str(o) for o in HydraConfig.get().overrides.task]
-
-
-def record_failed_job(cfg: DictConfig, exc: BaseException, tags: dict[str, Any]) -> str:
-    """Report and record a failed sweep job (see the module docstring); returns the message."""
+def record_failed_job(
+    out_dir: Path,
+    exc: BaseException,
+    tags: dict[str, Any],
+    params: Mapping[str, Any],
+    loggers: Mapping[str, Any] | None,
+    job: HydraJob,
+) -> str:
+    """Report and record a failed sweep job (see the module docstring): its run folder, its
+    MLflow params (``training.composed.logged_params``), its ``logger`` node (resolved) and
+    its ``job``; returns the message."""
     message = str(exc).strip() or type(exc).__name__
     print(f"steerlab: error: {message}", file=sys.stderr)
-    out_dir = Path(cfg.paths.output_dir)
-    overrides = " ".join(_job_overrides())
+    out_dir = Path(out_dir)
+    overrides = " ".join(job.overrides)
     try:
         out_dir.mkdir(parents=True, exist_ok=True)
         (out_dir / ERROR_FILE).write_text(f"{overrides}\n{message}\n")
     except OSError as err:  # an unwritable folder may be the very error
         log.warning("could not write %s: %s", out_dir / ERROR_FILE, err)
     try:
-        _mark_failed_in_mlflow(cfg, out_dir, message, tags)
+        _mark_failed_in_mlflow(loggers, params, out_dir, message, tags)
     except Exception as err:  # recording must never hide the job's own error
         log.warning("could not record the failed job in MLflow: %s", err)
     return message
@@ -104,12 +109,14 @@ def _end_failed(uri: str | None, run_id: str, error: str) -> None:
         run.end("FAILED")
 
 
-def _mark_failed_in_mlflow(cfg: DictConfig, out_dir: Path, message: str, tags: dict) -> None:
-    configs = mlflow_logger_configs(cfg)
+def _mark_failed_in_mlflow(
+    loggers: Mapping[str, Any] | None, params: Mapping, out_dir: Path, message: str, tags: dict
+) -> None:
+    configs = mlflow_logger_configs(loggers)
     if not configs:
         return
     lcfg = configs[0]
-    uri = OmegaConf.select(lcfg, "tracking_uri")
+    uri = lcfg.get("tracking_uri")
     run_id = (read_run_state(out_dir) or {}).get("mlflow_run_id")
     error = message[:4900]
     if run_id:  # the run exists: Lightning marks it FAILED when the error came from fit/test
@@ -117,17 +124,11 @@ def _mark_failed_in_mlflow(cfg: DictConfig, out_dir: Path, message: str, tags: d
         return
     run = start_run(
         uri,
-        OmegaConf.select(lcfg, "experiment_name") or "lightning_logs",
+        lcfg.get("experiment_name") or "lightning_logs",
         str(tags.get(TAG_RUN_NAME, "failed")),
-        {**_config_tags(lcfg), **tags, TAG_ERROR: error},
-        OmegaConf.select(lcfg, "artifact_location"),
+        {**dict(lcfg.get("tags") or {}), **tags, TAG_ERROR: error},
+        lcfg.get("artifact_location"),
     )
     # the params a training run logs, flattened as Lightning's logger flattens them
-    run.log_params(flat_params(logged_params(cfg)))
+    run.log_params(flat_params(dict(params)))
     run.end("FAILED")
-
-
-def _config_tags(lcfg: DictConfig) -> dict[str, Any]:
-    """The tags the logger's config gives its run (``tags``: a search trial's ``optuna_trial``)."""
-    tags = OmegaConf.select(lcfg, "tags")
-    return OmegaConf.to_container(tags, resolve=True) if isinstance(tags, DictConfig) else {}

@@ -18,14 +18,13 @@ import logging
 import os
 import sqlite3
 import time
-from collections.abc import Iterator
+from collections.abc import Iterator, Mapping
 from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
 from filelock import FileLock
 from lightning.pytorch.loggers import MLFlowLogger
-from omegaconf import DictConfig, OmegaConf
 
 from steerlab.errors import ConfigError
 from steerlab.runs.contract import EXPERIMENT_KIND, TAG_EXPERIMENT_KIND, mlflow_metric_name
@@ -190,10 +189,14 @@ def _get_or_create_experiment(uri: str, name: str, artifact_location: str | None
         return client.get_experiment_by_name(name).experiment_id
 
 
-def mlflow_logger_configs(config: DictConfig) -> list[DictConfig]:
-    """The MLflow loggers among ``config.logger`` (none with ``logger=none`` or ``csv``)."""
-    loggers = OmegaConf.select(config, "logger") or {}
-    return [lg for lg in loggers.values() if "MLFlowLogger" in str(lg.get("_target_", ""))]
+def mlflow_logger_configs(loggers: Mapping[str, Any] | None) -> list[Mapping[str, Any]]:
+    """The MLflow loggers among a config's ``logger`` node (none with ``logger=none`` or
+    ``csv``)."""
+    return [
+        lg
+        for lg in (loggers or {}).values()
+        if lg is not None and "MLFlowLogger" in str(lg.get("_target_", ""))
+    ]
 
 
 class SteerlabMLFlowLogger(MLFlowLogger):

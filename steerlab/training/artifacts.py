@@ -41,11 +41,11 @@ from steerlab.runs.contract import (
     TAG_BEST_EPOCH,
     TAG_BEST_MONITOR,
     TAG_BEST_SCORE,
-    resolved_config,
     sequence_world,
 )
 from steerlab.runs.tracking import SteerlabMLFlowLogger, ui_address
 from steerlab.training.callbacks import BestEpoch
+from steerlab.training.composed import resolved_config
 from steerlab.training.module import SteeringModule
 
 

@@ -43,7 +43,7 @@ from steerlab.runs.datasets import SPLITS as LOGGED_SPLITS
 from steerlab.runs.datasets import SplitCounts, SplitDataset
 from steerlab.runs.fingerprints import finished_run_with
 from steerlab.runs.resume import ResumePoint, find_resume_point
-from steerlab.runs.sweeps import hydra_choice, in_multirun
+from steerlab.runs.sweeps import HydraJob
 from steerlab.runs.tracking import resolve_tracking_uri, run_exists
 from steerlab.sim.config import SimConfig
 from steerlab.sim.rig import extreme_cameras
@@ -62,11 +62,11 @@ def apply_compute(cfg: DictConfig) -> None:
     keep_freed_memory(bool(cfg.compute.keep_freed_memory))
 
 
-def find_resume(cfg: DictConfig, fingerprint: dict) -> ResumePoint | None:
+def find_resume(cfg: DictConfig, fingerprint: dict, job: HydraJob) -> ResumePoint | None:
     """The ``ResumePoint`` of ``resume=...`` (None for a fresh run); points ``paths.output_dir``
     at the resumed run's folder."""
     point = find_resume_point(
-        cfg.get("resume"), Path(cfg.paths.outputs_dir), fingerprint, sweep=in_multirun()
+        cfg.get("resume"), Path(cfg.paths.outputs_dir), fingerprint, sweep=job.multirun
     )
     if point is not None:
         cfg.paths.output_dir = str(point.output_dir)
@@ -249,12 +249,13 @@ def build_trainer(cfg: DictConfig, loggers: list[Logger]) -> L.Trainer:
 
 # --------------------------------------------------------------------------- names and tags
 def training_run_tags(
-    cfg: DictConfig, dataset: str, dataset_root, fingerprint: str | None = None
+    cfg: DictConfig, dataset: str, dataset_root, job: HydraJob, fingerprint: str | None = None
 ) -> dict[str, object]:
-    """The MLflow tags that place a run in an experiment's grid (``steerlab.report``), and
-    its results ``fingerprint`` where given (``runs.fingerprints.results_fingerprint`` of the
-    config as composed, before ``apply_compute`` resolves ``trainer.precision: auto``)."""
-    tags = run_tags(cfg, dataset, dataset_root, {g: hydra_choice(g) for g in CHOICE_TAGS})
+    """The MLflow tags that place a run in an experiment's grid (``steerlab.report``; the
+    ``job``'s choices of ``budget`` and ``experiment``), and its results ``fingerprint`` where
+    given (``training.composed.results_fingerprint`` of the config as composed, before
+    ``apply_compute`` resolves ``trainer.precision: auto``)."""
+    tags = run_tags(cfg, dataset, dataset_root, {g: job.choice(g) for g in CHOICE_TAGS})
     if fingerprint is not None:
         tags[TAG_CONFIG_FINGERPRINT] = fingerprint
     return tags
@@ -270,9 +271,9 @@ def reusable_run(cfg: DictConfig, fingerprint: str):
     return finished_run_with(MlflowClient(uri), fingerprint)
 
 
-def failed_job_tags(cfg: DictConfig) -> dict[str, object]:
+def failed_job_tags(cfg: DictConfig, job: HydraJob) -> dict[str, object]:
     """The tags of a sweep job that failed, perhaps before its data source was made."""
     name = str(cfg.dataset.name)
-    tags = training_run_tags(cfg, name, cfg.dataset.root)
+    tags = training_run_tags(cfg, name, cfg.dataset.root, job)
     tags[TAG_RUN_NAME] = config_run_name(cfg, name)
     return tags

@@ -28,13 +28,11 @@ from steerlab.runs.contract import (
     TAG_CONFIG_FINGERPRINT,
     WALL_TIME_METRIC,
     config_run_name,
-    logged_params,
     mlflow_metric_name,
 )
 from steerlab.runs.datasets import log_dataset_inputs
-from steerlab.runs.fingerprints import results_fingerprint, run_fingerprint
 from steerlab.runs.resume import start_run_state, write_run_state
-from steerlab.runs.sweeps import mark_run_failed
+from steerlab.runs.sweeps import HydraJob, mark_run_failed
 from steerlab.runs.tracking import (
     SteerlabMLFlowLogger,
     check_sqlite_store,
@@ -56,6 +54,7 @@ from steerlab.training.builders import (
     training_run_tags,
 )
 from steerlab.training.callbacks import best_checkpoint
+from steerlab.training.composed import logged_params, results_fingerprint, run_fingerprint
 from steerlab.training.logged_model import log_run_model
 
 log = logging.getLogger("steerlab.train")
@@ -63,14 +62,20 @@ log = logging.getLogger("steerlab.train")
 warnings.filterwarnings("ignore", message=r".*isinstance\(treespec, LeafSpec\).*")
 
 
-def train(cfg: DictConfig, init_weights: str | Path | None = None) -> dict[str, float]:
+def train(
+    cfg: DictConfig, init_weights: str | Path | None = None, job: HydraJob | None = None
+) -> dict[str, float]:
     """Train, validate and test one configuration; returns its metrics (``val/...``, ``test/``).
 
     ``init_weights``: a steerlab checkpoint whose weights the network starts from (fine-tuning,
     as DAgger's ``dagger.init=finetune`` does) instead of its initialisation; the optimiser and
-    the schedule start afresh."""
+    the schedule start afresh. ``job``: where the run sits in Hydra (its ``budget`` and
+    ``experiment`` tags, a multirun's resume; the command passes
+    ``cli.hydra_runtime.hydra_job()``); None: outside Hydra."""
+    job = job or HydraJob()
     t0 = time.perf_counter()
-    for lcfg in mlflow_logger_configs(cfg):  # a damaged or locked store, before any data
+    # a damaged or locked store, before any data
+    for lcfg in mlflow_logger_configs(cfg.get("logger")):
         uri = resolve_tracking_uri(lcfg.get("tracking_uri"))
         check_sqlite_store(uri, "logger.mlflow.tracking_uri")
     # of the config as composed, and of the data generator's version (runs.fingerprints)
@@ -80,7 +85,7 @@ def train(cfg: DictConfig, init_weights: str | Path | None = None) -> dict[str, 
         return reused_metrics(cfg, reused)
     apply_compute(cfg)
     fingerprint = run_fingerprint(cfg)
-    point = find_resume(cfg, fingerprint)
+    point = find_resume(cfg, fingerprint, job)
     L.seed_everything(cfg.seed, workers=True)
     out_dir = Path(cfg.paths.output_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -104,7 +109,7 @@ def train(cfg: DictConfig, init_weights: str | Path | None = None) -> dict[str, 
             resumed=point is not None,
         )
     if mlflow is not None:
-        mlflow.set_tags(training_run_tags(cfg, source.name, source.root, results))
+        mlflow.set_tags(training_run_tags(cfg, source.name, source.root, job, results))
         mlflow.log_metrics(
             {"data/dropped_frames": float(dm.cache.dropped_frames), "data/train_frames": frames}
         )

@@ -1,0 +1,80 @@
+"""A composed training config (``conf/train.yaml``, a ``DictConfig``) as the plain values the
+layers below take: resolved (``resolved_config``, what ``config.yaml`` holds), as MLflow params
+(``logged_params``), the part that decides its results and that part's hash
+(``results_config``, ``results_fingerprint``), and the resume fingerprint (``run_fingerprint``).
+Resolving interpolations needs OmegaConf, so these live beside ``training/run.py``, the one
+other module of ``training/`` that reads the composed config; ``runs/`` holds the names
+(``contract.NOT_LOGGED``, ``fingerprints.NOT_RESULTS``) and hashes dicts
+(``fingerprints.fingerprint_hash``)."""
+
+from __future__ import annotations
+
+import copy
+from typing import Any
+
+from omegaconf import DictConfig, OmegaConf, open_dict
+
+from steerlab.runs.contract import NOT_LOGGED
+from steerlab.runs.fingerprints import (
+    GENERATED_DATASETS,
+    NOT_RESULTS,
+    RUN_FOLDER,
+    config_fingerprint,
+    fingerprint_hash,
+)
+
+
+def resolved_config(cfg: DictConfig) -> dict[str, Any]:
+    """A run's configuration with every interpolation resolved, without Hydra's own node: what
+    ``config.yaml`` holds, and what the params and the resume fingerprint are made of."""
+    return {
+        k: OmegaConf.to_container(v, resolve=True) if OmegaConf.is_config(v) else v
+        for k, v in cfg.items_ex(resolve=False)
+        if k != "hydra"
+    }
+
+
+def logged_params(cfg: DictConfig) -> dict[str, Any]:
+    """The MLflow params of a training run: ``resolved_config`` less ``NOT_LOGGED``. A failed
+    sweep job logs the same (``steerlab.runs.sweeps``)."""
+    return {k: v for k, v in resolved_config(cfg).items() if k not in NOT_LOGGED}
+
+
+def results_config(cfg: DictConfig, generator_version: int | None = None) -> dict[str, Any]:
+    """The part of a training config that decides its results: resolved, without Hydra's node,
+    ``NOT_RESULTS`` and ``paths`` (and ``dataset.root`` for a generated data set), with the
+    generator's version of a generated data set (``catalog.datasets.generator_version``: the
+    same config makes other data after a new generator). The keys go before the config is
+    resolved: a config composed without a Hydra run (the report's) cannot resolve
+    ``paths.output_dir``."""
+    plain = OmegaConf.to_container(cfg, resolve=False)
+    plain.pop("hydra", None)
+    detached = OmegaConf.create(plain)  # a detached copy: the caller's config is left as it was
+    with open_dict(detached):
+        for key in NOT_RESULTS:
+            parent, _, leaf = key.rpartition(".")
+            node = OmegaConf.select(detached, parent) if parent else detached
+            if isinstance(node, DictConfig) and leaf in node:
+                del node[leaf]
+        if OmegaConf.select(detached, "dataset.name") in GENERATED_DATASETS:
+            del detached.dataset["root"]
+        if "output_dir" in detached.get("paths", {}):  # Hydra's run folder: none when composed
+            del detached.paths["output_dir"]
+    resolved = OmegaConf.to_container(detached, resolve=True)
+    resolved.pop("paths", None)
+    if generator_version is not None:
+        resolved["generator_version"] = int(generator_version)
+    return resolved
+
+
+def results_fingerprint(cfg: DictConfig, generator_version: int | None = None) -> str:
+    """The hash of ``results_config(cfg, generator_version)``."""
+    return fingerprint_hash(results_config(cfg, generator_version))
+
+
+def run_fingerprint(cfg: DictConfig) -> dict:
+    """The resume fingerprint of a training config: its resolved config with the run folder
+    ``RUN_FOLDER`` (in a copy: ``cfg`` is left as it is)."""
+    detached = copy.deepcopy(cfg)  # its interpolations resolve within the copy
+    detached.paths.output_dir = RUN_FOLDER
+    return config_fingerprint(resolved_config(detached))
