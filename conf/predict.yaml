@@ -32,6 +32,8 @@ rescale: false       # true: resize frames (and the calibration) to the training
 fps: 10              # frames per second of an image folder (timestamps = index / fps), and of a
                      # video that declares no frame rate
 max_frames: null     # stop after this many frames (null: all)
+speed_mps: null      # the car's speed (m/s) over the whole recording, for a checkpoint that reads it
+                     # (trained with model.net.speed_input=true; a recording carries no speed)
 overlay: true        # write overlay.mp4: each frame with a steering wheel, a gauge and the degrees
 device: cpu          # cpu | cuda (cuda:N)
 threads: 1           # torch CPU threads for the batch-1 step (null: torch's default, one per

@@ -87,6 +87,7 @@ def run_predict(cfg: DictConfig) -> PredictResult:
         device=device,
         rescale=bool(cfg.rescale),
         crop=crop,
+        speed_mps=cfg.get("speed_mps"),
     )
     return predict_to_folder(predictor, source, cfg.paths.output_dir, overlay=bool(cfg.overlay))
 

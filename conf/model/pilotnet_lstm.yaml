@@ -9,6 +9,7 @@ net:
   lstm_layers: 1
   output_scale_deg: 10.0  # head output x this = degrees
   feature_norm: none      # none | layer (LayerNorm on the per-frame features before the LSTM)
+  speed_input: false      # the car's speed (m/s, each frame's speed_mps) joins the features before the LSTM
 optimizer:
   # The released code's 1e-3 (with batch norm, model=released) collapsed this un-normalised
   # network to a constant prediction mid-training on the simulator; 3e-4 trained stably.

@@ -45,6 +45,7 @@ class PredictConfig:
     rescale: bool
     fps: float  # > 0, max_frames >= 1, threads >= 1: checked where they are used, first
     max_frames: int | None
+    speed_mps: NonNegative | None  # m/s, for a checkpoint that reads the speed
     overlay: bool
     device: str  # cpu | cuda | cuda:N: the command checks it against the machine
     threads: int | None

@@ -156,6 +156,7 @@ class Net:
     lstm_layers: AtLeastOne
     output_scale_deg: Positive
     feature_norm: Literal[FEATURE_NORMS]
+    speed_input: bool
 
 
 @dataclass

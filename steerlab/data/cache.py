@@ -22,7 +22,8 @@ slots of dropped frames are never read); ``index.json`` (segments: name, split, 
 first_frame, network intrinsics, the reader's metadata of its sequence; the problems skipped);
 ``labels.npz`` (steering_deg per frame, NaN where unlabelled; timestamps_s; per-segment
 orientation maps, radians; ``expert_deg`` per frame, NaN where a frame has none, only when some
-sequence has the column).
+sequence has the column; ``speed_mps`` per frame, the same way, from the readers'
+``extras["speed_mps"]``).
 """
 
 from __future__ import annotations
@@ -63,7 +64,7 @@ from steerlab.files import (
 
 log = logging.getLogger("steerlab.data")
 
-CACHE_VERSION = 5
+CACHE_VERSION = 6  # 6: the frames' speed (speed_mps)
 INTERPOLATIONS = {"area": cv2.INTER_AREA, "linear": cv2.INTER_LINEAR}
 
 
@@ -99,6 +100,9 @@ class FrameCache:
     #: (N,) float32, the expert's noise-free command per frame, NaN where a frame has none;
     #: None when no sequence had one (``Sequence.expert_deg``)
     expert_deg: np.ndarray | None = None
+    #: (N,) float32, the car's speed per frame (m/s, the readers' ``extras["speed_mps"]``), NaN
+    #: where a frame has none; None when no sequence had it
+    speed_mps: np.ndarray | None = None
 
     @classmethod
     def open(cls, path: Path) -> FrameCache:
@@ -116,6 +120,7 @@ class FrameCache:
             skipped=index.get("skipped", []),
             dropped_frames=int(index.get("dropped_frames", 0)),
             expert_deg=labels.get("expert_deg"),
+            speed_mps=labels.get("speed_mps"),
         )
 
     def expert_of(self, sid: int, frames: np.ndarray) -> np.ndarray:
@@ -343,7 +348,7 @@ def _write_cache(
         out / "frames.npy", mode="w+", dtype=np.uint8, shape=(total, 3, height, width)
     )
     _reserve_disk_space(out / "frames.npy")
-    steering, expert, stamps, starts, jobs = _labels_and_jobs(sequences, total)
+    steering, per_frame, stamps, starts, jobs = _labels_and_jobs(sequences, total)
     flagged = flagged_frames(scan.problems)
 
     warp_of = {id(seq): w for seq, w in zip(sequences, warps or [], strict=False)}
@@ -372,8 +377,7 @@ def _write_cache(
     dropped = total - sum(s.stop - s.start for s in segments)
     maps_arr = np.stack(maps) if maps else np.zeros((0, 2, height, width), np.float32)
     labels = {"steering_deg": steering, "timestamps_s": stamps, "maps_rad": maps_arr}
-    if expert is not None:
-        labels["expert_deg"] = expert
+    labels |= {k: v for k, v in per_frame.items() if v is not None}
     np.savez(out / "labels.npz", **labels)
     index = {
         "version": CACHE_VERSION,
@@ -385,25 +389,33 @@ def _write_cache(
 
 
 def _labels_and_jobs(sequences: list[Sequence], total: int):
-    """Per frame slot: the steering labels (NaN where unlabelled), the expert's commands (NaN
-    where none; None when no sequence has them) and timestamps; each sequence's first slot;
-    the decoding jobs ``(slot, sequence, frame)``."""
+    """Per frame slot: the steering labels (NaN where unlabelled); the optional per-frame
+    columns ``expert_deg`` (the expert's commands) and ``speed_mps`` (NaN where a frame has
+    none; None when no sequence has it); timestamps; each sequence's first slot; the decoding
+    jobs ``(slot, sequence, frame)``."""
     steering = np.full(total, np.nan, dtype=np.float32)
-    has_expert = any(seq.expert_deg is not None for seq in sequences)
-    expert = np.full(total, np.nan, dtype=np.float32) if has_expert else None
+    columns = {
+        "expert_deg": [seq.expert_deg for seq in sequences],
+        "speed_mps": [seq.extras.get("speed_mps") for seq in sequences],
+    }
+    per_frame = {
+        k: np.full(total, np.nan, dtype=np.float32) if any(v is not None for v in vs) else None
+        for k, vs in columns.items()
+    }
     stamps = np.zeros(total, dtype=np.float64)
     starts, jobs, start = [], [], 0
-    for seq in sequences:
+    for i, seq in enumerate(sequences):
         n = len(seq)
         if seq.steering_deg is not None:
             steering[start : start + n] = seq.steering_deg
-        if expert is not None and seq.expert_deg is not None:
-            expert[start : start + n] = seq.expert_deg
+        for k, out in per_frame.items():
+            if out is not None and columns[k][i] is not None:
+                out[start : start + n] = columns[k][i]
         stamps[start : start + n] = seq.timestamps_s
         starts.append(start)
         jobs += [(start + j, seq, j) for j in range(n)]
         start += n
-    return steering, expert, stamps, starts, jobs
+    return steering, per_frame, stamps, starts, jobs
 
 
 def _segment_entries(

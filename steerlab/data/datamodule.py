@@ -86,7 +86,7 @@ class ClipDataset(Dataset):
             frames, target = self.augment.apply(frames, target, flip)
             if flip:
                 maps = self.mirrored_maps[sid]
-        return {
+        item = {
             "frames": torch.from_numpy(frames),
             "target": torch.from_numpy(target),
             "maps": torch.from_numpy(maps),
@@ -94,6 +94,7 @@ class ClipDataset(Dataset):
             "start": start,
             "flipped": flip,
         }
+        return with_speed(item, self.cache, start, stop)
 
 
 #: the index ``ShardedEvalSampler`` pads a process's share with (``SequenceDataset`` serves an
@@ -152,7 +153,7 @@ class SequenceDataset(Dataset):
             return {"frames": torch.zeros(0), "seq": PADDING}
         sid, a, b, warm = self.items[i]
         entry = self.cache.sequences[sid]
-        return {
+        item = {
             "frames": torch.from_numpy(np.array(self.cache.frames[a:b])),
             "target": torch.from_numpy(self.cache.steering_deg[a:b].copy()),
             "maps": torch.from_numpy(self.maps[sid]),
@@ -160,6 +161,15 @@ class SequenceDataset(Dataset):
             "frame0": a - entry.start + entry.first_frame,  # frame number in the reader's sequence
             "warmup": warm,
         }
+        return with_speed(item, self.cache, a, b)
+
+
+def with_speed(item: dict, cache: FrameCache, a: int, b: int) -> dict:
+    """``item`` with the speed (m/s) of cache slots ``a..b-1`` as ``speed``, when the cache
+    has the frames' speed."""
+    if cache.speed_mps is not None:
+        item["speed"] = torch.from_numpy(cache.speed_mps[a:b].copy())
+    return item
 
 
 def _distributed_world() -> int:
@@ -208,6 +218,7 @@ class SteeringDataModule(L.LightningDataModule):
         progress: bool = True,
         sim_config: dict | None = None,
         canonical: CanonicalCamera | None = None,
+        speed: bool = False,
     ) -> None:
         super().__init__()
         check_choice("orientation_norm", orientation_norm, ORIENTATION_NORMS)
@@ -251,6 +262,7 @@ class SteeringDataModule(L.LightningDataModule):
                 sampling = ClipSampling(**(sampling or {}))
         self.sampling = sampling
         self.progress = progress
+        self.speed = bool(speed)  # the network reads each frame's speed: every frame needs it
         # the contract's fields known now (checked here, named data.*); the crop and the raw
         # size come with the data (setup)
         self._contract = FrameContract(
@@ -318,6 +330,19 @@ class SteeringDataModule(L.LightningDataModule):
             )
         if not self.cache.split("train"):
             raise DataError(f"{self.source.root}: the data set has no training sequences")
+        if self.speed:
+            self._check_speed(self.cache)
+
+    def _check_speed(self, cache: FrameCache) -> None:
+        """Every frame of a network that reads the speed has one (``speed_mps``)."""
+        for entry in cache.sequences:
+            span = slice(entry.start, entry.start + entry.length)
+            if cache.speed_mps is None or not np.isfinite(cache.speed_mps[span]).all():
+                raise DataError(
+                    f"{self.source.root}: {entry.name} has frames without a speed (speed_mps); "
+                    "model.net.speed_input=true needs the speed of every frame, or use "
+                    "model.net.speed_input=false"
+                )
 
     # ------------------------------------------------------------------ access
     def _example_sequence(self):
@@ -338,6 +363,11 @@ class SteeringDataModule(L.LightningDataModule):
             raise DataError(f"{seq.image_paths[0]}: the example frames could not be read")
         rgb = np.stack([cv2.cvtColor(img, cv2.COLOR_BGR2RGB) for img in images])
         return rgb, seq.intrinsics
+
+    def raw_example_speed(self, frames: int = 2) -> np.ndarray | None:
+        """The speed (m/s) of ``raw_example``'s frames, None where the sequence records none."""
+        speed = self._example_sequence().extras.get("speed_mps")
+        return None if speed is None else np.asarray(speed[:frames], dtype=np.float64)
 
     def raw_example_mount(self) -> Mount:
         """The mount (``data.canonical.Mount``) of ``raw_example``'s sequence (level when its

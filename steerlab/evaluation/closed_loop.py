@@ -372,11 +372,15 @@ class ModelPolicy:
     def act(self, world: SimWorld, image: np.ndarray | None) -> float:
         if image is None:
             raise ValueError("ModelPolicy needs the camera image")
+        speed = float(world.state.speed_mps) if self.net.speed_input else None
         if not self.context:
-            return self.stream(image)
+            return self.stream(image, speed)
         with torch.inference_mode():
             frame = self.stream.network_input(image)
-            self._feats.append(self.net.encode(frame, self.stream.maps))
+            feats = self.net.encode(frame, self.stream.maps)
+            if speed is not None:
+                feats = self.net.with_speed(feats, torch.tensor([speed]))
+            self._feats.append(feats)
             del self._feats[: -int(self.context)]
             window = torch.cat(self._feats, dim=0).unsqueeze(0)
             return float(self.net.temporal(window)[0][0, -1])

@@ -10,9 +10,11 @@ steering-wheel angle in degrees:
 * ``steering_step``: one frame per stream and call, the LSTM state an input and an output
   (deployment): the streaming step's own module (``step_module``). Inputs ``frame``
   (B, 3, H, W) uint8, ``maps`` (B, 2, H, W) float32 (only for a fused model: the camera's
-  normalised orientation maps), ``h`` and ``c`` (layers, B, hidden) float32 (zeros to start);
+  normalised orientation maps), ``speed`` (B,) float32 m/s (only for a network that reads the
+  speed), ``h`` and ``c`` (layers, B, hidden) float32 (zeros to start);
   outputs ``steering_deg`` (B,), ``h_out``, ``c_out``.
-* ``steering_clip``: ``clips`` (B, T, 3, H, W) uint8 [, ``maps`` (B, 2, H, W)] ->
+* ``steering_clip``: ``clips`` (B, T, 3, H, W) uint8 [, ``maps`` (B, 2, H, W)]
+  [, ``speed`` (B, T)] ->
   ``steering_deg`` (B, T), the LSTM from a zero state over each clip (as in training);
   B and T are dynamic in the ONNX file.
 
@@ -38,7 +40,7 @@ from torch import Tensor, nn
 from steerlab.errors import ConfigError, write_error
 from steerlab.files import remove_stale_temporaries, temporary_name, write_bytes, write_json
 from steerlab.files.atomic import find_write_error
-from steerlab.inference.streaming import step_module
+from steerlab.inference.streaming import step_inputs, step_module
 from steerlab.models import SteeringNet
 from steerlab.runs.checkpoints import load_steering_checkpoint
 
@@ -66,23 +68,41 @@ class FusedClipModel(ClipModel):
         return self.net(clips, maps)
 
 
+class SpeedClipModel(ClipModel):
+    def forward(self, clips: Tensor, speed: Tensor) -> Tensor:
+        return self.net(clips, None, None, speed)
+
+
+class FusedSpeedClipModel(ClipModel):
+    def forward(self, clips: Tensor, maps: Tensor, speed: Tensor) -> Tensor:
+        return self.net(clips, maps, None, speed)
+
+
+_CLIP_MODELS = {
+    (False, False): ClipModel,
+    (True, False): FusedClipModel,
+    (False, True): SpeedClipModel,
+    (True, True): FusedSpeedClipModel,
+}
+
+
 def _modules(net: SteeringNet) -> tuple[nn.Module, nn.Module]:
     """The step (the streaming step's own module) and the clip model of ``net``."""
-    return step_module(net), FusedClipModel(net) if net.uses_orientations else ClipModel(net)
+    return step_module(net), _CLIP_MODELS[(net.uses_orientations, net.speed_input)](net)
 
 
 def _step_args(net: SteeringNet, ex: dict) -> tuple:
-    if net.uses_orientations:
-        return ex["frame"], ex["maps"], ex["h"], ex["c"]
-    return ex["frame"], ex["h"], ex["c"]
+    return tuple(ex[n] for n in _names(net)[0])
 
 
 def _clip_args(net: SteeringNet, ex: dict) -> tuple:
-    return (ex["clips"], ex["maps"]) if net.uses_orientations else (ex["clips"],)
+    values = {**ex, "speed": ex["clip_speed"]}
+    return tuple(values[n] for n in _names(net)[1])
 
 
 def example_inputs(net: SteeringNet, batch: int = 1, time: int = 4, seed: int = 0) -> dict:
-    """Random network inputs of the right shapes and dtypes."""
+    """Random network inputs of the right shapes and dtypes (``speed``: (B,) m/s of a step,
+    ``clip_speed``: (B, T) of a clip, for a network that reads the speed)."""
     g = torch.Generator().manual_seed(seed)
     h, w = net.encoder.input_size
     out = {
@@ -90,6 +110,9 @@ def example_inputs(net: SteeringNet, batch: int = 1, time: int = 4, seed: int = 
         "clips": torch.randint(0, 256, (batch, time, 3, h, w), dtype=torch.uint8, generator=g),
         "maps": torch.rand(batch, 2, h, w, generator=g) * 2 - 1 if net.uses_orientations else None,
     }
+    speeds = torch.rand(batch, time, generator=g) * 30 if net.speed_input else None
+    out["speed"] = None if speeds is None else speeds[:, 0].contiguous()
+    out["clip_speed"] = speeds
     layers, hidden = net.lstm.num_layers, net.lstm.hidden_size
     out["h"] = torch.zeros(layers, batch, hidden)
     out["c"] = torch.zeros(layers, batch, hidden)
@@ -97,9 +120,9 @@ def example_inputs(net: SteeringNet, batch: int = 1, time: int = 4, seed: int = 
 
 
 def _names(net: SteeringNet) -> tuple[list[str], list[str]]:
-    step = ["frame", "maps", "h", "c"] if net.uses_orientations else ["frame", "h", "c"]
-    clip = ["clips", "maps"] if net.uses_orientations else ["clips"]
-    return step, clip
+    """The input names of the step (``step_inputs``) and of the clip model."""
+    extra = ["maps"] * net.uses_orientations + ["speed"] * net.speed_input
+    return step_inputs(net), ["clips", *extra]
 
 
 def export_onnx(net: SteeringNet, folder: Path) -> dict[str, Path]:
@@ -110,7 +133,13 @@ def export_onnx(net: SteeringNet, folder: Path) -> dict[str, Path]:
     step_model, clip_model = _modules(net)
     batch, time = torch.export.Dim("batch"), torch.export.Dim("time", min=2)
     paths = {"step": folder / "steering_step.onnx", "clip": folder / "steering_clip.onnx"}
-    step_dyn = {"frame": {0: batch}, "maps": {0: batch}, "h": {1: batch}, "c": {1: batch}}
+    step_dyn = {
+        "frame": {0: batch},
+        "maps": {0: batch},
+        "speed": {0: batch},
+        "h": {1: batch},
+        "c": {1: batch},
+    }
     torch.onnx.export(
         step_model,
         _step_args(net, ex),
@@ -121,7 +150,7 @@ def export_onnx(net: SteeringNet, folder: Path) -> dict[str, Path]:
         dynamo=True,
         verbose=False,
     )
-    clip_dyn = {"clips": {0: batch, 1: time}, "maps": {0: batch}}
+    clip_dyn = {"clips": {0: batch, 1: time}, "maps": {0: batch}, "speed": {0: batch, 1: time}}
     torch.onnx.export(
         clip_model,
         _clip_args(net, ex),
@@ -170,8 +199,9 @@ def export_torchscript(net: SteeringNet, folder: Path) -> dict[str, Path]:
 
 # ---------------------------------------------------------------------- checks
 def runners(fmt: str, paths: dict[str, Path], net: SteeringNet):
-    """``step(frame, maps, h, c) -> (pred, h, c)`` and ``clip(clips, maps) -> pred`` running the
-    exported files (``maps`` None for an RGB network)."""
+    """``step(frame, maps, h, c, speed=None) -> (pred, h, c)`` and ``clip(clips, maps,
+    speed=None) -> pred`` running the exported files (``maps`` None for an RGB network,
+    ``speed`` for a network that reads it: (B,) and (B, T) m/s)."""
     step_names, clip_names = _names(net)
     if fmt == "onnx":
         import onnxruntime as ort  # an optional extra (.[export]): only to check ONNX files
@@ -192,11 +222,13 @@ def runners(fmt: str, paths: dict[str, Path], net: SteeringNet):
         run_step = torch.jit.load(str(paths["step"]))
         run_clip = torch.jit.load(str(paths["clip"]))
 
-    def step(frame, maps, h, c):
-        return run_step(frame, maps, h, c) if maps is not None else run_step(frame, h, c)
+    def step(frame, maps, h, c, speed=None):
+        given = {"frame": frame, "maps": maps, "speed": speed, "h": h, "c": c}
+        return run_step(*(given[n] for n in step_names))
 
-    def clip(clips, maps):
-        return run_clip(clips, maps) if maps is not None else run_clip(clips)
+    def clip(clips, maps, speed=None):
+        given = {"clips": clips, "maps": maps, "speed": speed}
+        return run_clip(*(given[n] for n in clip_names))
 
     return step, clip
 
@@ -221,20 +253,25 @@ def max_errors(
     ex = example_inputs(net, batch=1, time=CHECK_FRAMES, seed=1)
     frames = ex["clips"][0] if frames is None else frames
     maps = ex["maps"] if maps is None and net.uses_orientations else maps
+    speeds = None
+    if net.speed_input:  # one speed per frame (m/s)
+        speeds = torch.linspace(0.0, 30.0, len(frames))
     step, clip = runners(fmt, paths, net)
     h, c = ex["h"], ex["c"]
     ref_state = (h, c)
     stream_err = 0.0
     with torch.no_grad():
-        for f in frames:
-            ref, ref_state = net.step(f[None], maps, ref_state)
-            pred, h, c = step(f[None].contiguous(), maps, h, c)
+        for i, f in enumerate(frames):
+            speed = None if speeds is None else speeds[i : i + 1]
+            ref, ref_state = net.step(f[None], maps, ref_state, speed)
+            pred, h, c = step(f[None].contiguous(), maps, h, c, speed)
             stream_err = max(stream_err, abs_error(pred, ref))
         clips = example_inputs(net, batch=2, time=8, seed=2)
-        ref = net(clips["clips"], clips["maps"])
-        clip_err = abs_error(clip(clips["clips"], clips["maps"]), ref)
-        whole = net(frames[None], maps)
-        whole_err = abs_error(clip(frames[None].contiguous(), maps), whole)
+        ref = net(clips["clips"], clips["maps"], None, clips["clip_speed"])
+        clip_err = abs_error(clip(clips["clips"], clips["maps"], clips["clip_speed"]), ref)
+        whole_speed = None if speeds is None else speeds[None]
+        whole = net(frames[None], maps, None, whole_speed)
+        whole_err = abs_error(clip(frames[None].contiguous(), maps, whole_speed), whole)
     return {
         f"stream_{len(frames)}_frames_deg": stream_err,
         "clip_random_deg": clip_err,

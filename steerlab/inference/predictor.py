@@ -88,7 +88,17 @@ class Predictor:
         calibration_name: str = "<calibration>",
         crop: Crop | None = None,
         mount: Mount | None = None,
+        speed_mps: float | None = None,
     ):
+        if net.speed_input and speed_mps is None:
+            raise ConfigError(
+                "speed_mps is required: this checkpoint reads the car's speed (trained with "
+                "model.net.speed_input=true) and a recording carries none; give speed_mps=M/S "
+                "(one speed for the whole recording)"
+            )
+        if speed_mps is not None and not (math.isfinite(speed_mps) and speed_mps >= 0):
+            raise ConfigError(f"speed_mps={speed_mps} must be a number >= 0 (m/s)", "speed_mps")
+        self.speed_mps = None if speed_mps is None else float(speed_mps)
         if net.uses_orientations and intrinsics is None and contract.canonical is None:
             raise ConfigError(
                 f"calibration is required: this checkpoint (fusion={net.fusion}) feeds "
@@ -115,9 +125,11 @@ class Predictor:
         device: str = "cpu",
         rescale: bool = False,
         crop: Crop | None = None,
+        speed_mps: float | None = None,
     ) -> Predictor:
         """Load ``ckpt`` (``load_steering_checkpoint``: weights only) and the camera's
-        calibration YAML (``None``: no camera, only for networks without orientation maps)."""
+        calibration YAML (``None``: no camera, only for networks without orientation maps);
+        ``speed_mps``: the car's speed over the recording, for a network that reads it."""
         intrinsics = distortion = mount = None
         has_angles = False
         if calibration not in (None, ""):
@@ -148,6 +160,7 @@ class Predictor:
             calibration_name=str(calibration),
             crop=crop,
             mount=mount,
+            speed_mps=speed_mps,
         )
 
     @property
@@ -192,7 +205,8 @@ class Predictor:
         return rgb
 
     def __call__(self, rgb: np.ndarray) -> float:
-        return self.stream(self.camera_frame(rgb))
+        speed = self.speed_mps if self.net.speed_input else None
+        return self.stream(self.camera_frame(rgb), speed)
 
     def run(self, frames: Iterable[Frame], source: str = "<frames>") -> Iterator[Prediction]:
         """A ``Prediction`` per ``(index, timestamp_s, rgb)`` of one recording (state reset

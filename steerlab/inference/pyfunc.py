@@ -16,6 +16,8 @@
   A ``camera=canonical`` model takes it for every network, as ``(9,)``: those six and the
   mount's ``pitch_deg, yaw_deg, roll_deg`` (degrees, ``data.canonical.Mount``): the model warps
   each frame from that camera into the canonical camera, as training did.
+* ``speed_mps`` (a network that reads the speed only, ``model.net.speed_input``): ``(N,)``
+  float64, the car's speed at each frame in m/s.
 
 **Output**: ``(N,)`` float64, the steering-wheel angle of each frame in degrees.
 
@@ -51,6 +53,7 @@ from steerlab.runs.checkpoints import load_steering_checkpoint
 
 FRAMES = "frames"
 CAMERA = "camera"
+SPEED = "speed_mps"
 CAMERA_FIELDS = ("fx", "fy", "cx", "cy", "width", "height")
 #: a ``camera=canonical`` model's ``camera``: the intrinsics and the mount's angles
 CANONICAL_CAMERA_FIELDS = (*CAMERA_FIELDS, *MOUNT_KEYS)
@@ -71,10 +74,11 @@ def raw_frames_prediction(
     contract: FrameContract,
     frames: np.ndarray,
     camera: np.ndarray | None = None,
+    speed_mps: np.ndarray | None = None,
 ) -> np.ndarray:
     """Degrees for each of ``frames`` ((N, H, W, 3) uint8 RGB raw camera frames of one
     recording), each prepared by ``contract``, the LSTM state carried from a zero state;
-    ``camera`` as in the module docstring."""
+    ``camera`` and ``speed_mps`` as in the module docstring."""
     frames = np.asarray(frames)
     raw = contract.raw_size
     want = "(N, H, W, 3)" if raw is None else f"(N, {raw[1]}, {raw[0]}, 3)"
@@ -87,7 +91,27 @@ def raw_frames_prediction(
         )
     _check_pixels(frames)
     step = _step(net, contract, camera)
-    return np.fromiter((step(rgb) for rgb in frames), dtype=np.float64, count=len(frames))
+    speeds = frame_speeds(net, speed_mps, len(frames))
+    degrees = (step(rgb, speed) for rgb, speed in zip(frames, speeds, strict=True))
+    return np.fromiter(degrees, dtype=np.float64, count=len(frames))
+
+
+def frame_speeds(net: SteeringNet, speed_mps: Any, n: int) -> list[float | None]:
+    """The speed of each of ``n`` frames for ``net`` (None each for a network that does not
+    read it); a ``DataError`` naming ``speed_mps`` when a network that reads it lacks it."""
+    if not net.speed_input:
+        return [None] * n
+    if speed_mps is None:
+        raise DataError(
+            f"this network reads the car's speed: give '{SPEED}' ((N,) m/s, one per frame)"
+        )
+    values = np.asarray(speed_mps, dtype=np.float64).reshape(-1)
+    if values.shape != (n,) or not (np.isfinite(values).all() and (values >= 0).all()):
+        raise DataError(
+            f"{SPEED}: expected ({n},) finite speeds >= 0 in m/s, one per frame, got "
+            f"shape {values.shape}"
+        )
+    return [float(v) for v in values]
 
 
 def prepared_frames_prediction(
@@ -95,6 +119,7 @@ def prepared_frames_prediction(
     contract: FrameContract,
     frames: np.ndarray,
     camera: np.ndarray | None = None,
+    speed_mps: np.ndarray | None = None,
 ) -> np.ndarray:
     """Degrees for each of ``frames`` ((N, h, w, 3) uint8 RGB network inputs of one recording,
     already prepared as ``contract`` says), the LSTM state carried from a zero state."""
@@ -107,8 +132,9 @@ def prepared_frames_prediction(
         )
     _check_pixels(frames)
     step = _step(net, contract, camera)
+    speeds = frame_speeds(net, speed_mps, len(frames))
     chw = torch.from_numpy(np.ascontiguousarray(frames.transpose(0, 3, 1, 2)))
-    degrees = (step.step_input(chw[i : i + 1]) for i in range(len(chw)))
+    degrees = (step.step_input(chw[i : i + 1], speeds[i]) for i in range(len(chw)))
     return np.fromiter(degrees, dtype=np.float64, count=len(chw))
 
 
@@ -194,7 +220,9 @@ class SteeringPythonModel(PythonModel):
                 "requests of at most that many frames, or run python -m steerlab.predict on it",
                 status=413,
             )
-        return raw_frames_prediction(self.net, self.contract, frames, model_input.get(CAMERA))
+        return raw_frames_prediction(
+            self.net, self.contract, frames, model_input.get(CAMERA), model_input.get(SPEED)
+        )
 
 
 #: the most frames one request to the served model may carry: a request must be answered

@@ -23,7 +23,7 @@ camera, as the frame cache warped the training frames, and the maps are the cano
     step = StreamingStep(net, contract)
     step.set_camera(intrinsics, distortion)   # maps (a fused network); the warp (canonical)
     for rgb in frames:
-        degrees = step(rgb)
+        degrees = step(rgb)                     # step(rgb, speed_mps) if the network reads it
     step.reset()                               # a new recording: zero LSTM state
 """
 
@@ -64,9 +64,43 @@ class FusedStepModule(StepModule):
         return pred, h_out, c_out
 
 
+class SpeedStepModule(StepModule):
+    """The same for a network that reads the speed: ``(frame, speed, h, c)``, speed (B,) m/s."""
+
+    def forward(self, frame: Tensor, speed: Tensor, h: Tensor, c: Tensor):
+        pred, (h_out, c_out) = self.net.step(frame, None, (h, c), speed)
+        return pred, h_out, c_out
+
+
+class FusedSpeedStepModule(StepModule):
+    """Orientation maps and the speed: ``(frame, maps, speed, h, c)``."""
+
+    def forward(self, frame: Tensor, maps: Tensor, speed: Tensor, h: Tensor, c: Tensor):
+        pred, (h_out, c_out) = self.net.step(frame, maps, (h, c), speed)
+        return pred, h_out, c_out
+
+
+def step_inputs(net: SteeringNet) -> list[str]:
+    """The names of the step module's inputs, in order: ``frame``, ``maps`` (a network fed
+    orientation maps), ``speed`` (one that reads the speed), ``h``, ``c``."""
+    return [
+        "frame",
+        *(["maps"] if net.uses_orientations else []),
+        *(["speed"] if net.speed_input else []),
+        "h",
+        "c",
+    ]
+
+
 def step_module(net: SteeringNet) -> StepModule:
-    """The step module of ``net`` (fused when it takes orientation maps)."""
-    return FusedStepModule(net) if net.uses_orientations else StepModule(net)
+    """The step module of ``net`` (its inputs: ``step_inputs``)."""
+    modules = {
+        (False, False): StepModule,
+        (True, False): FusedStepModule,
+        (False, True): SpeedStepModule,
+        (True, True): FusedSpeedStepModule,
+    }
+    return modules[(net.uses_orientations, net.speed_input)](net)
 
 
 class StreamingStep:
@@ -143,10 +177,13 @@ class StreamingStep:
             chw = self.contract.prepare(rgb, self.warp)
         return torch.from_numpy(chw)[None].to(self.device)
 
-    def step_input(self, frame: Tensor) -> float:
-        """Degrees for one prepared network input (``network_input``), the state carried."""
+    def step_input(self, frame: Tensor, speed_mps: float | None = None) -> float:
+        """Degrees for one prepared network input (``network_input``), the state carried;
+        ``speed_mps``: the car's speed at the frame (a network that reads the speed)."""
         if self.net.uses_orientations and self.maps is None:
             raise RuntimeError("a network fed orientation maps needs set_camera() first")
+        if self.net.speed_input and speed_mps is None:
+            raise DataError("this network reads the car's speed (speed_input): give speed_mps")
         start = time.perf_counter()
         with torch.inference_mode():
             if self.state is None:
@@ -154,15 +191,15 @@ class StreamingStep:
                 zeros = torch.zeros(lstm.num_layers, 1, lstm.hidden_size, device=self.device)
                 self.state = (zeros, zeros)
             h, c = self.state
-            if self.net.uses_orientations:
-                pred, h, c = self.module(frame, self.maps, h, c)
-            else:
-                pred, h, c = self.module(frame, h, c)
+            extra = [self.maps] if self.net.uses_orientations else []
+            if self.net.speed_input:
+                extra.append(torch.tensor([float(speed_mps)], device=self.device))
+            pred, h, c = self.module(frame, *extra, h, c)
             self.state = (h, c)
             value = float(pred[0])
         self.model_s += time.perf_counter() - start
         self.steps += 1
         return value
 
-    def __call__(self, rgb: np.ndarray) -> float:
-        return self.step_input(self.network_input(rgb))
+    def __call__(self, rgb: np.ndarray, speed_mps: float | None = None) -> float:
+        return self.step_input(self.network_input(rgb), speed_mps)

@@ -10,6 +10,14 @@ Temporal contract
   training; with ``context=None`` it runs once over the whole sequence, carrying its state.
 * Deployment: ``step`` takes one frame and the carried LSTM state and returns the new state.
 
+Speed
+-----
+With ``speed_input=True`` the car's speed (m/s, one value per frame) joins each frame's
+features before the LSTM, divided by ``SPEED_SCALE_MPS``: the same lateral error asks for a
+smaller steering angle at speed, and the image alone does not say how fast the car goes. Every
+call then takes ``speed`` (shaped as the frames without their pixels: (B, T) for clips, (B,)
+for a step, (T,) for a sequence).
+
 Numerics and speed
 ------------------
 The LSTM and the head always run in float32, also under mixed precision (``torch.autocast``):
@@ -46,6 +54,8 @@ def _float32(x: Tensor):
 
 
 FEATURE_NORMS = ("none", "layer")
+#: the speed (m/s) that is 1.0 at the LSTM's input (``speed_input``)
+SPEED_SCALE_MPS = 10.0
 
 
 class SteeringNet(nn.Module):
@@ -67,6 +77,7 @@ class SteeringNet(nn.Module):
         lstm_layers: int = 1,
         output_scale_deg: float = 10.0,
         feature_norm: str = "none",
+        speed_input: bool = False,
         **encoder_options: Any,
     ) -> None:
         super().__init__()
@@ -83,8 +94,14 @@ class SteeringNet(nn.Module):
         self.feature_norm = (
             nn.LayerNorm(self.encoder.feature_dim) if feature_norm == "layer" else nn.Identity()
         )
+        if not isinstance(speed_input, bool):
+            raise ConfigError(f"speed_input={speed_input!r} must be true or false", "speed_input")
+        self.speed_input = speed_input
         self.lstm = nn.LSTM(
-            self.encoder.feature_dim, lstm_hidden, num_layers=lstm_layers, batch_first=True
+            self.encoder.feature_dim + int(speed_input),
+            lstm_hidden,
+            num_layers=lstm_layers,
+            batch_first=True,
         )
         self.head = nn.Linear(lstm_hidden, 1)
         self.output_scale_deg = float(output_scale_deg)
@@ -101,6 +118,16 @@ class SteeringNet(nn.Module):
     def encode(self, frames: Tensor, maps: Tensor | None = None) -> Tensor:
         """(N, 3, H, W) frames -> (N, F) features; ``maps`` as in ``PilotNetEncoder.forward``."""
         return self.feature_norm(self.encoder(frames, maps))
+
+    def with_speed(self, features: Tensor, speed: Tensor | None) -> Tensor:
+        """(..., F) features -> (..., F + 1) with the speed (...) in m/s when the network reads
+        it (``speed_input``); the features unchanged otherwise."""
+        if not self.speed_input:
+            return features
+        if speed is None:
+            raise ValueError("this network reads the car's speed (speed_input=True): give speed")
+        scaled = speed.to(device=features.device, dtype=features.dtype) / SPEED_SCALE_MPS
+        return torch.cat([features, scaled.unsqueeze(-1)], dim=-1)
 
     def temporal(
         self, features: Tensor, state: LSTMState | None = None
@@ -142,19 +169,29 @@ class SteeringNet(nn.Module):
 
     # ------------------------------------------------------------------ training
     def forward(
-        self, clips: Tensor, maps: Tensor | None = None, state: LSTMState | None = None
+        self,
+        clips: Tensor,
+        maps: Tensor | None = None,
+        state: LSTMState | None = None,
+        speed: Tensor | None = None,
     ) -> Tensor:
-        """(B, T, 3, H, W) clips, (B, 2, H, W) maps (one camera per clip) -> (B, T) degrees."""
+        """(B, T, 3, H, W) clips, (B, 2, H, W) maps (one camera per clip), (B, T) speed in m/s
+        (``speed_input``) -> (B, T) degrees."""
         b, t = clips.shape[:2]
         feats = self.encode(clips.flatten(0, 1), maps).view(b, t, -1)
-        return self.temporal(feats, state)[0]
+        return self.temporal(self.with_speed(feats, speed), state)[0]
 
     # ------------------------------------------------------------------ deployment
     def step(
-        self, frame: Tensor, maps: Tensor | None = None, state: LSTMState | None = None
+        self,
+        frame: Tensor,
+        maps: Tensor | None = None,
+        state: LSTMState | None = None,
+        speed: Tensor | None = None,
     ) -> tuple[Tensor, LSTMState]:
-        """One frame per stream: (B, 3, H, W) -> ((B,) degrees, new state)."""
-        out, state = self.lstm_step(self.encode(frame, maps), state)
+        """One frame per stream: (B, 3, H, W), (B,) speed (``speed_input``) -> ((B,) degrees,
+        new state)."""
+        out, state = self.lstm_step(self.with_speed(self.encode(frame, maps), speed), state)
         with _float32(frame):
             return self.head(out).squeeze(-1) * self.output_scale_deg, state
 
@@ -166,10 +203,12 @@ class SteeringNet(nn.Module):
         maps: Tensor | None = None,
         context: int | None = 16,
         chunk: int = 256,
+        speed: Tensor | None = None,
     ) -> Tensor:
         """Causal predictions (T,) in degrees for one sequence of frames (T, 3, H, W).
 
-        ``maps`` is the sequence camera's (2, H, W) map. Every frame is encoded exactly once.
+        ``maps`` is the sequence camera's (2, H, W) map, ``speed`` its (T,) speed in m/s (a
+        network with ``speed_input``). Every frame is encoded exactly once.
         """
         n = frames.shape[0]
         if n == 0:
@@ -178,12 +217,13 @@ class SteeringNet(nn.Module):
         feats = torch.cat(
             [self.encode(frames[i : i + chunk], cam) for i in range(0, n, chunk)], dim=0
         )
-        return self.predict_from_features(feats, context, chunk)
+        return self.predict_from_features(self.with_speed(feats, speed), context, chunk)
 
     def predict_from_features(
         self, feats: Tensor, context: int | None = 16, chunk: int = 256
     ) -> Tensor:
-        """Causal predictions (T,) from per-frame features (T, F) of one sequence."""
+        """Causal predictions (T,) from per-frame features (T, F) of one sequence (the speed
+        joined already: ``with_speed``)."""
         n = feats.shape[0]
         if context is None or n <= context:
             return self.temporal(feats.unsqueeze(0))[0][0]

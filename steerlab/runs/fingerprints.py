@@ -19,6 +19,7 @@ its experiment lacks with that run (``steerlab.reporting.selection``).
 
 from __future__ import annotations
 
+import copy
 import hashlib
 import json
 
@@ -59,6 +60,24 @@ NOT_RESULTS = (
 )
 #: the data sets whose data folder does not name the data (generated from their own config)
 GENERATED_DATASETS = ("sim",)
+#: options added after runs were fingerprinted, each with the value that does what every run
+#: before it did: at that value an option is left out of both fingerprints, so the runs from
+#: before keep theirs (``reuse``, ``resume`` and the report's borrowed runs still find them)
+NEUTRAL_DEFAULTS = {"model.net.speed_input": False}
+
+
+def without_neutral_defaults(config: dict) -> dict:
+    """``config`` (a resolved config, or its results part) without the ``NEUTRAL_DEFAULTS``
+    that hold their neutral value (a copy; ``config`` is left as it is)."""
+    out = copy.deepcopy(config)
+    for key, neutral in NEUTRAL_DEFAULTS.items():
+        *parents, leaf = key.split(".")
+        node = out
+        for part in parents:
+            node = node.get(part) if isinstance(node, dict) else None
+        if isinstance(node, dict) and leaf in node and node[leaf] == neutral:
+            del node[leaf]
+    return out
 
 
 def fingerprint_hash(config: dict) -> str:
@@ -80,8 +99,8 @@ RUN_FOLDER = "<run folder>"
 def config_fingerprint(config: dict) -> dict:
     """The part of a resolved config (``training.composed.resolved_config`` with
     ``paths.output_dir`` set to ``RUN_FOLDER``) that a resumed run must share with the run it
-    continues."""
-    return {k: v for k, v in config.items() if k not in NOT_RESUMED}
+    continues (``NEUTRAL_DEFAULTS`` at their neutral value left out)."""
+    return {k: v for k, v in without_neutral_defaults(config).items() if k not in NOT_RESUMED}
 
 
 def finished_run_with(client: MlflowClient, fingerprint: str):

@@ -122,6 +122,7 @@ def build_datamodule(cfg: DictConfig, source: DatasetSource) -> SteeringDataModu
             progress=source.progress,
             sim_config=None if sim is None else OmegaConf.to_container(sim, resolve=True),
             canonical=canonical,
+            speed=bool(cfg.model.net.get("speed_input", False)),
             **OmegaConf.to_container(cfg.data, resolve=True),
         )
 

@@ -21,6 +21,7 @@ from steerlab.runs.fingerprints import (
     RUN_FOLDER,
     config_fingerprint,
     fingerprint_hash,
+    without_neutral_defaults,
 )
 
 
@@ -42,7 +43,8 @@ def logged_params(cfg: DictConfig) -> dict[str, Any]:
 
 def results_config(cfg: DictConfig, generator_version: int | None = None) -> dict[str, Any]:
     """The part of a training config that decides its results: resolved, without Hydra's node,
-    ``NOT_RESULTS`` and ``paths`` (and ``dataset.root`` for a generated data set), with the
+    ``NOT_RESULTS``, ``paths`` (and ``dataset.root`` for a generated data set) and the
+    options at their neutral value (``fingerprints.NEUTRAL_DEFAULTS``), with the
     generator's version of a generated data set (``catalog.datasets.generator_version``: the
     same config makes other data after a new generator). The keys go before the config is
     resolved: a config composed without a Hydra run (the report's) cannot resolve
@@ -60,7 +62,7 @@ def results_config(cfg: DictConfig, generator_version: int | None = None) -> dic
             del detached.dataset["root"]
         if "output_dir" in detached.get("paths", {}):  # Hydra's run folder: none when composed
             del detached.paths["output_dir"]
-    resolved = OmegaConf.to_container(detached, resolve=True)
+    resolved = without_neutral_defaults(OmegaConf.to_container(detached, resolve=True))
     resolved.pop("paths", None)
     if generator_version is not None:
         resolved["generator_version"] = int(generator_version)

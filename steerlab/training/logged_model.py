@@ -65,6 +65,8 @@ def model_signature(net: SteeringNet, contract: FrameContract) -> ModelSignature
     if pyfunc.needs_camera(net, contract):
         fields = pyfunc.camera_fields(contract)
         specs.append(TensorSpec(np.dtype(np.float64), (len(fields),), pyfunc.CAMERA))
+    if net.speed_input:
+        specs.append(TensorSpec(np.dtype(np.float64), (-1,), pyfunc.SPEED))
     out = Schema([TensorSpec(np.dtype(np.float64), (-1,), "steering_deg")])
     return ModelSignature(inputs=Schema(specs), outputs=out)
 
@@ -81,7 +83,9 @@ def model_metadata(net: SteeringNet, contract: FrameContract) -> dict[str, Any]:
             f"{pyfunc.FRAMES}: (N, {size}, 3) uint8 {contract.color}, raw camera frames of one "
             "recording in time order; the model applies 'preprocess' (the frame contract: crop "
             f"{contract.crop_text()}, resize to {contract.width}x{contract.height}); LSTM state "
-            "carried from zero" + (camera if pyfunc.needs_camera(net, contract) else "")
+            "carried from zero"
+            + (camera if pyfunc.needs_camera(net, contract) else "")
+            + (f"; {pyfunc.SPEED}: (N,) m/s, the speed at each frame" if net.speed_input else "")
         ),
         "output": "steering-wheel angle per frame, degrees",
         "fusion": net.encoder.fusion,
@@ -119,6 +123,7 @@ def log_steering_model(
     example_camera: np.ndarray | None = None,
     register_as: str | None = None,
     metrics_step: int = 0,
+    example_speed: np.ndarray | None = None,
 ) -> LoggedSteeringModel:
     """Log ``net`` (its weights and frame ``contract`` as a steerlab checkpoint) as the pyfunc
     model of the run ``run_id``; the run's metrics logged at ``metrics_step`` (the test
@@ -128,6 +133,8 @@ def log_steering_model(
     example: dict[str, np.ndarray] = {pyfunc.FRAMES: np.ascontiguousarray(example_frames)}
     if pyfunc.needs_camera(net, contract):
         example[pyfunc.CAMERA] = np.asarray(example_camera, dtype=np.float64)
+    if net.speed_input:
+        example[pyfunc.SPEED] = np.asarray(example_speed, dtype=np.float64)
     # MLflow's fluent API (Model.log) pointed at the run's store for the block, then back to
     # what it was, unset included (setting back mlflow.get_tracking_uri() would make MLflow's
     # default store, ./mlruns, that of whatever runs next)
@@ -200,6 +207,7 @@ def log_run_model(cfg, module, dm, mlflow_logger) -> LoggedSteeringModel | None:
         camera,
         register_as=cfg.get("register_as"),
         metrics_step=metric_step(client, mlflow_logger.run_id, "test/acc@5"),
+        example_speed=dm.raw_example_speed(frames=2) if module.net.speed_input else None,
     )
     mlflow_logger.set_tags({TAG_LOGGED_MODEL_ID: logged.model_id})
     where = logged.registry_uri or logged.model_uri

@@ -125,6 +125,9 @@ class SteeringModule(L.LightningModule):
     def _maps(self, batch: dict) -> Tensor | None:
         return batch["maps"] if self.net.uses_orientations else None
 
+    def _speed(self, batch: dict) -> Tensor | None:
+        return batch["speed"] if self.net.speed_input else None
+
     def _log_train(self, loss: Tensor, batch_size: int) -> None:
         self.log(
             "train/loss", loss, on_step=True, on_epoch=True, batch_size=batch_size, prog_bar=True
@@ -158,7 +161,7 @@ class SteeringModule(L.LightningModule):
 
     # ------------------------------------------------------------------ training
     def training_step(self, batch: dict, batch_idx: int) -> Tensor:
-        pred = self.net(batch["frames"], self._maps(batch))
+        pred = self.net(batch["frames"], self._maps(batch), speed=self._speed(batch))
         target = batch["target"]
         loss = self.loss_fn(pred, target)
         if not torch.isfinite(loss):
@@ -183,7 +186,7 @@ class SteeringModule(L.LightningModule):
         if int(batch["seq"]) == PADDING:  # a process's share of a distributed evaluation ran out
             return
         pred = self.net.predict_sequence(
-            batch["frames"], self._maps(batch), context=self.eval_context
+            batch["frames"], self._maps(batch), context=self.eval_context, speed=self._speed(batch)
         )
         warm = int(batch["warmup"])
         pred, target = pred[warm:], batch["target"][warm:]
