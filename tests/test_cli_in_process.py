@@ -30,7 +30,6 @@ CASES = [
     ("drive", []),
     ("export", ["ckpt={tmp}/none.ckpt"]),
     ("predict", ["source={tmp}/none.mp4"]),
-    ("heldout", ["run={tmp}/nowhere"]),
     ("report", ["experiment=table9"]),
     ("report", ["experiment=table2", "dataset=livi,pandora", "--cfg", "job"]),  # exit code 0
 ]

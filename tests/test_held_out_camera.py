@@ -1,7 +1,8 @@
 """``python -m steerlab.heldout``: a finished run through a camera it never saw. Its options
 and refusals (one line each, in process), the own cameras' drive summed again over the held-out
-drive's roads (hand-computed), and the whole command on a smoke run (slow): the same test roads
-through another camera, metrics in the run's MLflow run, a second call skipped."""
+drive's roads (hand-computed), and the whole command on a smoke run that reads the speed
+(slow): the same test roads through another camera, metrics in the run's MLflow run, a second
+call skipped."""
 
 from __future__ import annotations
 
@@ -87,11 +88,21 @@ def test_the_command_refuses_what_is_not_a_finished_run(cli, tmp_path):
 
 @pytest.mark.slow
 def test_a_smoke_run_through_the_held_out_camera(tmp_path):
+    """A smoke model that reads the speed (``model.net.speed_input``: trained, tested, its
+    MLflow model logged and driven with it), then tested and driven through the held-out
+    camera."""
     root = tmp_path / "root"
     proc = run_command(
-        "train", root, "debug=smoke", "closed_loop.enabled=true", "logger=mlflow", timeout=300
+        "train",
+        root,
+        "debug=smoke",
+        "closed_loop.enabled=true",
+        "logger=mlflow",
+        "model.net.speed_input=true",
+        timeout=300,
     )
     assert proc.returncode == 0, proc.stderr[-3000:]
+    assert "Closed loop" in proc.stdout and "MLflow model:" in proc.stdout
     (folder,) = (p.parent for p in root.glob("outputs/runs/*/run_state.json"))
     proc = run_command("heldout", root, f"run={folder}", timeout=300)
     assert proc.returncode == 0, proc.stderr[-3000:]

@@ -1,16 +1,15 @@
 """The car's speed as a network input (``model.net.speed_input``): the network, the frame cache
 and datamodule that carry each frame's speed, the streaming step, the exports and the MLflow
-model that take it, the refusals when it is missing, and a smoke training that drives with it
-(slow)."""
+model that take it, the refusals when it is missing, and the fingerprints of the runs from
+before it. The command line trains, tests and drives with it in
+``test_held_out_camera.test_a_smoke_run_through_the_held_out_camera`` (slow)."""
 
 from __future__ import annotations
-
-import json
 
 import numpy as np
 import pytest
 import torch
-from helpers.commands import one_error_line, run_command
+from helpers.commands import one_error_line
 from helpers.folder_data import make_folder_dataset
 from helpers.tiny_nets import NET, sim_trained_preprocess
 
@@ -144,27 +143,6 @@ def test_the_predict_command_refuses_a_speed_network_without_speed_mps(cli, tmp_
     cv2.imwrite(str(video / "0.png"), np.zeros((160, 320, 3), np.uint8))
     line = one_error_line(cli("predict", f"ckpt={ckpt}", f"source={video}"), "speed_mps")
     assert "model.net.speed_input=true" in line
-
-
-@pytest.mark.slow
-def test_a_smoke_model_trains_tests_and_drives_with_the_speed(tmp_path):
-    proc = run_command(
-        "train",
-        tmp_path,
-        "debug=smoke",
-        "model.net.speed_input=true",
-        "closed_loop.enabled=true",
-        timeout=300,
-    )
-    assert proc.returncode == 0, proc.stderr[-3000:]
-    assert "Closed loop" in proc.stdout
-    (ckpt,) = tmp_path.glob("outputs/runs/*/checkpoints/best.ckpt")
-    net = torch.load(ckpt, map_location="cpu", weights_only=True)["hyper_parameters"]["net"]
-    assert net["speed_input"] is True
-    run = run_command("export", tmp_path, f"ckpt={ckpt}", "formats=[torchscript]", timeout=300)
-    assert run.returncode == 0, run.stderr[-3000:]
-    (report,) = tmp_path.glob("outputs/export/*/export.json")
-    assert "speed" in json.loads(report.read_text())["step_inputs"]
 
 
 def test_the_option_at_its_neutral_value_keeps_the_fingerprints_of_older_runs(train_cfg):
