@@ -10,7 +10,6 @@ import time
 from pathlib import Path
 
 import numpy as np
-from omegaconf import DictConfig, OmegaConf
 
 from steerlab.compat.internals import logger_tracking_uri
 from steerlab.data.datamodule import SteeringDataModule
@@ -45,7 +44,6 @@ from steerlab.runs.contract import (
 )
 from steerlab.runs.tracking import SteerlabMLFlowLogger, ui_address
 from steerlab.training.callbacks import BestEpoch
-from steerlab.training.composed import resolved_config
 from steerlab.training.module import SteeringModule
 
 
@@ -62,7 +60,8 @@ def best_checkpoint_tags(best: BestEpoch | None) -> dict[str, object]:
 
 
 def write_artifacts(
-    cfg: DictConfig,
+    config_yaml: str,
+    max_epochs: int | None,
     module: SteeringModule,
     dm: SteeringDataModule,
     metrics: dict[str, float],
@@ -71,12 +70,13 @@ def write_artifacts(
     mlflow: SteerlabMLFlowLogger | None,
     best: BestEpoch | None,
 ) -> None:
-    """Write the run's files into ``out_dir`` (and log them to ``mlflow``), add the reference
-    rows' test metrics (all-zeros baseline, expert ceiling, the share of the gap; per world)
-    to ``metrics``, and print the test results table."""
+    """Write the run's files into ``out_dir`` (and log them to ``mlflow``): ``config.yaml``
+    (``config_yaml``), predictions, plots, data problems; add the reference rows' test metrics
+    (all-zeros baseline, expert ceiling, the gap closed; per world) to ``metrics``; print the
+    test results table (``max_epochs``: the trainer's, for the best checkpoint's line)."""
     cache = dm.cache
     arts: list[tuple[Path, str]] = []
-    write_text(out_dir / "config.yaml", OmegaConf.to_yaml(resolved_config(cfg)), "the config")
+    write_text(out_dir / "config.yaml", config_yaml, "the config")
     arts.append((out_dir / "config.yaml", "config"))
     scores = None
     cameras = {s.name: s.intrinsics for s in cache.sequences}
@@ -135,7 +135,7 @@ def write_artifacts(
     if leak is not None:
         print(leak)
     if best is not None:
-        print(f"\nbest checkpoint ({best.describe(cfg.trainer.get('max_epochs'))}): {best.path}")
+        print(f"\nbest checkpoint ({best.describe(max_epochs)}): {best.path}")
     print(f"\nrun folder: {out_dir}")
     if mlflow is not None:
         _print_mlflow_run(mlflow, name)
@@ -204,16 +204,15 @@ def results_text(name: str, scores: SplitScores) -> str:
 
 
 def drive_after_training(
-    cfg: DictConfig,
+    opts: ClosedLoopOptions,
     module: SteeringModule,
     contract: FrameContract,
     out_dir: Path,
     name: str,
     mlflow: SteerlabMLFlowLogger | None,
 ) -> dict[str, float]:
-    """Closed-loop driving of the tested (best) weights with the data's frame ``contract``;
-    metrics ``drive/...`` into the run."""
-    opts = ClosedLoopOptions.from_node(OmegaConf.to_container(cfg.closed_loop, resolve=True))
+    """Closed-loop driving of the tested (best) weights with the data's frame ``contract``, as
+    ``opts`` (the run's ``closed_loop`` node) say; metrics ``drive/...`` into the run."""
     t0 = time.perf_counter()
     report = run_closed_loop(module.net, contract, opts, out_dir / "drive", name)
     metrics = drive_metrics(report)

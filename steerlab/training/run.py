@@ -16,11 +16,12 @@ from pathlib import Path
 
 import lightning as L
 from lightning.fabric.utilities.exceptions import MisconfigurationException
-from omegaconf import DictConfig
+from omegaconf import DictConfig, OmegaConf
 
 from steerlab.catalog.datasets import generator_version
 from steerlab.compat.internals import logger_tracking_uri
 from steerlab.errors import as_user_error
+from steerlab.evaluation.drive_options import ClosedLoopOptions
 from steerlab.runs.checkpoints import load_steering_checkpoint
 from steerlab.runs.contract import (
     DATA_TIME_METRIC,
@@ -54,7 +55,12 @@ from steerlab.training.builders import (
     training_run_tags,
 )
 from steerlab.training.callbacks import best_checkpoint
-from steerlab.training.composed import logged_params, results_fingerprint, run_fingerprint
+from steerlab.training.composed import (
+    logged_params,
+    resolved_config,
+    results_fingerprint,
+    run_fingerprint,
+)
 from steerlab.training.logged_model import log_run_model
 
 log = logging.getLogger("steerlab.train")
@@ -171,11 +177,15 @@ def fit_and_test(
     if cfg.test:
         metrics.update(evaluate_best(trainer, module, dm, best.path if best else None))
     if trainer.is_global_zero:
-        write_artifacts(cfg, module, dm, metrics, out_dir, name, mlflow, best)
+        config_yaml = OmegaConf.to_yaml(resolved_config(cfg))
+        max_epochs = cfg.trainer.get("max_epochs")
+        write_artifacts(config_yaml, max_epochs, module, dm, metrics, out_dir, name, mlflow, best)
         if cfg.test:  # the tested weights, linked to the test metrics
             log_run_model(cfg, module, dm, mlflow)
         if cfg.closed_loop.enabled:
-            metrics.update(drive_after_training(cfg, module, dm.contract, out_dir, name, mlflow))
+            node = OmegaConf.to_container(cfg.closed_loop, resolve=True)
+            opts = ClosedLoopOptions.from_node(node)
+            metrics.update(drive_after_training(opts, module, dm.contract, out_dir, name, mlflow))
     return metrics, t_fit
 
 
