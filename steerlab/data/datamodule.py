@@ -50,8 +50,10 @@ class ClipDataset(Dataset):
         jitter: bool = True,
         augment: ClipAugment | None = None,
         mirrored_maps: np.ndarray | None = None,
+        speed: bool = False,
     ) -> None:
         self.cache, self.maps, self.seq_len = cache, maps, seq_len
+        self.speed = speed  # each item carries its frames' speed (a network that reads it)
         self.stride = stride or seq_len
         self.jitter = jitter
         self.augment = augment or ClipAugment()
@@ -94,7 +96,7 @@ class ClipDataset(Dataset):
             "start": start,
             "flipped": flip,
         }
-        return with_speed(item, self.cache, start, stop)
+        return with_speed(item, self.cache, start, stop) if self.speed else item
 
 
 #: the index ``ShardedEvalSampler`` pads a process's share with (``SequenceDataset`` serves an
@@ -135,9 +137,15 @@ class SequenceDataset(Dataset):
     """
 
     def __init__(
-        self, cache: FrameCache, seq_ids: list[int], maps: np.ndarray, chunk: int, warmup: int
+        self,
+        cache: FrameCache,
+        seq_ids: list[int],
+        maps: np.ndarray,
+        chunk: int,
+        warmup: int,
+        speed: bool = False,
     ) -> None:
-        self.cache, self.maps = cache, maps
+        self.cache, self.maps, self.speed = cache, maps, speed
         self.items: list[tuple[int, int, int, int]] = []  # (sid, from, to, warmup)
         for sid in seq_ids:
             s = cache.sequences[sid]
@@ -161,12 +169,12 @@ class SequenceDataset(Dataset):
             "frame0": a - entry.start + entry.first_frame,  # frame number in the reader's sequence
             "warmup": warm,
         }
-        return with_speed(item, self.cache, a, b)
+        return with_speed(item, self.cache, a, b) if self.speed else item
 
 
 def with_speed(item: dict, cache: FrameCache, a: int, b: int) -> dict:
-    """``item`` with the speed (m/s) of cache slots ``a..b-1`` as ``speed``, when the cache
-    has the frames' speed."""
+    """``item`` with the speed (m/s) of cache slots ``a..b-1`` as ``speed`` (the datamodule's
+    ``speed`` checked that every frame has one)."""
     if cache.speed_mps is not None:
         item["speed"] = torch.from_numpy(cache.speed_mps[a:b].copy())
     return item
@@ -400,6 +408,7 @@ class SteeringDataModule(L.LightningDataModule):
             self.clip_jitter,
             self.augment,
             self.mirrored_maps,
+            speed=self.speed,
         )
         if len(ds) == 0:
             raise DataError(
@@ -438,7 +447,7 @@ class SteeringDataModule(L.LightningDataModule):
         ids = self._labelled(split) if labelled_only else self.split_ids(split)
         warmup = 0 if self.eval_context is None else self.eval_context - 1
         chunk = self.eval_chunk if self.eval_context is not None else 1 << 62
-        ds = SequenceDataset(self.cache, ids, self.maps, chunk, warmup)
+        ds = SequenceDataset(self.cache, ids, self.maps, chunk, warmup, speed=self.speed)
         sampler = ShardedEvalSampler(ds) if _distributed_world() > 1 else None
         return DataLoader(ds, batch_size=None, num_workers=0, sampler=sampler)
 
