@@ -23,10 +23,15 @@ from steerlab.runs.resume import RunAlreadyFinished
 from steerlab.runs.sweeps import record_failed_job
 from steerlab.search import SWEEPER_PLUGIN
 from steerlab.training.builders import failed_job_tags
-from steerlab.training.composed import logged_params, resolved_config
+from steerlab.training.composed import logged_params, plan_training, resolved_config
+from steerlab.training.plan import TrainingPlan
 from steerlab.training.run import train
 
 log = logging.getLogger("steerlab.train")
+#: the plan of the job this process is running, by its config's id: a job that fails after
+#: it was planned is recorded as planned (a resumed job in the folder it resumes, with its
+#: MLflow run; the precision it resolved)
+_job_plans: dict[int, TrainingPlan] = {}
 
 
 def job_failed(cfg: DictConfig, exc: Exception) -> None:
@@ -37,12 +42,17 @@ def job_failed(cfg: DictConfig, exc: Exception) -> None:
         return None
     user_error = as_user_error(exc, (MisconfigurationException,))
     job = hydra_job()
+    plan = _job_plans.pop(id(cfg), None)
+    if plan is not None:
+        folder, config, params = plan.output_dir, plan.config, plan.params
+    else:  # refused before it was planned
+        folder, config, params = Path(cfg.paths.output_dir), resolved_config(cfg), None
     record_failed_job(
-        Path(cfg.paths.output_dir),
+        folder,
         user_error or exc,
-        failed_job_tags(cfg, job),
-        logged_params(cfg),
-        resolved_config(cfg).get("logger"),
+        failed_job_tags(config, job),
+        params if params is not None else logged_params(cfg),
+        config.get("logger"),
         job,
     )
     if user_error is None:
@@ -57,7 +67,9 @@ def job_failed(cfg: DictConfig, exc: Exception) -> None:
     plugins=(SWEEPER_PLUGIN,),  # hydra/sweeper=steerlab_optuna (hparams_search=...)
 )
 def main(cfg: DictConfig) -> float | None:
-    metrics = train(cfg, job=hydra_job())
+    plan = _job_plans[id(cfg)] = plan_training(cfg, hydra_job())
+    metrics = train(plan)
+    _job_plans.pop(id(cfg), None)
     value = metrics.get(cfg.optimized_metric)
     return None if value is None else float(value)
 

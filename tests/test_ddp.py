@@ -12,6 +12,7 @@ import pytest
 import torch
 from hydra import compose, initialize_config_dir
 from hydra.core.global_hydra import GlobalHydra
+from omegaconf import OmegaConf
 
 from steerlab import CONF_DIR
 from steerlab.data.datamodule import PADDING, ShardedEvalSampler, interleave_shards
@@ -80,7 +81,11 @@ def test_two_process_ddp_logs_one_run_with_the_single_process_metrics(tmp_path, 
     GlobalHydra.instance().clear()
     with initialize_config_dir(str(CONF_DIR), version_base="1.3"):
         cfg = compose("train", overrides=[*overrides, f"paths.root_dir={tmp_path}"])
-    dm = build_datamodule(cfg, build_source(cfg))
+    # the nodes the datamodule reads, resolved (``paths.output_dir`` needs a Hydra run)
+    nodes = ("dataset", "data", "fusion", "model", "camera")
+    config = {k: OmegaConf.to_container(cfg[k], resolve=True) for k in nodes}
+    config["paths"] = {"cache_dir": cfg.paths.cache_dir}
+    dm = build_datamodule(config, build_source(config))
     best = mlrun.data.tags["best_checkpoint"]
     module = SteeringModule.load_from_checkpoint(best, weights_only=True)
     trainer = L.Trainer(

@@ -17,6 +17,7 @@ from helpers.layouts import (
 )
 from test_train_integration import compose_cfg
 
+from steerlab.training.composed import plan_training
 from steerlab.training.run import train
 
 #: a data set that ships no calibration (the field-of-view assumption) trains on its own
@@ -76,7 +77,7 @@ def test_smoke_training_on_each_reader(tmp_path, name):
             *extra,
         ],
     )
-    metrics = train(cfg)
+    metrics = train(plan_training(cfg))
     assert 0 <= metrics["val/acc@5"] <= 1
     out = Path(cfg.paths.output_dir)
     test_csv = (out / "predictions_test.csv").read_text().splitlines()

@@ -14,6 +14,7 @@ from omegaconf import open_dict
 
 from steerlab import CONF_DIR
 from steerlab.errors import ConfigError
+from steerlab.training.composed import plan_training
 from steerlab.training.compute import resolve_precision
 from steerlab.training.run import train
 
@@ -84,7 +85,7 @@ RUNS = [
 @pytest.mark.parametrize("overrides", RUNS, ids=lambda o: ",".join(o))
 def test_smoke_training_runs(sim_root, tmp_path, overrides):
     cfg = compose_cfg(tmp_path, [*overrides, f"dataset.root={sim_root}"])
-    metrics = train(cfg)
+    metrics = train(plan_training(cfg))
     for key in ("val/acc@5", "test/acc@5", "test/sd", "test/mae", "baseline_zero/test/acc@5"):
         assert 0 <= metrics[key] < float("inf"), key
     out = Path(cfg.paths.output_dir)
@@ -106,7 +107,7 @@ def test_last_checkpoint_holds_the_last_epoch_and_best_the_best_one(sim_root, tm
             "callbacks.model_checkpoint.mode=min",
         ],
     )
-    train(cfg)
+    train(plan_training(cfg))
     folder = Path(cfg.paths.output_dir) / "checkpoints"
     assert sorted(p.name for p in folder.iterdir()) == ["best.ckpt", "last.ckpt"]
     last = torch.load(folder / "last.ckpt", weights_only=True)
@@ -131,7 +132,7 @@ def test_last_checkpoint_holds_the_last_epoch_and_best_the_best_one(sim_root, tm
 @pytest.mark.slow
 def test_mlflow_run_records_params_metrics_and_artifacts(sim_root, tmp_path, capsys):
     cfg = compose_cfg(tmp_path, ["fusion=conv3", "loss=steeringloss2", f"dataset.root={sim_root}"])
-    train(cfg)
+    train(plan_training(cfg))
     client = mlflow.MlflowClient(f"sqlite:///{tmp_path}/mlflow.db")
     exp = client.get_experiment_by_name("train")
     (run,) = client.search_runs([exp.experiment_id])
@@ -190,14 +191,14 @@ def test_mlflow_run_records_params_metrics_and_artifacts(sim_root, tmp_path, cap
 def test_bad_values_get_clear_errors(tmp_path):
     cfg = compose_cfg(tmp_path, ["fusion.at=conv9"])
     with pytest.raises(ConfigError, match=r"fusion.at='conv9'.*none, input, conv1, conv2"):
-        train(cfg)
+        train(plan_training(cfg))
     cfg = compose_cfg(tmp_path, ["loss.unit=radians"])
     with pytest.raises(ConfigError, match=r"loss.unit='radians'.*rad, deg"):
-        train(cfg)
+        train(plan_training(cfg))
     for lr in ("0", "-0.001"):
         cfg = compose_cfg(tmp_path, [f"model.optimizer.lr={lr}"])
         with pytest.raises(ConfigError, match=rf"model.optimizer.lr={lr} must be a number > 0"):
-            train(cfg)
+            train(plan_training(cfg))
     # the library's own parameter names, placed in the config by the builders
     for override, expected in (
         ("compute.threads=0", "compute.threads=0 must be >= 1"),
@@ -207,7 +208,7 @@ def test_bad_values_get_clear_errors(tmp_path):
         ("loss.beta=0", "loss.beta=0 must be > 0"),
     ):
         with pytest.raises(ConfigError, match=f"^{re.escape(expected)}"):
-            train(compose_cfg(tmp_path, [override]))
+            train(plan_training(compose_cfg(tmp_path, [override])))
 
 
 def test_sim_dataset_config_uses_the_simulators_crop(train_cfg):

@@ -53,7 +53,7 @@ from steerlab.runs.resume import read_run_state
 from steerlab.runs.sweeps import HydraJob
 from steerlab.runs.tracking import TrackedRun, start_run
 from steerlab.sim.config import SimConfig
-from steerlab.training.composed import logged_params, run_fingerprint
+from steerlab.training.composed import logged_params, plan_training, run_fingerprint
 from steerlab.training.run import train
 
 log = logging.getLogger("steerlab.dagger")
@@ -274,7 +274,7 @@ def _iteration(
     if i > 0 and opts.epochs is not None:
         icfg.trainer.max_epochs = opts.epochs
     init = previous if (opts.init == "finetune" and previous is not None) else None
-    metrics = train(icfg, init_weights=init, job=job)
+    metrics = train(plan_training(icfg, job), init_weights=init)
     run_state = read_run_state(run_tmp) or {}
     run_id = str(run_state.get("mlflow_run_id"))
     os.replace(run_tmp, run_dir)

@@ -1,6 +1,7 @@
-"""The pieces of a training run, built from its composed config (``conf/train.yaml``): the data
-source and datamodule, the ``SteeringModule``, the loggers, callbacks and trainer, and what
-the run is named and tagged. ``steerlab.training.run`` puts them together.
+"""The pieces of a training run, built from its resolved config (``TrainingPlan.config``, plain
+values: ``conf/train.yaml`` as composed and resolved): the data source and datamodule, the
+``SteeringModule``, the loggers, callbacks and trainer, and what the run is named and tagged.
+``steerlab.training.run`` puts them together.
 
 A library class names its own parameters in a ``ConfigError``; each builder here places them
 in the config (``config_scope``): ``SteeringModule``'s ``net.lstm_hidden`` is
@@ -9,8 +10,9 @@ in the config (``config_scope``): ``SteeringModule``'s ``net.lstm_hidden`` is
 from __future__ import annotations
 
 import logging
+from collections.abc import Mapping
 from contextlib import AbstractContextManager
-from pathlib import Path
+from typing import Any
 
 import lightning as L
 import numpy as np
@@ -18,7 +20,6 @@ from hydra.utils import instantiate
 from lightning.pytorch.callbacks import LearningRateMonitor
 from lightning.pytorch.loggers import Logger
 from mlflow import MlflowClient
-from omegaconf import DictConfig, OmegaConf
 
 from steerlab.catalog.datasets import source_from_config
 from steerlab.data.canonical import (
@@ -42,36 +43,24 @@ from steerlab.runs.contract import (
 from steerlab.runs.datasets import SPLITS as LOGGED_SPLITS
 from steerlab.runs.datasets import SplitCounts, SplitDataset
 from steerlab.runs.fingerprints import finished_run_with
-from steerlab.runs.resume import ResumePoint, find_resume_point
+from steerlab.runs.resume import ResumePoint
 from steerlab.runs.sweeps import HydraJob
 from steerlab.runs.tracking import resolve_tracking_uri, run_exists
 from steerlab.sim.config import SimConfig
 from steerlab.sim.rig import extreme_cameras
-from steerlab.training.compute import keep_freed_memory, resolve_precision, set_threads
+from steerlab.training.compute import keep_freed_memory, set_threads
 from steerlab.training.module import SteeringModule
 
 log = logging.getLogger("steerlab.train")
+Config = Mapping[str, Any]  # a resolved training config (``TrainingPlan.config``)
 
 
-def apply_compute(cfg: DictConfig) -> None:
-    """Resolve ``trainer.precision: auto`` in the config (so the run logs what it used), set
-    torch's threads (``compute.threads``) and the allocator (``compute.keep_freed_memory``)."""
-    cfg.trainer.precision = resolve_precision(cfg.trainer.precision, cfg.trainer.accelerator)
+def apply_compute(compute: Config) -> None:
+    """Set torch's threads (``compute.threads``) and the allocator
+    (``compute.keep_freed_memory``) of the ``compute`` node."""
     with config_scope("compute"):
-        set_threads(cfg.compute.threads)
-    keep_freed_memory(bool(cfg.compute.keep_freed_memory))
-
-
-def find_resume(cfg: DictConfig, fingerprint: dict, job: HydraJob) -> ResumePoint | None:
-    """The ``ResumePoint`` of ``resume=...`` (None for a fresh run); points ``paths.output_dir``
-    at the resumed run's folder."""
-    point = find_resume_point(
-        cfg.get("resume"), Path(cfg.paths.outputs_dir), fingerprint, sweep=job.multirun
-    )
-    if point is not None:
-        cfg.paths.output_dir = str(point.output_dir)
-        log.info("resuming %s from %s", point.output_dir, point.checkpoint)
-    return point
+        set_threads(compute.get("threads"))
+    keep_freed_memory(bool(compute.get("keep_freed_memory")))
 
 
 # --------------------------------------------------------------------------- data and model
@@ -90,9 +79,9 @@ def split_datasets(source: DatasetSource, dm: SteeringDataModule) -> list[SplitD
     return out
 
 
-def build_source(cfg: DictConfig) -> DatasetSource:
-    """The ``DatasetSource`` of ``cfg.dataset`` (its ``name`` picks the reader)."""
-    return source_from_config(OmegaConf.to_container(cfg.dataset, resolve=True))
+def build_source(config: Config) -> DatasetSource:
+    """The ``DatasetSource`` of the ``dataset`` node (its ``name`` picks the reader)."""
+    return source_from_config(dict(config["dataset"]))
 
 
 def data_scope() -> AbstractContextManager[None]:
@@ -108,38 +97,40 @@ def data_scope() -> AbstractContextManager[None]:
     )
 
 
-def build_datamodule(cfg: DictConfig, source: DatasetSource) -> SteeringDataModule:
-    """The datamodule of ``cfg.data`` over ``source``; it builds the run's frame contract when
-    it reads the data (``SteeringDataModule.contract``), with ``dataset.sim`` for the
+def build_datamodule(config: Config, source: DatasetSource) -> SteeringDataModule:
+    """The datamodule of the ``data`` node over ``source``; it builds the run's frame contract
+    when it reads the data (``SteeringDataModule.contract``), with ``dataset.sim`` for the
     simulator (the camera the closed loop drives with)."""
-    sim = cfg.dataset.get("sim") if cfg.dataset.get("name") == "sim" else None
-    canonical = canonical_camera(cfg)
+    dataset = config["dataset"]
+    sim = dataset.get("sim") if dataset.get("name") == "sim" else None
+    canonical = canonical_camera(config)
     with data_scope():
         return SteeringDataModule(
             source,
-            cache_dir=cfg.paths.cache_dir,
-            orientation_norm=cfg.fusion.norm,
+            cache_dir=config["paths"]["cache_dir"],
+            orientation_norm=config["fusion"]["norm"],
             progress=source.progress,
-            sim_config=None if sim is None else OmegaConf.to_container(sim, resolve=True),
+            sim_config=None if sim is None else dict(sim),
             canonical=canonical,
-            speed=bool(cfg.model.net.get("speed_input", False)),
-            **OmegaConf.to_container(cfg.data, resolve=True),
+            speed=bool(config["model"]["net"].get("speed_input", False)),
+            **config["data"],
         )
 
 
-def canonical_camera(cfg: DictConfig) -> CanonicalCamera | None:
+def canonical_camera(config: Config) -> CanonicalCamera | None:
     """The ``CanonicalCamera`` of ``camera=canonical`` (``camera.fx`` ...), None for
     ``camera=native`` (or a config without the group). For ``dataset=sim`` every camera the
     simulator may draw must cover it: checked here, before any data is generated."""
-    camera = cfg.get("camera")
+    camera = config.get("camera")
     if camera is None or camera.get("mode", "native") == "native":
         return None
     with config_scope("camera"):
         canonical = CanonicalCamera(**{k: camera.get(k) for k in CANONICAL_KEYS})
-    if cfg.dataset.get("name") == "sim":
+    if config["dataset"].get("name") == "sim":
         with config_scope("dataset.sim"):
-            sim = SimConfig.from_dict(OmegaConf.to_container(cfg.dataset.sim, resolve=True))
-        check_sim_cameras_cover(sim, canonical, cfg.data.width, cfg.data.height)
+            sim = SimConfig.from_dict(dict(config["dataset"]["sim"]))
+        data = config["data"]
+        check_sim_cameras_cover(sim, canonical, data["width"], data["height"])
     return canonical
 
 
@@ -189,34 +180,34 @@ MODULE_KEYS = {
 }
 
 
-def build_module(cfg: DictConfig, contract: FrameContract) -> SteeringModule:
+def build_module(config: Config, contract: FrameContract) -> SteeringModule:
     """The ``SteeringModule`` of the config; its checkpoints store ``contract`` (the data's
     frame contract, as ``SteeringModule``'s ``preprocess``: ``FrameContract.to_dict``)."""
-    model = OmegaConf.to_container(cfg.model, resolve=True)
+    model, data = config["model"], config["data"]
     net = {
         **model["net"],
-        "fusion": cfg.fusion.at,
-        "input_height": cfg.data.height,
-        "input_width": cfg.data.width,
+        "fusion": config["fusion"]["at"],
+        "input_height": data["height"],
+        "input_width": data["width"],
     }
     with config_scope(parts=MODULE_KEYS):
         return SteeringModule(
             net=net,
-            loss=OmegaConf.to_container(cfg.loss, resolve=True),
+            loss=dict(config["loss"]),
             optimizer=model.get("optimizer"),
             scheduler=model.get("scheduler"),
-            eval_context=cfg.data.eval_context,
+            eval_context=data["eval_context"],
             preprocess=contract.to_dict(),
-            channels_last=bool(cfg.compute.channels_last),
+            channels_last=bool(config["compute"]["channels_last"]),
         )
 
 
 # --------------------------------------------------------------------------- Lightning
-def build_loggers(cfg: DictConfig, name: str, point: ResumePoint | None) -> list[Logger]:
-    """The loggers of ``cfg.logger``; an MLflow logger gets the run name, and on resume the
-    MLflow run the resumed run logged to (it must still be in the store)."""
+def build_loggers(config: Config, name: str, point: ResumePoint | None) -> list[Logger]:
+    """The loggers of the ``logger`` node; an MLflow logger gets the run name, and on resume
+    the MLflow run the resumed run logged to (it must still be in the store)."""
     loggers = []
-    for lcfg in (cfg.get("logger") or {}).values():
+    for lcfg in (config.get("logger") or {}).values():
         extra = {}
         if "MLFlowLogger" in lcfg.get("_target_", ""):
             extra = {"run_name": name}
@@ -226,7 +217,7 @@ def build_loggers(cfg: DictConfig, name: str, point: ResumePoint | None) -> list
     return loggers
 
 
-def _existing_mlflow_run(lcfg: DictConfig, point: ResumePoint) -> str:
+def _existing_mlflow_run(lcfg: Config, point: ResumePoint) -> str:
     uri = resolve_tracking_uri(lcfg.get("tracking_uri"))
     if not run_exists(uri, point.mlflow_run_id):
         raise ConfigError(
@@ -236,45 +227,48 @@ def _existing_mlflow_run(lcfg: DictConfig, point: ResumePoint) -> str:
     return point.mlflow_run_id
 
 
-def build_trainer(cfg: DictConfig, loggers: list[Logger]) -> L.Trainer:
-    """The trainer of ``cfg.trainer`` with the callbacks of ``cfg.callbacks`` and checkpoints
+def build_trainer(config: Config, loggers: list[Logger]) -> L.Trainer:
+    """The trainer of the ``trainer`` node with the callbacks of ``callbacks`` and checkpoints
     whose failed writes name the file and the reason."""
-    made = (instantiate(c) for c in (cfg.get("callbacks") or {}).values() if c is not None)
+    made = (instantiate(c) for c in (config.get("callbacks") or {}).values() if c is not None)
     callbacks = [c for c in made if c is not None]  # an entry that is off builds None
     if not loggers:  # nothing to monitor the learning rate into
         callbacks = [c for c in callbacks if not isinstance(c, LearningRateMonitor)]
     return instantiate(
-        cfg.trainer, logger=loggers or False, callbacks=callbacks, plugins=[checked_checkpoint_io()]
+        config["trainer"],
+        logger=loggers or False,
+        callbacks=callbacks,
+        plugins=[checked_checkpoint_io()],
     )
 
 
 # --------------------------------------------------------------------------- names and tags
 def training_run_tags(
-    cfg: DictConfig, dataset: str, dataset_root, job: HydraJob, fingerprint: str | None = None
+    config: Config, dataset: str, dataset_root, job: HydraJob, fingerprint: str | None = None
 ) -> dict[str, object]:
     """The MLflow tags that place a run in an experiment's grid (``steerlab.report``; the
     ``job``'s choices of ``budget`` and ``experiment``), and its results ``fingerprint`` where
-    given (``training.composed.results_fingerprint`` of the config as composed, before
-    ``apply_compute`` resolves ``trainer.precision: auto``)."""
-    tags = run_tags(cfg, dataset, dataset_root, {g: job.choice(g) for g in CHOICE_TAGS})
+    given (``TrainingPlan.results_fingerprint``: of the config as composed, before
+    ``trainer.precision: auto`` is resolved)."""
+    tags = run_tags(config, dataset, dataset_root, {g: job.choice(g) for g in CHOICE_TAGS})
     if fingerprint is not None:
         tags[TAG_CONFIG_FINGERPRINT] = fingerprint
     return tags
 
 
-def reusable_run(cfg: DictConfig, fingerprint: str):
+def reusable_run(config: Config, fingerprint: str):
     """With ``reuse=true`` (and no resume), the FINISHED run of the config's MLflow store that
     has the results ``fingerprint`` (``steerlab.runs.fingerprints``), else None."""
-    lcfg = (cfg.get("logger") or {}).get("mlflow")
-    if not cfg.get("reuse") or cfg.get("resume") or lcfg is None:
+    lcfg = (config.get("logger") or {}).get("mlflow")
+    if not config.get("reuse") or config.get("resume") or lcfg is None:
         return None
     uri = resolve_tracking_uri(lcfg.get("tracking_uri"))
     return finished_run_with(MlflowClient(uri), fingerprint)
 
 
-def failed_job_tags(cfg: DictConfig, job: HydraJob) -> dict[str, object]:
+def failed_job_tags(config: Config, job: HydraJob) -> dict[str, object]:
     """The tags of a sweep job that failed, perhaps before its data source was made."""
-    name = str(cfg.dataset.name)
-    tags = training_run_tags(cfg, name, cfg.dataset.root, job)
-    tags[TAG_RUN_NAME] = config_run_name(cfg, name)
+    name = str(config["dataset"]["name"])
+    tags = training_run_tags(config, name, config["dataset"]["root"], job)
+    tags[TAG_RUN_NAME] = config_run_name(config, name)
     return tags

@@ -1,19 +1,22 @@
 """A composed training config (``conf/train.yaml``, a ``DictConfig``) as the plain values the
-layers below take: resolved (``resolved_config``, what ``config.yaml`` holds), as MLflow params
-(``logged_params``), the part that decides its results and that part's hash
+layers below take: the whole run as a ``training.plan.TrainingPlan`` (``plan_training``, what
+``training.run.train`` takes), resolved (``resolved_config``, what ``config.yaml`` holds), as
+MLflow params (``logged_params``), the part that decides its results and that part's hash
 (``results_config``, ``results_fingerprint``), and the resume fingerprint (``run_fingerprint``).
-Resolving interpolations needs OmegaConf, so these live beside ``training/run.py``, the one
-other module of ``training/`` that reads the composed config; ``runs/`` holds the names
-(``contract.NOT_LOGGED``, ``fingerprints.NOT_RESULTS``) and hashes dicts
-(``fingerprints.fingerprint_hash``)."""
+Resolving interpolations needs OmegaConf: this is the one module of ``training/`` that reads a
+composed config. ``runs/`` holds the names (``contract.NOT_LOGGED``,
+``fingerprints.NOT_RESULTS``) and hashes dicts (``fingerprints.fingerprint_hash``)."""
 
 from __future__ import annotations
 
 import copy
+import logging
+from pathlib import Path
 from typing import Any
 
 from omegaconf import DictConfig, OmegaConf, open_dict
 
+from steerlab.catalog.datasets import generator_version
 from steerlab.runs.contract import NOT_LOGGED
 from steerlab.runs.fingerprints import (
     GENERATED_DATASETS,
@@ -23,6 +26,36 @@ from steerlab.runs.fingerprints import (
     fingerprint_hash,
     without_neutral_defaults,
 )
+from steerlab.runs.resume import find_resume_point
+from steerlab.runs.sweeps import HydraJob
+from steerlab.training.compute import resolve_precision
+from steerlab.training.plan import TrainingPlan
+
+log = logging.getLogger("steerlab.train")
+
+
+def plan_training(cfg: DictConfig, job: HydraJob | None = None) -> TrainingPlan:
+    """The ``TrainingPlan`` of a composed training config; ``cfg`` is left as it is.
+
+    The results fingerprint is of the config as composed (``trainer.precision: auto`` as
+    typed, and the data generator's version); then ``trainer.precision`` is resolved
+    (``training.compute.resolve_precision``) in a copy, whose resume fingerprint
+    ``resume=...`` looks up (``runs.resume.find_resume_point``: a ``ConfigError`` naming what
+    is wrong), and whose ``paths.output_dir`` becomes the resumed run's folder."""
+    job = job or HydraJob()
+    results = results_fingerprint(cfg, generator_version(cfg.dataset.get("name")))
+    decided = copy.deepcopy(cfg)
+    decided.trainer.precision = resolve_precision(
+        decided.trainer.precision, decided.trainer.accelerator
+    )
+    fingerprint = run_fingerprint(decided)
+    point = find_resume_point(
+        decided.get("resume"), Path(decided.paths.outputs_dir), fingerprint, sweep=job.multirun
+    )
+    if point is not None:
+        decided.paths.output_dir = str(point.output_dir)
+    config = resolved_config(decided)
+    return TrainingPlan(config, OmegaConf.to_yaml(config), results, fingerprint, point, job)
 
 
 def resolved_config(cfg: DictConfig) -> dict[str, Any]:

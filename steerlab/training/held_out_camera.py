@@ -26,10 +26,10 @@ import json
 import math
 from dataclasses import asdict, dataclass, replace
 from pathlib import Path
-from typing import Annotated
+from typing import Annotated, Any
 
 import lightning as L
-from omegaconf import DictConfig, OmegaConf
+import yaml
 
 from steerlab.errors import DataError
 from steerlab.evaluation.camera_leak import camera_leak, leak_metrics
@@ -105,11 +105,12 @@ class HeldOutCameraOptions:
 
 @dataclass(frozen=True)
 class TrainedRun:
-    """A finished training run, as its folder holds it: the resolved config, the best
-    checkpoint, and the MLflow run it logged to (None when it logged to none)."""
+    """A finished training run, as its folder holds it: the resolved config (its
+    ``config.yaml``), the best checkpoint, and the MLflow run it logged to (None when it
+    logged to none)."""
 
     folder: Path
-    config: DictConfig
+    config: dict[str, Any]
     checkpoint: Path
     mlflow_run_id: str | None
     tracking_uri: str | None
@@ -138,10 +139,11 @@ class TrainedRun:
         for path, what in ((ckpt, "best checkpoint"), (config, "resolved config")):
             if not path.is_file():
                 raise DataError(f"{option}={folder}: the run has no {what} ({path} is missing)")
-        cfg = OmegaConf.load(config)
-        if cfg.dataset.get("name") != "sim":
+        cfg = yaml.safe_load(config.read_text())
+        dataset = (cfg.get("dataset") if isinstance(cfg, dict) else None) or {}
+        if dataset.get("name") != "sim":
             raise DataError(
-                f"{option}={folder}: trained on dataset={cfg.dataset.get('name')}; a held-out "
+                f"{option}={folder}: trained on dataset={dataset.get('name')}; a held-out "
                 "camera needs the simulator (dataset=sim), which can render the same roads again"
             )
         return cls(folder, cfg, ckpt, state.get("mlflow_run_id"), state.get("tracking_uri"))
@@ -154,14 +156,12 @@ class TrainedRun:
         return json.loads(path.read_text())
 
 
-def held_out_config(run: TrainedRun, opts: HeldOutCameraOptions) -> DictConfig:
+def held_out_config(run: TrainedRun, opts: HeldOutCameraOptions) -> dict[str, Any]:
     """The run's config with only its test split (and one training and one validation
     sequence, which a data set needs), rendered through the held-out camera: the same test
     roads, another data set folder and cache."""
     cfg = copy.deepcopy(run.config)
-    sim = OmegaConf.to_container(cfg.dataset.sim, resolve=True)
-    sim.update(opts.sim_overrides(), n_train=1, n_val=1, viewpoint_copies=0)
-    cfg.dataset.sim = sim
+    cfg["dataset"]["sim"].update(opts.sim_overrides(), n_train=1, n_val=1, viewpoint_copies=0)
     return cfg
 
 
@@ -174,7 +174,7 @@ def test_through(run: TrainedRun, opts: HeldOutCameraOptions, out_dir: Path) -> 
     trainer = L.Trainer(
         accelerator="cpu",
         devices=1,
-        precision=str(cfg.trainer.precision),
+        precision=str(cfg["trainer"]["precision"]),
         logger=False,
         enable_checkpointing=False,
         enable_progress_bar=False,
@@ -208,8 +208,7 @@ def drive_through(
     own cameras' metrics on the same roads (from its ``drive/episodes.csv``; empty when the
     run did not drive), and the roads per world."""
     net, contract = load_steering_checkpoint(run.checkpoint)
-    node = OmegaConf.to_container(run.config.closed_loop, resolve=True)
-    cl = ClosedLoopOptions.from_node(node)
+    cl = ClosedLoopOptions.from_node(dict(run.config["closed_loop"]))
     episodes = min(opts.episodes or cl.episodes, cl.episodes)
     cl = replace(cl, enabled=True, episodes=episodes, sim={**cl.sim, **opts.sim_overrides()})
     report = run_closed_loop(net, contract, cl, out_dir / "drive", run.folder.name)

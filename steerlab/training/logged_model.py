@@ -184,12 +184,13 @@ def metric_step(client: Any, run_id: str, metric: str) -> int:
     return int(history[-1].step) if history else 0
 
 
-def log_run_model(cfg, module, dm, mlflow_logger) -> LoggedSteeringModel | None:
+def log_run_model(config, module, dm, mlflow_logger) -> LoggedSteeringModel | None:
     """Log the run's tested network (``module.net``: the best checkpoint's weights once it
     was tested) with the data's frame contract (``dm.contract``) as its MLflow model
     (``log_model``; ``register_as``), its example the first raw frames of the first test
-    sequence and its camera; tag the run with the model id and print where it is."""
-    if not cfg.log_model or mlflow_logger is None:
+    sequence and its camera; tag the run with the model id and print where it is. ``config``:
+    the run's resolved config (``TrainingPlan.config``)."""
+    if not config["log_model"] or mlflow_logger is None:
         return None
     frames, intrinsics = dm.raw_example(frames=2)
     camera = None
@@ -205,7 +206,7 @@ def log_run_model(cfg, module, dm, mlflow_logger) -> LoggedSteeringModel | None:
         dm.contract,
         frames,
         camera,
-        register_as=cfg.get("register_as"),
+        register_as=config.get("register_as"),
         metrics_step=metric_step(client, mlflow_logger.run_id, "test/acc@5"),
         example_speed=dm.raw_example_speed(frames=2) if module.net.speed_input else None,
     )

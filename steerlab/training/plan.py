@@ -1,0 +1,48 @@
+"""One training run as values (``TrainingPlan``), made from its composed config before anything
+runs (``training.composed.plan_training``) and taken by ``training.run.train``: the config
+resolved, as ``config.yaml`` holds it, the fingerprints that identify it, the run it resumes,
+and the job it runs as in Hydra. Nothing below reads the composed config or changes it."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from steerlab.runs.contract import NOT_LOGGED
+from steerlab.runs.resume import ResumePoint
+from steerlab.runs.sweeps import HydraJob
+
+
+@dataclass(frozen=True)
+class TrainingPlan:
+    """A training run, decided.
+
+    ``config``: the resolved config without Hydra's node, ``trainer.precision: auto``
+    resolved (what the run logs it used) and ``paths.output_dir`` the run's folder (the
+    resumed run's, on resume). ``config_yaml``: its text, as ``config.yaml`` holds it.
+    ``results_fingerprint``: the hash of what decides the results, of the config as composed
+    (``runs.fingerprints``; ``reuse=true`` and the report match runs by it).
+    ``run_fingerprint``: what ``resume=true`` matches a run folder by. ``resume``: where the run
+    continues (None: a fresh run). ``job``: its place in Hydra (``HydraJob()`` outside)."""
+
+    config: Mapping[str, Any]
+    config_yaml: str
+    results_fingerprint: str
+    run_fingerprint: dict
+    resume: ResumePoint | None = None
+    job: HydraJob = field(default_factory=HydraJob)
+
+    @property
+    def output_dir(self) -> Path:
+        return Path(self.config["paths"]["output_dir"])
+
+    @property
+    def params(self) -> dict[str, Any]:
+        """The run's MLflow params: ``config`` less ``NOT_LOGGED``."""
+        return {k: v for k, v in self.config.items() if k not in NOT_LOGGED}
+
+    def node(self, key: str) -> Mapping[str, Any]:
+        """The config node ``key`` (``dataset``, ``trainer`` ...); empty when absent."""
+        return self.config.get(key) or {}
