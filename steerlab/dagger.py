@@ -17,17 +17,54 @@ JSON object::
 from __future__ import annotations
 
 import contextlib
+import copy
 import json
 import sys
 
 from lightning.fabric.utilities.exceptions import MisconfigurationException
-from omegaconf import DictConfig
+from omegaconf import DictConfig, OmegaConf, open_dict
 
 from steerlab.cli.hydra_runtime import hydra_job
 from steerlab.cli.scaffold import command
 from steerlab.display.text_table import text_table
 from steerlab.evaluation.drive_report import REPORT_KEYS, json_ready
 from steerlab.imitation.loop import run_dagger
+from steerlab.imitation.options import DaggerOptions
+from steerlab.imitation.plan import DaggerPlan, IterationSpec
+from steerlab.runs.contract import DAGGER_PREFIX, NO_VALUE
+from steerlab.runs.sweeps import HydraJob
+from steerlab.training.composed import plan_training, resolved_config, run_fingerprint
+from steerlab.training.plan import TrainingPlan
+
+
+def plan_dagger(cfg: DictConfig, job: HydraJob) -> DaggerPlan:
+    """The ``DaggerPlan`` of the command's composed config (``cfg`` is left as it is): the
+    MLflow experiment is ``dagger`` unless an ``experiment=`` names one; the fingerprint a
+    resumed run must share leaves out ``output``; an iteration trains the config without its
+    DAgger-only keys, in its own folder, on the aggregated drives, with the closed loop on."""
+    decided = copy.deepcopy(cfg)
+    if job.choice("experiment") == NO_VALUE:  # else the experiment's MLflow experiment
+        decided.task_name = DAGGER_PREFIX
+    options = DaggerOptions(**OmegaConf.to_container(decided.dagger, resolve=True))
+    fingerprint = run_fingerprint(decided)
+    fingerprint.pop("output", None)
+
+    def plan_iteration(spec: IterationSpec) -> TrainingPlan:
+        icfg = copy.deepcopy(decided)
+        with open_dict(icfg):
+            for key in ("dagger", "output"):
+                icfg.pop(key, None)
+            icfg.paths.output_dir = str(spec.run_dir)
+            icfg.dataset.extra_train = list(spec.extra_train)
+            icfg.closed_loop.enabled = True
+            icfg.resume = False
+            icfg.run_name = spec.run_name
+            icfg.tags = dict(spec.tags)
+            if spec.max_epochs is not None:
+                icfg.trainer.max_epochs = spec.max_epochs
+        return plan_training(icfg, job)
+
+    return DaggerPlan(resolved_config(decided), options, fingerprint, plan_iteration, job)
 
 
 def format_text(result: dict) -> str:
@@ -56,7 +93,7 @@ def main(cfg: DictConfig) -> None:
     as_json = cfg.output == "json"
     quiet = contextlib.redirect_stdout(sys.stderr) if as_json else contextlib.nullcontext()
     with quiet:
-        result = run_dagger(cfg, job=hydra_job())
+        result = run_dagger(plan_dagger(cfg, hydra_job()))
     if as_json:
         out = {
             "iterations": result["iterations"],

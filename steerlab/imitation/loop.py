@@ -15,7 +15,6 @@ iterations and restarts the interrupted one from its beginning; its parent run i
 
 from __future__ import annotations
 
-import copy
 import json
 import logging
 import os
@@ -24,21 +23,18 @@ import time
 from collections.abc import Callable
 from pathlib import Path
 
-from omegaconf import DictConfig, OmegaConf, open_dict
-
 from steerlab.display.plots import plot_learning_curve
 from steerlab.errors import ConfigError
 from steerlab.evaluation.closed_loop import InterventionRule
 from steerlab.imitation.collect import DriveSpec, beta_at, collect_drives
 from steerlab.imitation.options import DaggerOptions
+from steerlab.imitation.plan import DaggerPlan, IterationSpec
 from steerlab.imitation.state import DaggerState, Iteration, find_resumable, new_state
 from steerlab.runs.checkpoints import load_steering_checkpoint
 from steerlab.runs.contract import (
     BEST_CHECKPOINT,
     DAGGER_CURVE,
-    DAGGER_PREFIX,
     DAGGER_WALL_TIME_METRIC,
-    NO_VALUE,
     TAG_BEST_CHECKPOINT,
     TAG_DAGGER_ITERATION,
     TAG_OUTPUT_DIR,
@@ -50,45 +46,28 @@ from steerlab.runs.contract import (
     drive_metric_name,
 )
 from steerlab.runs.resume import read_run_state
-from steerlab.runs.sweeps import HydraJob
 from steerlab.runs.tracking import TrackedRun, start_run
 from steerlab.sim.config import SimConfig
-from steerlab.training.composed import logged_params, plan_training, run_fingerprint
 from steerlab.training.run import train
 
 log = logging.getLogger("steerlab.dagger")
 
 
-def dagger_fingerprint(cfg: DictConfig) -> dict:
-    """What a resumed DAgger run must share with the run it continues (not ``output``)."""
-    fp = run_fingerprint(cfg)
-    fp.pop("output", None)
-    return fp
-
-
-def run_dagger(
-    cfg: DictConfig,
-    on_iteration: Callable[[int], None] | None = None,
-    job: HydraJob | None = None,
-) -> dict:
-    """Run (or, ``resume``, continue) DAgger as ``cfg`` says; the result::
+def run_dagger(plan: DaggerPlan, on_iteration: Callable[[int], None] | None = None) -> dict:
+    """Run (or, ``resume``, continue) DAgger as ``plan`` says; the result::
 
     {"iterations": [{"iteration", "train_frames", "autonomy", "interventions_per_km",
                      "mlflow_run_id"}, ...],
      "final": <the closed-loop report of the last iteration's model>,
      "mlflow_parent_run_id": str, "folder": str}
 
-    ``on_iteration(i)`` is called before iteration ``i`` starts (a test stops a run there).
-    ``job``: where the command runs in Hydra (``cli.hydra_runtime.hydra_job()``: its
-    ``experiment=`` choice names the MLflow experiment and tags the iterations); None:
-    outside Hydra."""
-    job = job or HydraJob()
-    opts = _checked_options(cfg, job)
-    state, resumed = _open_state(cfg)
-    uri = str(cfg.paths.mlflow_uri)
-    base = config_run_name(cfg, "sim")
-    parent = _parent_run(cfg, state, uri, base, resumed)
-    spec = _drive_spec(cfg, opts)
+    ``on_iteration(i)`` is called before iteration ``i`` starts (a test stops a run there)."""
+    opts = _checked_options(plan)
+    state, resumed = _open_state(plan)
+    uri = str(plan.config["paths"]["mlflow_uri"])
+    base = config_run_name(plan.config, "sim")
+    parent = _parent_run(plan, state, uri, base, resumed)
+    spec = _drive_spec(plan.config, opts)
     try:
         for i in range(opts.iterations + 1):
             if i in state.done:
@@ -96,7 +75,7 @@ def run_dagger(
                 continue
             if on_iteration is not None:
                 on_iteration(i)
-            _run_one(cfg, opts, spec, state, i, parent, base, job)
+            _run_one(plan, spec, state, i, parent, base)
         curve = plot_learning_curve(
             [it.iteration for it in state.iterations],
             [it.autonomy for it in state.iterations],
@@ -123,70 +102,63 @@ def run_dagger(
     }
 
 
-def _checked_options(cfg: DictConfig, job: HydraJob) -> DaggerOptions:
-    """The ``dagger:`` options, once ``cfg`` is checked to be a DAgger config (the simulator's
-    data, MLflow, a usable ``dagger.start``); the MLflow experiment is ``dagger`` unless an
-    ``experiment=`` names one."""
-    opts = DaggerOptions(**OmegaConf.to_container(cfg.dagger, resolve=True))
-    if job.choice("experiment") == NO_VALUE:  # else the experiment's MLflow experiment
-        cfg.task_name = DAGGER_PREFIX
-    if cfg.dataset.name != "sim":
+def _checked_options(plan: DaggerPlan) -> DaggerOptions:
+    """The ``dagger:`` options, once the plan is checked to be a DAgger run (the simulator's
+    data, MLflow, a usable ``dagger.start``)."""
+    opts, config = plan.options, plan.config
+    if config["dataset"]["name"] != "sim":
         raise ConfigError(
-            f"dataset={cfg.dataset.name}: DAgger needs the simulator's expert (dataset=sim)"
+            f"dataset={config['dataset']['name']}: DAgger needs the simulator's expert "
+            "(dataset=sim)"
         )
-    if cfg.get("logger") is None or "mlflow" not in cfg.logger:
+    if "mlflow" not in (config.get("logger") or {}):
         raise ConfigError("logger: DAgger logs its iterations to MLflow (logger=mlflow)")
     if opts.start is not None:
         start_folder(Path(opts.start))  # before any run is opened
     return opts
 
 
-def _open_state(cfg: DictConfig) -> tuple[DaggerState, bool]:
+def _open_state(plan: DaggerPlan) -> tuple[DaggerState, bool]:
     """The run's state: the one ``resume`` continues (its interrupted iteration's folders
     removed), else a new one in the output folder; and whether it was resumed."""
-    fingerprint = dagger_fingerprint(cfg)
-    state = find_resumable(cfg.get("resume"), Path(cfg.paths.outputs_dir) / "dagger", fingerprint)
+    paths, fingerprint = plan.config["paths"], plan.fingerprint
+    state = find_resumable(
+        plan.config.get("resume"), Path(paths["outputs_dir"]) / "dagger", fingerprint
+    )
     resumed = state is not None
     if state is None:
-        state = new_state(Path(cfg.paths.output_dir), fingerprint)
+        state = new_state(Path(paths["output_dir"]), fingerprint)
     for gone in state.clear_partial():
         log.info("resume: removed the interrupted iteration's %s", gone)
     return state, resumed
 
 
-def _drive_spec(cfg: DictConfig, opts: DaggerOptions) -> DriveSpec:
+def _drive_spec(config, opts: DaggerOptions) -> DriveSpec:
     """What each iteration drives: the data set's simulator on ``opts``' roads, with the
-    closed loop's intervention rule."""
-    sim = SimConfig.from_dict(OmegaConf.to_container(cfg.dataset.sim, resolve=True))
-    cl = cfg.closed_loop
+    closed loop's intervention rule (``config``: the resolved DAgger config)."""
+    sim = SimConfig.from_dict(dict(config["dataset"]["sim"]))
+    cl = config["closed_loop"]
     return DriveSpec(
         sim=sim,
         scenarios=opts.scenarios,
         roads=opts.roads,
         distance_m=opts.distance_m,
-        rule=InterventionRule(float(cl.max_path_error_m), float(cl.takeover_s)),
+        rule=InterventionRule(float(cl["max_path_error_m"]), float(cl["takeover_s"])),
         seed=opts.seed,
         min_frames=opts.min_frames,
     )
 
 
 def _run_one(
-    cfg: DictConfig,
-    opts: DaggerOptions,
-    spec: DriveSpec,
-    state: DaggerState,
-    i: int,
-    parent: TrackedRun,
-    base: str,
-    job: HydraJob,
+    plan: DaggerPlan, spec: DriveSpec, state: DaggerState, i: int, parent: TrackedRun, base: str
 ) -> None:
     """Iteration ``i`` (iteration 0 adopted from ``dagger.start`` when given), added to the
     saved state and to the parent run's learning curve."""
-    uri = str(cfg.paths.mlflow_uri)
+    uri, opts = str(plan.config["paths"]["mlflow_uri"]), plan.options
     if i == 0 and opts.start is not None:
         it = adopt_run(Path(opts.start), uri)
     else:
-        it = _iteration(cfg, opts, spec, state, i, parent.run_id, base, job)
+        it = _iteration(plan, spec, state, i, parent.run_id, base)
         TrackedRun.existing(uri, it.mlflow_run_id).log_metrics(
             {DAGGER_WALL_TIME_METRIC: sum(x.seconds for x in state.iterations) + it.seconds}
         )
@@ -208,22 +180,22 @@ def _interrupted() -> bool:
 
 
 def _parent_run(
-    cfg: DictConfig, state: DaggerState, uri: str, base: str, resumed: bool
+    plan: DaggerPlan, state: DaggerState, uri: str, base: str, resumed: bool
 ) -> TrackedRun:
     if state.parent_run_id is not None:
         run = TrackedRun.existing(uri, state.parent_run_id)
         run.client.update_run(run.run_id, status="RUNNING")
         run.set_tags({"resumed": "true"})
         return run
-    params = logged_params(cfg)
+    config = plan.config
     run = start_run(
         uri,
-        str(cfg.task_name),
+        str(config["task_name"]),
         dagger_run_names(base),
-        tags={"command": "dagger", TAG_OUTPUT_DIR: str(state.folder), **dict(cfg.tags or {})},
-        artifact_location=cfg.paths.mlflow_artifacts,
+        tags={"command": "dagger", TAG_OUTPUT_DIR: str(state.folder), **(config.get("tags") or {})},
+        artifact_location=config["paths"]["mlflow_artifacts"],
     )
-    run.log_params(_flat(params))
+    run.log_params(_flat(plan.params))
     state.parent_run_id = run.run_id
     state.save()
     return run
@@ -240,16 +212,9 @@ def _flat(d: dict, prefix: str = "") -> dict:
 
 
 def _iteration(
-    cfg: DictConfig,
-    opts: DaggerOptions,
-    spec: DriveSpec,
-    state: DaggerState,
-    i: int,
-    parent_id: str,
-    base: str,
-    job: HydraJob,
+    plan: DaggerPlan, spec: DriveSpec, state: DaggerState, i: int, parent_id: str, base: str
 ) -> Iteration:
-    t0 = time.perf_counter()
+    t0, opts = time.perf_counter(), plan.options
     collected, beta = 0, 1.0
     previous = _best_checkpoint(state, i - 1) if i > 0 else None
     if i > 0:
@@ -270,15 +235,13 @@ def _iteration(
             stats["mixture"]["interventions_per_km"],
         )
     run_tmp, run_dir = state.run_dir(i, tmp=True), state.run_dir(i)
-    icfg = iteration_config(cfg, state, i, run_tmp, parent_id, base)
-    if i > 0 and opts.epochs is not None:
-        icfg.trainer.max_epochs = opts.epochs
+    spec_i = iteration_spec(plan, state, i, run_tmp, parent_id, base)
     init = previous if (opts.init == "finetune" and previous is not None) else None
-    metrics = train(plan_training(icfg, job), init_weights=init)
+    metrics = train(plan.plan_iteration(spec_i), init_weights=init)
     run_state = read_run_state(run_tmp) or {}
     run_id = str(run_state.get("mlflow_run_id"))
     os.replace(run_tmp, run_dir)
-    run = TrackedRun.existing(str(cfg.paths.mlflow_uri), run_id)
+    run = TrackedRun.existing(str(plan.config["paths"]["mlflow_uri"]), run_id)
     run.set_tags(
         {TAG_OUTPUT_DIR: str(run_dir), TAG_BEST_CHECKPOINT: str(run_dir / BEST_CHECKPOINT)}
     )
@@ -342,27 +305,24 @@ def adopt_run(folder: Path, uri: str) -> Iteration:
     )
 
 
-def iteration_config(
-    cfg: DictConfig, state: DaggerState, i: int, run_dir: Path, parent_id: str, base: str
-) -> DictConfig:
-    """The training config of iteration ``i``: ``cfg`` with the aggregated drives of
-    iterations 1..i as ``dataset.extra_train``, its own run folder, name and tags, and the
-    closed loop on. The DAgger-only keys are left out (it is a training config)."""
-    icfg = copy.deepcopy(cfg)
-    with open_dict(icfg):
-        for key in ("dagger", "output"):
-            icfg.pop(key, None)
-        icfg.paths.output_dir = str(run_dir)
-        icfg.dataset.extra_train = [str(state.data_dir(k)) for k in range(1, i + 1)]
-        icfg.closed_loop.enabled = True
-        icfg.resume = False
-        icfg.run_name = dagger_run_names(base, i)
-        icfg.tags = {
-            **dict(cfg.tags or {}),
+def iteration_spec(
+    plan: DaggerPlan, state: DaggerState, i: int, run_dir: Path, parent_id: str, base: str
+) -> IterationSpec:
+    """What iteration ``i``'s training run differs in: the aggregated drives of iterations
+    1..i, its own run folder, name and tags, and ``dagger.epochs`` after iteration 0."""
+    epochs = plan.options.epochs if i > 0 else None
+    return IterationSpec(
+        iteration=i,
+        run_dir=run_dir,
+        extra_train=tuple(str(state.data_dir(k)) for k in range(1, i + 1)),
+        run_name=dagger_run_names(base, i),
+        tags={
+            **(plan.config.get("tags") or {}),
             TAG_PARENT_RUN_ID: parent_id,
             TAG_DAGGER_ITERATION: str(i),
-        }
-    return icfg
+        },
+        max_epochs=epochs,
+    )
 
 
 def _best_checkpoint(state: DaggerState, i: int) -> Path:
