@@ -19,11 +19,12 @@ from omegaconf import DictConfig
 from steerlab.cli.hydra_runtime import hydra_job
 from steerlab.cli.scaffold import command
 from steerlab.errors import as_user_error
+from steerlab.runs.contract import logged_params
 from steerlab.runs.resume import RunAlreadyFinished
 from steerlab.runs.sweeps import record_failed_job
 from steerlab.search import SWEEPER_PLUGIN
 from steerlab.training.builders import failed_job_tags
-from steerlab.training.composed import logged_params, plan_training, resolved_config
+from steerlab.training.composed import plan_training, resolved_config
 from steerlab.training.plan import TrainingPlan
 from steerlab.training.run import train
 
@@ -44,14 +45,14 @@ def job_failed(cfg: DictConfig, exc: Exception) -> None:
     job = hydra_job()
     plan = _job_plans.pop(id(cfg), None)
     if plan is not None:
-        folder, config, params = plan.output_dir, plan.config, plan.params
+        folder, config = plan.output_dir, plan.config
     else:  # refused before it was planned
-        folder, config, params = Path(cfg.paths.output_dir), resolved_config(cfg), None
+        folder, config = Path(cfg.paths.output_dir), resolved_config(cfg)
     record_failed_job(
         folder,
         user_error or exc,
         failed_job_tags(config, job),
-        params if params is not None else logged_params(cfg),
+        logged_params(config),
         config.get("logger"),
         job,
     )

@@ -11,7 +11,7 @@ from pathlib import Path
 from typing import Any
 
 from steerlab.imitation.options import DaggerOptions
-from steerlab.runs.contract import NOT_LOGGED
+from steerlab.runs.contract import logged_params
 from steerlab.runs.sweeps import HydraJob
 from steerlab.training.plan import TrainingPlan
 
@@ -46,7 +46,7 @@ class DaggerPlan:
     @property
     def params(self) -> dict[str, Any]:
         """The parent run's MLflow params: ``config`` less ``NOT_LOGGED``."""
-        return {k: v for k, v in self.config.items() if k not in NOT_LOGGED}
+        return logged_params(self.config)
 
     def node(self, key: str) -> Mapping[str, Any]:
         """The config node ``key``; empty when absent."""

@@ -5,8 +5,7 @@ module: no Lightning, no torch, no OmegaConf: configs come as mappings).
   training run and what ``steerlab.report`` expects of a grid's runs;
 * tags: the grid tags that place a run in an experiment's grid (``GRID_TAGS``, ``run_tags``)
   and the other tags shared between commands (``TAG_*``);
-* the run's config: the keys its MLflow params leave out (``NOT_LOGGED``; the params themselves
-  are ``training.composed.logged_params``);
+* the run's config: the keys its MLflow params leave out (``NOT_LOGGED``, ``logged_params``);
 * metric names: how a steerlab metric is stored in MLflow (``mlflow_metric_name``: MLflow
   metric names may not contain '@', so ``val/acc@5`` is stored as ``val/acc_at_5``), the
   open-loop names of a split, per world and of its reference rows (``split_metric_name``:
@@ -125,6 +124,11 @@ def run_tags(
 #: config keys a training run does not log as params (a resumed run logs the same params
 #: into the same run, and MLflow refuses a changed value)
 NOT_LOGGED = ("resume",)
+
+
+def logged_params(config: Mapping[str, Any]) -> dict[str, Any]:
+    """A run's MLflow params: its resolved ``config`` less ``NOT_LOGGED``."""
+    return {k: v for k, v in config.items() if k not in NOT_LOGGED}
 
 
 # --------------------------------------------------------------------------- checkpoints

@@ -59,7 +59,7 @@ def record_failed_job(
     job: HydraJob,
 ) -> str:
     """Report and record a failed sweep job (see the module docstring): its run folder, its
-    MLflow params (``training.composed.logged_params``), its ``logger`` node (resolved) and
+    MLflow params (``contract.logged_params``), its ``logger`` node (resolved) and
     its ``job``; returns the message."""
     message = str(exc).strip() or type(exc).__name__
     print(f"steerlab: error: {message}", file=sys.stderr)

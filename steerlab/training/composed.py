@@ -1,10 +1,10 @@
 """A composed training config (``conf/train.yaml``, a ``DictConfig``) as the plain values the
 layers below take: the whole run as a ``training.plan.TrainingPlan`` (``plan_training``, what
-``training.run.train`` takes), resolved (``resolved_config``, what ``config.yaml`` holds), as
-MLflow params (``logged_params``), the part that decides its results and that part's hash
-(``results_config``, ``results_fingerprint``), and the resume fingerprint (``run_fingerprint``).
-Resolving interpolations needs OmegaConf: this is the one module of ``training/`` that reads a
-composed config. ``runs/`` holds the names (``contract.NOT_LOGGED``,
+``training.run.train`` takes), resolved (``resolved_config``, what ``config.yaml`` holds; its
+MLflow params are ``runs.contract.logged_params`` of it), the part that decides its results and
+that part's hash (``results_config``, ``results_fingerprint``), and the resume fingerprint
+(``run_fingerprint``). Resolving interpolations needs OmegaConf: this is the one module of
+``training/`` that reads a composed config. ``runs/`` holds the names (``contract.NOT_LOGGED``,
 ``fingerprints.NOT_RESULTS``) and hashes dicts (``fingerprints.fingerprint_hash``)."""
 
 from __future__ import annotations
@@ -17,7 +17,6 @@ from typing import Any
 from omegaconf import DictConfig, OmegaConf, open_dict
 
 from steerlab.catalog.datasets import generator_version
-from steerlab.runs.contract import NOT_LOGGED
 from steerlab.runs.fingerprints import (
     GENERATED_DATASETS,
     NOT_RESULTS,
@@ -66,12 +65,6 @@ def resolved_config(cfg: DictConfig) -> dict[str, Any]:
         for k, v in cfg.items_ex(resolve=False)
         if k != "hydra"
     }
-
-
-def logged_params(cfg: DictConfig) -> dict[str, Any]:
-    """The MLflow params of a training run: ``resolved_config`` less ``NOT_LOGGED``. A failed
-    sweep job logs the same (``steerlab.runs.sweeps``)."""
-    return {k: v for k, v in resolved_config(cfg).items() if k not in NOT_LOGGED}
 
 
 def results_config(cfg: DictConfig, generator_version: int | None = None) -> dict[str, Any]:

@@ -10,7 +10,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from steerlab.runs.contract import NOT_LOGGED
+from steerlab.runs.contract import logged_params
 from steerlab.runs.resume import ResumePoint
 from steerlab.runs.sweeps import HydraJob
 
@@ -41,7 +41,7 @@ class TrainingPlan:
     @property
     def params(self) -> dict[str, Any]:
         """The run's MLflow params: ``config`` less ``NOT_LOGGED``."""
-        return {k: v for k, v in self.config.items() if k not in NOT_LOGGED}
+        return logged_params(self.config)
 
     def node(self, key: str) -> Mapping[str, Any]:
         """The config node ``key`` (``dataset``, ``trainer`` ...); empty when absent."""
