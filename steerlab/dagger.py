@@ -26,6 +26,7 @@ from omegaconf import DictConfig, OmegaConf, open_dict
 
 from steerlab.cli.hydra_runtime import hydra_job
 from steerlab.cli.scaffold import command
+from steerlab.cli.training_plan import plan_training, resolved_config, run_fingerprint
 from steerlab.display.text_table import text_table
 from steerlab.evaluation.drive_report import REPORT_KEYS, json_ready
 from steerlab.imitation.loop import run_dagger
@@ -33,7 +34,6 @@ from steerlab.imitation.options import DaggerOptions
 from steerlab.imitation.plan import DaggerPlan, IterationSpec
 from steerlab.runs.contract import DAGGER_PREFIX, NO_VALUE
 from steerlab.runs.sweeps import HydraJob
-from steerlab.training.composed import plan_training, resolved_config, run_fingerprint
 from steerlab.training.plan import TrainingPlan
 
 

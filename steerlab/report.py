@@ -29,6 +29,7 @@ from hydra.utils import to_absolute_path
 from omegaconf import DictConfig, ListConfig, OmegaConf
 
 from steerlab import CONF_DIR, group_options
+from steerlab.cli.experiment_grid import ComposedExperiment
 from steerlab.cli.scaffold import command
 from steerlab.errors import ConfigError, check_choice
 from steerlab.reporting.comparison import as_json
@@ -107,13 +108,13 @@ def main(cfg: DictConfig) -> Report:
     """The command: check the options, make the report, print the paper table."""
     if OmegaConf.is_missing(cfg, "experiment"):
         raise ConfigError(f"experiment is required: {USAGE}")
-    check_choice("experiment", cfg.experiment, list_experiments())
+    experiment = ComposedExperiment(str(cfg.experiment))  # ConfigError naming the experiments
     for key in ("partial", "summary_run"):
         if not isinstance(cfg[key], bool):
             raise ConfigError(f"{key}={cfg[key]!r} is not valid; choose one of: true, false")
     check_choice("output", str(cfg.output), OUTPUTS)
     report = make_report(
-        str(cfg.experiment),
+        experiment,
         str(cfg.tracking_uri),
         Path(to_absolute_path(str(cfg.out))),
         budget=None if cfg.budget is None else str(cfg.budget),

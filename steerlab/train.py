@@ -18,13 +18,13 @@ from omegaconf import DictConfig
 
 from steerlab.cli.hydra_runtime import hydra_job
 from steerlab.cli.scaffold import command
+from steerlab.cli.training_plan import plan_training, resolved_config
 from steerlab.errors import as_user_error
 from steerlab.runs.contract import logged_params
 from steerlab.runs.resume import RunAlreadyFinished
 from steerlab.runs.sweeps import record_failed_job
 from steerlab.search import SWEEPER_PLUGIN
 from steerlab.training.builders import failed_job_tags
-from steerlab.training.composed import plan_training, resolved_config
 from steerlab.training.plan import TrainingPlan
 from steerlab.training.run import train
 

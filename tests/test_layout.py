@@ -330,6 +330,37 @@ def layer_violations(root: Path, layers: dict[str, int], package: str = PACKAGE)
     return sorted(set(out))
 
 
+#: the third-party packages of the command line, and where in ``steerlab/`` they may be imported:
+#: ``cli/``, the commands, the compatibility module, the Hydra sweeper plugin (``search/``) and
+#: the root package (``__init__``: the config resolvers; ``errors``: an unset ``???`` option)
+CONFIG_PACKAGES = ("omegaconf", "hydra")
+CONFIG_HOMES = ("cli", COMMANDS, "compat", "search", "steerlab", "errors")
+
+
+def config_imports(root: Path, package: str = PACKAGE) -> list[str]:
+    """``path:line module`` of each import of ``CONFIG_PACKAGES`` outside ``CONFIG_HOMES``
+    (the library below the command line takes values, never a composed config)."""
+    tree, out = Tree.scan(root, package), []
+    for module, path in tree.files.items():
+        parts = module.split(".")
+        home = parts[1] if len(parts) > 1 else parts[0]
+        if len(parts) == 2 and path.name != "__init__.py" and home != "errors":
+            home = COMMANDS  # a module at the top of the package: a command
+        if home in CONFIG_HOMES:
+            continue
+        _, syntax = _read(path)
+        for node in ast.walk(syntax):
+            names = []
+            if isinstance(node, ast.Import):
+                names = [a.name for a in node.names]
+            elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
+                names = [node.module]
+            for name in names:
+                if name.split(".")[0] in CONFIG_PACKAGES:
+                    out.append(f"{path.relative_to(root)}:{node.lineno} {name}")
+    return out
+
+
 def long_functions(root: Path, limit: int = MAX_FUNCTION_LINES) -> list[str]:
     """``file:line name: N lines`` for every function (or method) over ``limit`` lines."""
     out = []
@@ -399,6 +430,35 @@ def test_the_architecture_page_names_every_module():
         "modules without a line in docs/architecture.md, section 'The modules': "
         + ", ".join(missing)
     )
+
+
+def test_omegaconf_and_hydra_only_at_the_command_line():
+    offenders = config_imports(SOURCE_ROOT)
+    assert not offenders, (
+        "omegaconf/hydra imported below the command line (only in "
+        + ", ".join(CONFIG_HOMES)
+        + "):\n"
+        + "\n".join(offenders)
+    )
+
+
+def test_the_config_import_checker_finds_omegaconf_below_the_command_line(tmp_path):
+    root = _write(
+        tmp_path,
+        {
+            "steerlab/__init__.py": "from omegaconf import OmegaConf\n",
+            "steerlab/train.py": "import hydra\n",
+            "steerlab/cli/__init__.py": "",
+            "steerlab/cli/plan.py": "from omegaconf import DictConfig\n",
+            "steerlab/training/__init__.py": "",
+            "steerlab/training/run.py": "def f():\n    from hydra.utils import instantiate\n",
+            "steerlab/runs/__init__.py": "import omegaconf.errors\n",
+        },
+    )
+    assert config_imports(root) == [
+        "steerlab/runs/__init__.py:1 omegaconf.errors",
+        "steerlab/training/run.py:2 hydra.utils",
+    ]
 
 
 def test_no_function_over_80_lines():

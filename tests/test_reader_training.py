@@ -17,7 +17,7 @@ from helpers.layouts import (
 )
 from test_train_integration import compose_cfg
 
-from steerlab.training.composed import plan_training
+from steerlab.cli.training_plan import plan_training
 from steerlab.training.run import train
 
 #: a data set that ships no calibration (the field-of-view assumption) trains on its own

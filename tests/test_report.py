@@ -24,10 +24,11 @@ from hydra import compose, initialize_config_dir
 from mlflow import MlflowClient
 from PIL import Image
 
+from steerlab.cli.experiment_grid import ComposedExperiment
 from steerlab.errors import ConfigError, DataError
 from steerlab.report import REPORT_CONF_DIR, check_command_line, dataset_names
 from steerlab.report import main as report_command
-from steerlab.reporting.grid import ExpectedGrid, expected_grid
+from steerlab.reporting.grid import ExpectedGrid
 from steerlab.reporting.html import external_references
 from steerlab.reporting.make import Report, make_report
 from steerlab.reporting.mlflow_runs import load_runs
@@ -115,12 +116,14 @@ def incomplete_store(tmp_path_factory) -> str:
 
 @pytest.fixture(scope="module")
 def made(store, tmp_path_factory) -> Report:
-    return make_report("table1", store, tmp_path_factory.mktemp("out") / "table1")
+    return make_report(
+        ComposedExperiment("table1"), store, tmp_path_factory.mktemp("out") / "table1"
+    )
 
 
 # --------------------------------------------------------------------------- grid
 def test_expected_grid_comes_from_the_experiment_configs():
-    # grid_of: expected_grid's own result, composed once for the session's tests
+    # grid_of: ComposedExperiment's grid, composed once for the session's tests
     g = grid_of("table1")
     assert isinstance(g, ExpectedGrid)
     with pytest.raises(dataclasses.FrozenInstanceError):
@@ -129,22 +132,22 @@ def test_expected_grid_comes_from_the_experiment_configs():
     assert g.fixed == {"fusion": "none", "camera": "native", "variant": "baseline"}
     assert g.mlflow_experiment == "table1"
     assert [g.labels[r] for r in LOSSES] == ["MAE", "MSE", "SteeringLoss", "SteeringLoss2"]
-    g2 = expected_grid("table2")
+    g2 = ComposedExperiment("table2").grid()
     assert g2.rows == ["none", "input"]
     assert g2.fixed == {"loss": "steeringloss2", "camera": "native", "variant": "baseline"}
     assert [g2.labels[r] for r in g2.rows] == ["RGB", "RGB + orientations"]
     g3 = grid_of("table3")
     assert g3.rows == ["input", "conv1", "conv2", "conv3", "conv4", "conv5"]
     with pytest.raises(ConfigError, match="table9.*table1, table2, table3"):
-        expected_grid("table9")
+        ComposedExperiment("table9").grid()
     # a budget may sweep more seeds (budget=decisive: five); the rows stay the experiment's
-    g5 = expected_grid("table2", budget="decisive")
+    g5 = ComposedExperiment("table2").grid(budget="decisive")
     assert (g5.rows, g5.seeds) == (g2.rows, [0, 1, 2, 3, 4])
     assert g2.row_overrides == {"none": ["fusion=none"], "input": ["fusion=input"]}
 
 
 def test_the_recipe_grid_is_table_2_over_five_seeds():
-    g = expected_grid("recipe")
+    g = ComposedExperiment("recipe").grid()
     assert (g.row_key, g.rows, g.seeds) == ("fusion", ["none", "input"], [0, 1, 2, 3, 4])
     assert g.fixed == {"loss": "steeringloss2", "camera": "native", "variant": "baseline"}
     assert [g.labels[r] for r in g.rows] == ["RGB", "RGB + orientations"]
@@ -168,7 +171,7 @@ def test_load_runs_one_row_per_training_run(store):
 
 
 def test_paper_table_rows_cells_and_published_values(store):
-    t = paper_table("table1", load_runs(store, "table1"))
+    t = paper_table(grid_of("table1"), load_runs(store, "table1"))
     assert [r.id for r in t.rows] == [f"paper-{x}" for x in LOSSES] + ["paper-baseline"]
     assert [r.labels[0] for r in t.rows][:4] == ["MAE", "MSE", "SteeringLoss", "SteeringLoss2"]
     assert [c.key for c in t.columns][:2] == ["livi:acc@5", "livi:sd"]  # paper data sets first
@@ -264,10 +267,16 @@ def test_seeds_option_reports_the_seeds_the_runs_have(tmp_path, mlflow_store):
     line): seeds= makes every row expect them, and the comparison pairs all of them."""
     uri = mlflow_store
     fill_store(uri, "table2", {"fusion": ["none", "input"], "seed": [0, 1, 2, 3, 4]}, metrics)
-    default = make_report("table2", uri, tmp_path / "r3", summary_run=False)
+    default = make_report(ComposedExperiment("table2"), uri, tmp_path / "r3", summary_run=False)
     assert [len(r.seeds) for r in default.comparison.rows] == [3, 3]  # table2 sweeps 0, 1, 2
     assert any(p.kind == "outside-grid" for p in default.problems)
-    more = make_report("table2", uri, tmp_path / "r5", summary_run=False, seeds=[4, 3, 2, 1, 0, 0])
+    more = make_report(
+        ComposedExperiment("table2"),
+        uri,
+        tmp_path / "r5",
+        summary_run=False,
+        seeds=[4, 3, 2, 1, 0, 0],
+    )
     assert [r.seeds for r in more.comparison.rows] == [[0, 1, 2, 3, 4]] * 2 and more.complete
     assert more.paper.title.endswith("Reported over 5 seeds (seeds=0,1,2,3,4).")
     (versus,) = [r for r in more.comparison.rows if r.vs_reference]
@@ -378,7 +387,7 @@ def test_runs_without_predictions_get_no_figures(tmp_path, mlflow_store):
         predictions=False,
         artifact_root=tmp_path / "a",
     )
-    report = make_report("table1", uri, tmp_path / "out", summary_run=False)
+    report = make_report(ComposedExperiment("table1"), uri, tmp_path / "out", summary_run=False)
     assert report.figures == {} and report.summary_run_id is None
     assert ("no-predictions", "sim-mae-none-s0") in {(p.kind, p.what) for p in report.problems}
     assert "<img" not in (tmp_path / "out" / "report.html").read_text()
@@ -435,11 +444,11 @@ def test_incomplete_report_says_so(incomplete_store, tmp_path, capsys):
 
 def test_library_errors_a_user_can_cause(tmp_path, store, mlflow_store):
     with pytest.raises(DataError, match="no MLflow store there"):
-        make_report("table1", f"sqlite:///{tmp_path}/nope.db", tmp_path / "o")
+        make_report(ComposedExperiment("table1"), f"sqlite:///{tmp_path}/nope.db", tmp_path / "o")
     empty = mlflow_store
     MlflowClient(empty).create_experiment("table1", artifact_location=tmp_path.as_uri())
     with pytest.raises(DataError, match="has no training runs"):
-        make_report("table1", empty, tmp_path / "o")
+        make_report(ComposedExperiment("table1"), empty, tmp_path / "o")
     with pytest.raises(ConfigError, match="unknown option 'budgt'"):
         check_command_line(["experiment=table1", "budgt=smoke"])
     with initialize_config_dir(version_base="1.3", config_dir=str(REPORT_CONF_DIR)):

@@ -11,6 +11,7 @@ import pytest
 from helpers.report_store import fill_store
 from test_review_notebook import metrics
 
+from steerlab.cli.experiment_grid import ComposedExperiment
 from steerlab.reporting.make import make_report
 
 BROWSER = shutil.which("chromium") or shutil.which("chromium-browser")
@@ -21,7 +22,7 @@ def test_report_page_renders_rows_and_figures_in_headless_chromium(tmp_path, mlf
     uri = mlflow_store
     grid = {"loss": ["mae", "mse", "steeringloss", "steeringloss2"], "seed": [0, 1, 2]}
     fill_store(uri, "table1", grid, metrics, artifact_root=tmp_path / "artifacts")
-    rep = make_report("table1", uri, tmp_path / "report", summary_run=False)
+    rep = make_report(ComposedExperiment("table1"), uri, tmp_path / "report", summary_run=False)
     page = tmp_path / "report" / "report.html"
     proc = subprocess.run(
         [BROWSER, "--headless", "--no-sandbox", "--disable-gpu", "--dump-dom", page.as_uri()],

@@ -6,7 +6,7 @@ from __future__ import annotations
 import pytest
 from helpers.report_store import fill_store, new_store
 
-from steerlab.reporting.grid import expected_grid
+from steerlab.cli.experiment_grid import ComposedExperiment
 from steerlab.reporting.make import make_report
 from steerlab.reporting.mlflow_runs import load_runs
 from steerlab.runs.contract import GRID_TAGS
@@ -15,7 +15,7 @@ ROWS = ["none+native", "none+canonical", "input+native", "input+canonical"]
 
 
 def test_the_camera_grid_is_four_rows_of_the_recipe_over_five_seeds():
-    g = expected_grid("camera")
+    g = ComposedExperiment("camera").grid()
     assert (g.row_keys, g.rows, g.seeds) == (["fusion", "camera"], ROWS, [0, 1, 2, 3, 4])
     assert [g.labels[r] for r in g.rows] == [
         "RGB",
@@ -26,9 +26,9 @@ def test_the_camera_grid_is_four_rows_of_the_recipe_over_five_seeds():
     assert g.fixed == {"loss": "steeringloss2", "variant": "baseline"}
     assert g.mlflow_experiment == "camera" and "camera" in GRID_TAGS
     # every other experiment fixes the camera: the paper's input
-    assert expected_grid("recipe").fixed["camera"] == "native"
+    assert ComposedExperiment("recipe").grid().fixed["camera"] == "native"
     # the same four rows at the quick start's scale: the default config, 3 seeds
-    quick = expected_grid("camera_quick")
+    quick = ComposedExperiment("camera_quick").grid()
     assert (quick.row_keys, quick.rows, quick.seeds) == (["fusion", "camera"], ROWS, [0, 1, 2])
     assert [quick.labels[r] for r in quick.rows] == [g.labels[r] for r in g.rows]
     assert quick.mlflow_experiment == "camera_quick"
@@ -51,7 +51,9 @@ def test_the_camera_table_takes_each_row_from_its_tagged_runs(tmp_path):
     fill_store(uri, "camera", grid, metrics)
     runs = load_runs(uri, "camera")
     assert sorted(runs["camera"].unique()) == ["canonical", "native"]
-    report = make_report("camera", uri, tmp_path / "report", summary_run=False, seeds=[0, 1, 2])
+    report = make_report(
+        ComposedExperiment("camera"), uri, tmp_path / "report", summary_run=False, seeds=[0, 1, 2]
+    )
     table = report.paper
     assert [r.id for r in table.rows][:4] == [f"paper-{r.replace('+', '-')}" for r in ROWS]
     cells = {r.id: r.cells["sim:acc@5"] for r in table.rows}
@@ -90,7 +92,9 @@ def test_the_held_out_camera_table_pairs_each_run_with_its_own_cameras(tmp_path)
 
     grid = {"fusion": ["none", "input"], "camera": ["native", "canonical"], "seed": [0, 1, 2]}
     fill_store(uri, "camera", grid, metrics)
-    report = make_report("camera", uri, tmp_path / "report", summary_run=False, seeds=[0, 1, 2])
+    report = make_report(
+        ComposedExperiment("camera"), uri, tmp_path / "report", summary_run=False, seeds=[0, 1, 2]
+    )
     table = report.held_out
     assert table is not None and (tmp_path / "report" / "held_out_camera_table.md").is_file()
     rows = {r.id: r.cells for r in table.rows}

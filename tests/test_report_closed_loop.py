@@ -25,8 +25,8 @@ import pytest
 from helpers.report_store import drive_metrics, fill_store, grid_of, new_store
 from mlflow import MlflowClient
 
+from steerlab.cli.experiment_grid import ComposedExperiment
 from steerlab.reporting.closed_loop_table import closed_loop_table, has_drive_metrics
-from steerlab.reporting.grid import expected_grid
 from steerlab.reporting.html import external_references
 from steerlab.reporting.make import Report, make_report, summary_text
 from steerlab.reporting.mlflow_runs import load_runs
@@ -129,12 +129,14 @@ def table(store) -> ReportTable:
 
 @pytest.fixture(scope="module")
 def made(store, tmp_path_factory) -> Report:
-    return make_report("closed_loop", store, tmp_path_factory.mktemp("out") / "closed_loop")
+    return make_report(
+        ComposedExperiment("closed_loop"), store, tmp_path_factory.mktemp("out") / "closed_loop"
+    )
 
 
 # --------------------------------------------------------------------------- grid
 def test_grid_of_two_swept_groups_fusion_outer_loss_inner():
-    # grid_of: expected_grid's own result, composed once for the session's tests
+    # grid_of: ComposedExperiment's grid, composed once for the session's tests
     g = grid_of("closed_loop")
     assert g.row_keys == ["fusion", "loss"] and g.row_key == "fusion+loss"
     assert g.rows == ROWS
@@ -145,7 +147,7 @@ def test_grid_of_two_swept_groups_fusion_outer_loss_inner():
     assert g.datasets is None and g.dagger_rows == []
     assert g.mlflow_experiment == "closed_loop"
 
-    c = expected_grid("camera_shift")
+    c = ComposedExperiment("camera_shift").grid()
     assert (c.row_key, c.rows) == ("fusion", ["none", "input", "conv4"])
     assert c.fixed == {"loss": "steeringloss2", "camera": "native", "variant": "baseline"}
     assert [c.labels[r] for r in c.rows] == [
@@ -329,7 +331,9 @@ def test_camera_shift_paper_and_closed_loop_tables(tmp_path, mlflow_store):
     uri = mlflow_store
     grid = {"fusion": FUSIONS, "seed": [0, 1, 2]}
     fill_store(uri, "camera_shift", grid, metrics, predictions=False, artifact_root=tmp_path / "a")
-    report = make_report("camera_shift", uri, tmp_path / "out", summary_run=False)
+    report = make_report(
+        ComposedExperiment("camera_shift"), uri, tmp_path / "out", summary_run=False
+    )
     assert [r.labels[0] for r in report.paper.rows] == [
         "RGB",
         "orientations at input",
@@ -352,7 +356,7 @@ def test_no_closed_loop_table_without_drive_metrics(tmp_path, mlflow_store):
     runs = load_runs(uri, "table1")
     assert not has_drive_metrics(runs)
     assert closed_loop_table(grid_of("table1"), runs) is None
-    report = make_report("table1", uri, tmp_path / "out", summary_run=False)
+    report = make_report(ComposedExperiment("table1"), uri, tmp_path / "out", summary_run=False)
     assert report.closed_loop is None
     assert not list((tmp_path / "out").glob("closed_loop_table.*"))
     page = (tmp_path / "out" / "report.html").read_text()

@@ -28,6 +28,7 @@ from omegaconf import OmegaConf
 
 from steerlab import CONF_DIR, group_options
 from steerlab.cli import schema
+from steerlab.cli.experiment_grid import ComposedExperiment
 from steerlab.reporting.closed_loop_table import closed_loop_table
 from steerlab.reporting.make import make_report, summary_text
 from steerlab.reporting.mlflow_runs import WALL_TIME, load_runs
@@ -369,7 +370,9 @@ def test_the_report_command_rebuilds_the_table(store, tmp_path, cli):
 
 
 def test_make_report_summary_names_the_rows(store, tmp_path):
-    report = make_report("drive_ablation", store, tmp_path / "out", summary_run=False)
+    report = make_report(
+        ComposedExperiment("drive_ablation"), store, tmp_path / "out", summary_run=False
+    )
     text = summary_text(report)
     assert "drive_ablation: Models that drive" in text
     assert "22 of 24 expected runs finished" in text

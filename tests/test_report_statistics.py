@@ -20,6 +20,7 @@ from helpers.commands import one_error_line
 from helpers.report_store import fill_store, grid_of, new_store
 from mlflow import MlflowClient
 
+from steerlab.cli.experiment_grid import ComposedExperiment
 from steerlab.errors import ConfigError
 from steerlab.reporting.comparison import as_json, compare
 from steerlab.reporting.make import make_report
@@ -206,7 +207,7 @@ def test_bootstrap_interval_of_a_made_up_store(bootstrap_store, tmp_path):
     # a draw of 3 sequences with k copies of seq_0 gives 20 k / 3; k ~ Binomial(3, 1/3):
     # P(k=0) = 8/27 = 29.6 % > 2.5 % and P(k=3) = 1/27 = 3.7 % > 2.5 %: percentiles 0 and 20
     assert c.ci95_bootstrap == pytest.approx((0.0, 20.0))
-    report = make_report("table2", uri, tmp_path / "out", summary_run=False)
+    report = make_report(ComposedExperiment("table2"), uri, tmp_path / "out", summary_run=False)
     obj = as_json(report.comparison, report.selection.budget)
     assert obj["rows"][1]["vs_reference"]["acc@5"]["ci95_bootstrap"] == [0.0, 20.0]
     csv = pd.read_csv(tmp_path / "out" / "comparison_table.csv")

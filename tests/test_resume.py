@@ -221,8 +221,8 @@ def test_sigkill_mid_epoch_then_resume_ends_at_the_uninterrupted_metrics(tmp_pat
 def test_the_resume_fingerprint_places_the_run_folder_and_leaves_the_config_as_it_is():
     from omegaconf import OmegaConf
 
+    from steerlab.cli.training_plan import run_fingerprint
     from steerlab.runs.fingerprints import RUN_FOLDER
-    from steerlab.training.composed import run_fingerprint
 
     cfg = OmegaConf.create(
         {

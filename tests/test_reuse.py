@@ -15,8 +15,8 @@ from mlflow import MlflowClient
 from omegaconf import OmegaConf
 
 from steerlab import CONF_DIR
+from steerlab.cli.training_plan import results_config, results_fingerprint
 from steerlab.runs.contract import TAG_CONFIG_FINGERPRINT
-from steerlab.training.composed import results_config, results_fingerprint
 from steerlab.training.run import reused_metrics
 
 

@@ -150,8 +150,8 @@ def test_the_option_at_its_neutral_value_keeps_the_fingerprints_of_older_runs(tr
     have the same results and resume fingerprints; true is another config."""
     from omegaconf import open_dict
 
+    from steerlab.cli.training_plan import results_fingerprint, run_fingerprint
     from steerlab.runs.fingerprints import fingerprint_hash
-    from steerlab.training.composed import results_fingerprint, run_fingerprint
 
     def fingerprints(cfg):
         return results_fingerprint(cfg), fingerprint_hash(run_fingerprint(cfg))

@@ -13,8 +13,8 @@ from helpers.configs import as_run, compose_config, composed_config
 from omegaconf import open_dict
 
 from steerlab import CONF_DIR
+from steerlab.cli.training_plan import plan_training
 from steerlab.errors import ConfigError
-from steerlab.training.composed import plan_training
 from steerlab.training.compute import resolve_precision
 from steerlab.training.run import train
 

@@ -3,9 +3,11 @@ is ``python -m steerlab.report``, ``steerlab/report.py``).
 
 Library (plain Python, e.g. in a notebook; the package holds the public names of its modules)::
 
+    from steerlab.cli.experiment_grid import ComposedExperiment
     from steerlab.reporting import load_runs, paper_table, to_markdown
+    grid = ComposedExperiment("table1").grid()
     runs = load_runs("sqlite:///outputs/mlflow.db", "table1", budget="standard")
-    print(to_markdown(paper_table("table1", runs)))
+    print(to_markdown(paper_table(grid, runs)))
 
 Modules: ``grid`` (the expected runs of an experiment: an ``ExpectedGrid``), ``runs`` (reading
 MLflow), ``selection`` (runs matched to the grid, what is missing), ``cells``, ``tables`` and
@@ -16,7 +18,10 @@ LaTeX, CSV), ``figures``, ``html`` (the offline page), ``summary`` (the MLflow s
 What is expected comes from the experiment's config, ``conf/experiment/<name>.yaml``, composed
 with the training config by Hydra: the sweep grid ``hydra.sweeper.params`` (e.g.
 ``loss: mae,mse,steeringloss,steeringloss2`` and ``seed: 0,1,2``) and the groups it fixes
-(``override /fusion: none``); see ``grid.expected_grid``. A grid sweeps ``loss`` or ``fusion``
+(``override /fusion: none``), as the command line's
+``steerlab.cli.experiment_grid.ComposedExperiment`` composes it; the library takes the grid it
+made (an ``ExpectedGrid``) and, for ``make_report``, the experiment itself
+(``grid.ExperimentConfigs``). A grid sweeps ``loss`` or ``fusion``
 (table1..3, camera_shift) or both (closed_loop: one row per combination, the first key written
 the outer loop, labelled e.g. "RGB · SteeringLoss2"), or ``variant`` (drive_ablation: the
 variants, then the DAgger rows "+ DAgger, k iterations", matched to the training runs of
@@ -75,7 +80,7 @@ from steerlab.reporting.cells import Cell
 from steerlab.reporting.closed_loop_table import closed_loop_table, has_drive_metrics
 from steerlab.reporting.figures import distribution_figure, trace_figure
 from steerlab.reporting.formats import to_csv, to_latex, to_markdown
-from steerlab.reporting.grid import ExpectedGrid, expected_grid, list_experiments
+from steerlab.reporting.grid import ExpectedGrid, ExperimentConfigs, list_experiments
 from steerlab.reporting.html import external_references, html_dom_ids, html_report
 from steerlab.reporting.make import Report, make_report, summary_text
 from steerlab.reporting.mlflow_runs import load_runs, read_predictions
@@ -86,13 +91,13 @@ from steerlab.reporting.tables import ReportTable, extended_table, paper_table
 __all__ = [
     "Cell",
     "ExpectedGrid",
+    "ExperimentConfigs",
     "Problem",
     "Report",
     "ReportTable",
     "Selection",
     "closed_loop_table",
     "distribution_figure",
-    "expected_grid",
     "extended_table",
     "external_references",
     "has_drive_metrics",

@@ -9,36 +9,34 @@ from __future__ import annotations
 import pandas as pd
 from mlflow import MlflowClient
 
-from steerlab.catalog.datasets import generator_version
-from steerlab.reporting.grid import row_fingerprints, run_title
+from steerlab.reporting.grid import ExperimentConfigs, run_title
 from steerlab.reporting.mlflow_runs import load_runs
 from steerlab.reporting.selection import Problem, Selection
 from steerlab.runs.contract import TAG_CONFIG_FINGERPRINT
 from steerlab.runs.fingerprints import finished_run_with
-from steerlab.training.composed import results_fingerprint
 
 
-def fill_reused(sel: Selection, tracking_uri: str) -> Selection:
+def fill_reused(sel: Selection, tracking_uri: str, experiment: ExperimentConfigs) -> Selection:
     """``sel`` with each ``missing`` expected run that another experiment of the store has
     (same results fingerprint, FINISHED) taken from there: its status line says ``finished``
     (detail ``reused: ...``), its run joins ``sel.runs``, and a ``reused`` note replaces the
-    ``missing`` problem. Changes ``sel`` in place and returns it."""
+    ``missing`` problem; the fingerprints are ``experiment.row_fingerprints``'. Changes
+    ``sel`` in place and returns it."""
     st = sel.status
     missing = st[st["status"] == "missing"]
     if missing.empty:
         return sel
     wanted = sorted({(r.row, r.dataset) for r in missing.itertuples(index=False)})
-    configs = row_fingerprints(sel.grid, wanted, sel.budget)
+    fingerprints = experiment.row_fingerprints(sel.grid, wanted, sel.budget)
     client = MlflowClient(tracking_uri)
     loaded: dict[str, pd.DataFrame] = {}
     own = sel.grid.mlflow_experiment
     borrowed, done = [], set()
     for i, line in missing.iterrows():
-        cfg = configs.get((line["row"], line["dataset"]))
-        if cfg is None:
+        of_seed = fingerprints.get((line["row"], line["dataset"]))
+        if of_seed is None:
             continue
-        cfg.seed = int(line["seed"])
-        fingerprint = results_fingerprint(cfg, generator_version(cfg.dataset.get("name")))
+        fingerprint = of_seed(int(line["seed"]))
         run = finished_run_with(client, fingerprint)
         if run is None:
             continue

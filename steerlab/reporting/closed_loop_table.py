@@ -145,7 +145,7 @@ def driven_scenarios(runs: pd.DataFrame) -> list[str]:
 
 
 def closed_loop_table(
-    experiment: str | ExpectedGrid,
+    grid: ExpectedGrid,
     runs: pd.DataFrame,
     *,
     budget: str | None = None,
@@ -167,7 +167,7 @@ def closed_loop_table(
     logged it, ``test acc@5 gap closed (%)`` (``gap_closed/test/acc@5``) follows the open-loop
     columns (no reference values).
     """
-    return build_closed_loop_table(select(experiment, runs, budget, datasets), partial)
+    return build_closed_loop_table(select(grid, runs, budget, datasets), partial)
 
 
 def _columns(

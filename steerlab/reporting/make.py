@@ -23,7 +23,7 @@ from steerlab.reporting.comparison import (
 )
 from steerlab.reporting.figures import distribution_figure, trace_figure
 from steerlab.reporting.formats import to_csv, to_latex, to_markdown
-from steerlab.reporting.grid import ExpectedGrid, expected_grid
+from steerlab.reporting.grid import ExpectedGrid, ExperimentConfigs
 from steerlab.reporting.held_out_table import build_held_out_table
 from steerlab.reporting.html import html_dom_ids, html_report
 from steerlab.reporting.mlflow_runs import load_runs, read_predictions, store_uri
@@ -103,7 +103,7 @@ def _draw_figures(uri: str, sel: Selection, out: Path) -> dict[str, Path]:
 
 
 def make_report(
-    experiment: str,
+    experiment: ExperimentConfigs,
     tracking_uri: str | None,
     out: str | Path,
     *,
@@ -114,20 +114,21 @@ def make_report(
     reference: str | None = None,
     seeds: Sequence[int] | None = None,
 ) -> Report:
-    """Read the experiment's runs, write the tables, figures and HTML page into ``out``, and
-    (``summary_run``) log them to the MLflow summary run; every row is compared with
-    ``reference`` (default: the grid's first row, ``comparison.compare``). ``seeds``: the
-    seeds every row should have, in place of the experiment's and budget's. Raises
+    """Read the runs of ``experiment`` (its configs: the report command's
+    ``steerlab.cli.experiment_grid.ComposedExperiment``), write the tables, figures and HTML
+    page into ``out``, and (``summary_run``) log them to the MLflow summary run; every row is
+    compared with ``reference`` (default: the grid's first row, ``comparison.compare``).
+    ``seeds``: the seeds every row should have, in place of the experiment's and budget's. Raises
     ``DataError`` when the store holds no training run of the experiment (after the
     ``budget``/``datasets`` selection)."""
     uri = store_uri(tracking_uri)
     grid, runs = _grid_and_runs(experiment, uri, budget, seeds)
-    sel = fill_reused(select(grid, runs, budget, datasets), uri)
+    sel = fill_reused(select(grid, runs, budget, datasets), uri, experiment)
     if sel.runs.empty:
         what = f"budget={sel.budget}" + (f", dataset={','.join(datasets)}" if datasets else "")
         outside = sum(p.kind == "outside-grid" for p in sel.problems)
         raise DataError(
-            f"no runs of {experiment} ({what}) in {uri} fit its grid"
+            f"no runs of {experiment.name} ({what}) in {uri} fit its grid"
             + (f" ({outside} runs outside it, e.g. {sel.problems[-1]})" if outside else "")
         )
     paper, extended = build_paper_table(sel, partial), build_extended_table(sel, partial)
@@ -159,28 +160,28 @@ def make_report(
             files,
             paper,
             selection,
-            tags={"experiment": experiment, "budget": sel.budget or "-"},
+            tags={"experiment": experiment.name, "budget": sel.budget or "-"},
             tables=[versus, *extra],
         )
     return report
 
 
 def _grid_and_runs(
-    experiment: str, uri: str, budget: str | None, seeds: Sequence[int] | None
+    experiment: ExperimentConfigs, uri: str, budget: str | None, seeds: Sequence[int] | None
 ) -> tuple[ExpectedGrid, pd.DataFrame]:
     """The experiment's grid (with the seeds of the runs' budget when they have one budget, or
     ``seeds``, said in its title) and its training runs in the store ``uri``; ``DataError``
     when there are none."""
-    grid = expected_grid(experiment)
+    grid = experiment.grid()
     runs = load_runs(uri, grid.mlflow_experiment)
     if runs.empty:
         raise DataError(
             f"MLflow experiment {grid.mlflow_experiment!r} in {uri} has no training runs; "
-            f"run python -m steerlab.train -m experiment={experiment} first"
+            f"run python -m steerlab.train -m experiment={experiment.name} first"
         )
     budgets = [budget] if budget is not None else list(runs["budget"].unique())
     if len(budgets) == 1 and budgets[0] != NO_VALUE:  # the budget may set the seeds
-        grid = expected_grid(experiment, budget=str(budgets[0]))
+        grid = experiment.grid(budget=str(budgets[0]))
     if seeds:
         chosen = sorted({int(s) for s in seeds})
         listed = ",".join(str(s) for s in chosen)

@@ -19,7 +19,7 @@ from typing import Any
 import pandas as pd
 
 from steerlab.errors import ConfigError, DataError
-from steerlab.reporting.grid import ExpectedGrid, as_grid, row_tags, run_label, run_title
+from steerlab.reporting.grid import ExpectedGrid, row_tags, run_label, run_title
 from steerlab.reporting.paper import order_datasets
 from steerlab.runs.contract import NO_VALUE, TAG_DAGGER_ITERATION
 
@@ -93,7 +93,7 @@ def _budget_counts(runs: pd.DataFrame) -> str:
 
 
 def select(
-    experiment: str | ExpectedGrid,
+    grid: ExpectedGrid,
     runs: pd.DataFrame,
     budget: str | None = None,
     datasets: Sequence[str] | None = None,
@@ -104,7 +104,6 @@ def select(
     otherwise); ``datasets`` restricts the columns (default: the data sets in the runs; the
     paper's first). Runs outside the grid and superseded duplicates become notes in ``problems``.
     """
-    grid = as_grid(experiment)
     name = grid.experiment
     runs = runs.copy()
     runs["budget"] = runs["budget"].fillna(NO_VALUE)
@@ -225,11 +224,11 @@ def _status(
 
 
 def run_status(
-    experiment: str | ExpectedGrid,
+    grid: ExpectedGrid,
     runs: pd.DataFrame,
     budget: str | None = None,
     datasets: Sequence[str] | None = None,
 ) -> pd.DataFrame:
     """One line per expected run: ``dataset, row, seed, run_name, status`` (``finished`` |
     ``failed`` | ``unfinished`` | ``missing``), ``mlflow_status, run_id, runs, detail``."""
-    return select(experiment, runs, budget, datasets).status
+    return select(grid, runs, budget, datasets).status

@@ -184,7 +184,7 @@ def reference_rows(
 
 
 def paper_table(
-    experiment: str | ExpectedGrid,
+    grid: ExpectedGrid,
     runs: pd.DataFrame,
     *,
     budget: str | None = None,
@@ -193,7 +193,7 @@ def paper_table(
 ) -> ReportTable:
     """The paper's table: one row per grid row (+ the all-zeros baseline), per data set the test
     accuracy at 5 deg (%) and the SD (deg) with the published value beside each."""
-    return build_paper_table(select(experiment, runs, budget, datasets), partial)
+    return build_paper_table(select(grid, runs, budget, datasets), partial)
 
 
 def build_paper_table(sel: Selection, partial: bool) -> ReportTable:
@@ -226,7 +226,7 @@ def build_paper_table(sel: Selection, partial: bool) -> ReportTable:
 
 
 def extended_table(
-    experiment: str | ExpectedGrid,
+    grid: ExpectedGrid,
     runs: pd.DataFrame,
     *,
     budget: str | None = None,
@@ -235,7 +235,7 @@ def extended_table(
 ) -> ReportTable:
     """Accuracy at 1..5 deg, MAE, RMSE and the |label|-bucket accuracies: one row per data set
     and grid row (+ the all-zeros baseline of each data set)."""
-    return build_extended_table(select(experiment, runs, budget, datasets), partial)
+    return build_extended_table(select(grid, runs, budget, datasets), partial)
 
 
 def build_extended_table(sel: Selection, partial: bool) -> ReportTable:

@@ -82,7 +82,7 @@ def without_neutral_defaults(config: dict) -> dict:
 
 def fingerprint_hash(config: dict) -> str:
     """THE hash of a config (16 hex digits of the SHA-256 of its sorted JSON): of the results
-    fingerprint's config (``training.composed.results_fingerprint``), and of the resume
+    fingerprint's config (``cli.training_plan.results_fingerprint``), and of the resume
     fingerprint."""
     text = json.dumps(config, sort_keys=True, default=str)
     return hashlib.sha256(text.encode()).hexdigest()[:16]
@@ -97,7 +97,7 @@ RUN_FOLDER = "<run folder>"
 
 
 def config_fingerprint(config: dict) -> dict:
-    """The part of a resolved config (``training.composed.resolved_config`` with
+    """The part of a resolved config (``cli.training_plan.resolved_config`` with
     ``paths.output_dir`` set to ``RUN_FOLDER``) that a resumed run must share with the run it
     continues (``NEUTRAL_DEFAULTS`` at their neutral value left out)."""
     return {k: v for k, v in without_neutral_defaults(config).items() if k not in NOT_RESUMED}

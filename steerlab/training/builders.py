@@ -16,7 +16,6 @@ from typing import Any
 
 import lightning as L
 import numpy as np
-from hydra.utils import instantiate
 from lightning.pytorch.callbacks import LearningRateMonitor
 from lightning.pytorch.loggers import Logger
 from mlflow import MlflowClient
@@ -50,6 +49,7 @@ from steerlab.sim.config import SimConfig
 from steerlab.sim.rig import extreme_cameras
 from steerlab.training.compute import keep_freed_memory, set_threads
 from steerlab.training.module import SteeringModule
+from steerlab.training.plan import LightningParts
 
 log = logging.getLogger("steerlab.train")
 Config = Mapping[str, Any]  # a resolved training config (``TrainingPlan.config``)
@@ -203,17 +203,21 @@ def build_module(config: Config, contract: FrameContract) -> SteeringModule:
 
 
 # --------------------------------------------------------------------------- Lightning
-def build_loggers(config: Config, name: str, point: ResumePoint | None) -> list[Logger]:
-    """The loggers of the ``logger`` node; an MLflow logger gets the run name, and on resume
-    the MLflow run the resumed run logged to (it must still be in the store)."""
+def build_loggers(
+    parts: LightningParts, config: Config, name: str, point: ResumePoint | None
+) -> list[Logger]:
+    """The loggers of the ``logger`` node (``parts.loggers``); an MLflow logger gets the run
+    name, and on resume the MLflow run the resumed run logged to (it must still be in the
+    store)."""
     loggers = []
-    for lcfg in (config.get("logger") or {}).values():
+    for key, make in parts.loggers.items():
+        lcfg = config["logger"][key]
         extra = {}
         if "MLFlowLogger" in lcfg.get("_target_", ""):
             extra = {"run_name": name}
             if point is not None and point.mlflow_run_id:
                 extra["run_id"] = _existing_mlflow_run(lcfg, point)
-        loggers.append(instantiate(lcfg, **extra))
+        loggers.append(make(**extra))
     return loggers
 
 
@@ -227,15 +231,14 @@ def _existing_mlflow_run(lcfg: Config, point: ResumePoint) -> str:
     return point.mlflow_run_id
 
 
-def build_trainer(config: Config, loggers: list[Logger]) -> L.Trainer:
+def build_trainer(parts: LightningParts, loggers: list[Logger]) -> L.Trainer:
     """The trainer of the ``trainer`` node with the callbacks of ``callbacks`` and checkpoints
     whose failed writes name the file and the reason."""
-    made = (instantiate(c) for c in (config.get("callbacks") or {}).values() if c is not None)
+    made = (make() for make in parts.callbacks)
     callbacks = [c for c in made if c is not None]  # an entry that is off builds None
     if not loggers:  # nothing to monitor the learning rate into
         callbacks = [c for c in callbacks if not isinstance(c, LearningRateMonitor)]
-    return instantiate(
-        config["trainer"],
+    return parts.trainer(
         logger=loggers or False,
         callbacks=callbacks,
         plugins=[checked_checkpoint_io()],

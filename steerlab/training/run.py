@@ -1,5 +1,5 @@
 """One training run from its plan (``training.plan.TrainingPlan``, made from the composed
-config by ``training.composed.plan_training``): fit, then validate and test the best
+config by ``cli.training_plan.plan_training``): fit, then validate and test the best
 checkpoint, write the artifacts, and (``closed_loop.enabled``) drive it in the simulator.
 
 The order of everything that draws random numbers is fixed (seed, module, data), so a
@@ -92,8 +92,8 @@ def train(plan: TrainingPlan, init_weights: str | Path | None = None) -> dict[st
     t_data = time.perf_counter() - t0
     frames = float(dm.split_steering("train").size)  # labelled training frames
 
-    loggers = build_loggers(config, name, point)
-    trainer = build_trainer(config, loggers)
+    loggers = build_loggers(plan.lightning, config, name, point)
+    trainer = build_trainer(plan.lightning, loggers)
     for lg in loggers:
         lg.log_hyperparams(plan.params)
     mlflow = next((lg for lg in loggers if isinstance(lg, SteerlabMLFlowLogger)), None)

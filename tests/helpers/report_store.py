@@ -23,7 +23,8 @@ import numpy as np
 from mlflow import MlflowClient
 from mlflow.entities import Metric, Param, RunTag
 
-from steerlab.reporting.grid import ExpectedGrid, expected_grid
+from steerlab.cli.experiment_grid import ComposedExperiment
+from steerlab.reporting.grid import ExpectedGrid
 from steerlab.runs.contract import (
     MODEL_POLICY,
     TAG_COMMAND,
@@ -54,15 +55,15 @@ _TEMPLATE: list[Path] = []
 
 
 def grid_of(experiment: str) -> ExpectedGrid:
-    """``expected_grid(experiment)``, composed once per test process (each call gets a copy):
-    the report library's functions take the grid in place of the experiment's name, and
-    composing it costs a Hydra composition per row (about a second for table 1)."""
+    """``ComposedExperiment(experiment).grid()``, composed once per test process (each call
+    gets a copy): the report library's functions take the grid in place of the experiment's
+    name, and composing it costs a Hydra composition per row (about a second for table 1)."""
     return copy.deepcopy(_composed_grid(experiment))
 
 
 @functools.cache
 def _composed_grid(experiment: str) -> ExpectedGrid:
-    return expected_grid(experiment)
+    return ComposedExperiment(experiment).grid()
 
 
 def new_store(path: Path) -> str:

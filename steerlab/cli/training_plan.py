@@ -3,8 +3,9 @@ layers below take: the whole run as a ``training.plan.TrainingPlan`` (``plan_tra
 ``training.run.train`` takes), resolved (``resolved_config``, what ``config.yaml`` holds; its
 MLflow params are ``runs.contract.logged_params`` of it), the part that decides its results and
 that part's hash (``results_config``, ``results_fingerprint``), and the resume fingerprint
-(``run_fingerprint``). Resolving interpolations needs OmegaConf: this is the one module of
-``training/`` that reads a composed config. ``runs/`` holds the names (``contract.NOT_LOGGED``,
+(``run_fingerprint``), and the Lightning parts as factories (``lightning_parts``). This is the
+command line's side of a training run: below ``cli/``, ``training/`` takes the plan and never
+sees a composed config. ``runs/`` holds the names (``contract.NOT_LOGGED``,
 ``fingerprints.NOT_RESULTS``) and hashes dicts (``fingerprints.fingerprint_hash``)."""
 
 from __future__ import annotations
@@ -14,6 +15,7 @@ import logging
 from pathlib import Path
 from typing import Any
 
+from hydra.utils import instantiate
 from omegaconf import DictConfig, OmegaConf, open_dict
 
 from steerlab.catalog.datasets import generator_version
@@ -28,7 +30,7 @@ from steerlab.runs.fingerprints import (
 from steerlab.runs.resume import find_resume_point
 from steerlab.runs.sweeps import HydraJob
 from steerlab.training.compute import resolve_precision
-from steerlab.training.plan import TrainingPlan
+from steerlab.training.plan import LightningParts, TrainingPlan
 
 log = logging.getLogger("steerlab.train")
 
@@ -54,7 +56,21 @@ def plan_training(cfg: DictConfig, job: HydraJob | None = None) -> TrainingPlan:
     if point is not None:
         decided.paths.output_dir = str(point.output_dir)
     config = resolved_config(decided)
-    return TrainingPlan(config, OmegaConf.to_yaml(config), results, fingerprint, point, job)
+    yaml = OmegaConf.to_yaml(config)
+    return TrainingPlan(config, yaml, results, fingerprint, lightning_parts(config), point, job)
+
+
+def lightning_parts(config: dict[str, Any]) -> LightningParts:
+    """The factories of the resolved config's ``trainer``, ``logger`` and ``callbacks`` nodes
+    (Hydra's ``instantiate`` with ``_partial_``: each ``_target_`` is imported now, and its
+    object is made when the run starts)."""
+    loggers = {k: instantiate(v, _partial_=True) for k, v in (config.get("logger") or {}).items()}
+    callbacks = [
+        instantiate(c, _partial_=True)
+        for c in (config.get("callbacks") or {}).values()
+        if c is not None
+    ]
+    return LightningParts(instantiate(config["trainer"], _partial_=True), loggers, callbacks)
 
 
 def resolved_config(cfg: DictConfig) -> dict[str, Any]:
