@@ -571,3 +571,24 @@ def test_smoke_experiment_then_report_prints_its_rows(tmp_path, sim_root):
         assert lo <= vs[metric]["diff"] <= hi
         assert len(vs[metric]["ci95_bootstrap"]) == 2  # the runs logged their predictions
         assert isinstance(vs[metric]["significant"], bool)
+
+
+@dataclasses.dataclass
+class GivenExperiment:
+    """An experiment's configs without Hydra (``reporting.grid.ExperimentConfigs``): the grid
+    a notebook user holds, and no fingerprints to borrow runs by."""
+
+    grid_of: ExpectedGrid
+    name: str = "table1"
+
+    def grid(self, budget=None) -> ExpectedGrid:
+        return self.grid_of
+
+    def row_fingerprints(self, grid, wanted, budget) -> dict:
+        return {}
+
+
+def test_the_report_library_takes_a_grid_made_without_hydra(store, made, tmp_path):
+    given = make_report(GivenExperiment(grid_of("table1")), store, tmp_path, summary_run=False)
+    assert given.paper.rows == made.paper.rows and given.complete
+    assert (tmp_path / "paper_table.md").read_text() == (made.out / "paper_table.md").read_text()

@@ -157,6 +157,8 @@ def dagger_row(k: int) -> tuple[str, str]:
 
 
 def row_label(experiment: str, tags: dict[str, str]) -> str:
+    """The display name of the grid row whose runs carry ``tags`` (the experiment's own label
+    where it has one: "RGB + maps (the paper)"; else "MAE", "RGB · SteeringLoss2")."""
     if len(tags) == 1:
         ((key, value),) = tags.items()
         return EXPERIMENT_ROW_LABELS.get(experiment, {}).get(value) or (
