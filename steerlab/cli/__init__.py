@@ -6,6 +6,8 @@ Hydra's composition errors (``composition``), the composed config against its sc
 and the library's options classes, with ``steerlab.schema``'s annotations, checked by
 pydantic; the options that contradict each other, ``contradictions``) and a multirun before it
 starts (``sweep_check``: every job composes; a search space against the schema,
-``search_check``).
+``search_check``). It also turns composed configs into the values the library takes: a training
+run's plan (``training_plan``) and an experiment's grid for the report (``experiment_grid``);
+Hydra's callbacks call the library with values (``hydra_callbacks``, ``hydra_runtime``).
 Only the commands import it; no library module does (where the configs are is the root
 package's ``CONF_DIR``)."""
