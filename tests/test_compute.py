@@ -114,7 +114,12 @@ def test_bf16_training_step_gives_float32_gradients():
 
 
 def test_module_uses_channels_last_and_fused_adam_on_cpu():
-    module = SteeringModule(net={"lstm_hidden": 8}, channels_last=True)
+    # no schedule: the frames per step need a trainer
+    module = SteeringModule(
+        net={"lstm_hidden": 8},
+        scheduler={"every_frames": None, "warmup_steps": 0},
+        channels_last=True,
+    )
     assert module.net.encoder.convs[0][0].weight.is_contiguous(memory_format=torch.channels_last)
     opt = module.configure_optimizers()
     opt = opt["optimizer"] if isinstance(opt, dict) else opt

@@ -5,6 +5,7 @@ aside)."""
 from __future__ import annotations
 
 import dataclasses
+import inspect
 
 import pytest
 from hydra import compose, initialize_config_dir
@@ -55,3 +56,69 @@ def test_the_commands_options_are_the_library_classes():
         DaggerOptions,
         "DaggerOptions",
     )
+
+
+# --------------------------------------------------------------------------- library classes
+def _signature_defaults(func) -> dict:
+    return {
+        k: p.default
+        for k, p in inspect.signature(func).parameters.items()
+        if p.default is not inspect.Parameter.empty
+    }
+
+
+def _field_defaults(cls) -> dict:
+    return {
+        f.name: f.default for f in dataclasses.fields(cls) if f.default is not dataclasses.MISSING
+    }
+
+
+def _library_defaults() -> list[tuple[str, list[str], dict]]:
+    """(config, overrides, where: node -> the defaults the library class that takes it has)."""
+    from steerlab.data.augment import ClipAugment
+    from steerlab.data.canonical import CanonicalCamera
+    from steerlab.data.datamodule import SteeringDataModule
+    from steerlab.data.sampling import ClipSampling
+    from steerlab.models.pilotnet import EncoderConfig
+    from steerlab.models.steering_net import SteeringNet
+    from steerlab.sim.config import SimConfig
+    from steerlab.training.losses import LOSSES
+    from steerlab.training.module import OPTIMIZER_DEFAULTS, SCHEDULER_DEFAULTS
+
+    net = {**_field_defaults(EncoderConfig), **_signature_defaults(SteeringNet)}
+    nodes = {
+        "data": _signature_defaults(SteeringDataModule),
+        "data.augment": _field_defaults(ClipAugment),
+        "data.sampling": _field_defaults(ClipSampling),
+        "model.net": net,
+        "model.optimizer": OPTIMIZER_DEFAULTS,
+        "model.scheduler": SCHEDULER_DEFAULTS,
+        "dataset.sim": _field_defaults(SimConfig),
+    }
+    cases = [
+        ("train", [], nodes),
+        ("train", ["camera=canonical"], {"camera": _field_defaults(CanonicalCamera)}),
+    ]
+    for name, cls in LOSSES.items():
+        cases.append(("train", [f"loss={name}"], {"loss": _signature_defaults(cls)}))
+    return cases
+
+
+@pytest.mark.parametrize("case", range(len(_library_defaults())))
+def test_the_library_classes_defaults_are_the_configs(case):
+    """A notebook user who builds ``SteeringDataModule``, ``SteeringNet``, ``SimConfig``, a loss
+    or the canonical camera without an option gets the command line's value of it: every
+    parameter a config node and the library class that takes it both name has one default."""
+    config_name, overrides, nodes = _library_defaults()[case]
+    with initialize_config_dir(version_base="1.3", config_dir=str(CONF_DIR)):
+        cfg = compose(config_name, overrides=overrides)
+    differ = []
+    for node, defaults in nodes.items():
+        yaml = OmegaConf.to_container(OmegaConf.select(cfg, node), resolve=False)
+        for key, value in yaml.items():
+            interpolated = isinstance(value, str) and value.startswith("${")  # a path, a copy
+            if key not in defaults or isinstance(value, dict) or interpolated:
+                continue
+            if _listed(defaults[key]) != value:
+                differ.append(f"{node}.{key}: config {value!r}, library {defaults[key]!r}")
+    assert not differ, "\n".join(differ)

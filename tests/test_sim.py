@@ -369,7 +369,8 @@ def test_generated_dataset_reads_back(smoke_dataset):
             assert 1.2 <= mount["height_m"] <= 1.7
     info = read_dataset_info(out)
     assert info["version"] == SIM_VERSION
-    assert SimConfig.from_dict(info["config"]) == cfg
+    assert "workers" not in info["config"]  # how fast, not what: the file leaves it out
+    assert SimConfig.from_dict({**info["config"], "workers": cfg.workers}) == cfg
     rigs = {round(s.intrinsics.fx, 3) for split in ds.values() for s in split}
     assert len(rigs) == 5  # every sequence has its own camera
 
@@ -386,7 +387,7 @@ def test_generation_is_deterministic(smoke_dataset, tmp_path):
 
 
 def test_parallel_generation_matches_serial(tmp_path):
-    serial = generate_dataset(SimConfig(**TINY), tmp_path / "serial", progress=False)
+    serial = generate_dataset(SimConfig(**TINY, workers=1), tmp_path / "serial", progress=False)
     parallel = generate_dataset(SimConfig(**TINY, workers=2), tmp_path / "parallel", progress=True)
     assert _files(serial) == _files(parallel)
 
@@ -404,7 +405,7 @@ def test_failed_generation_leaves_no_output(tmp_path, monkeypatch):
     monkeypatch.setattr(gen_module, "write_sequence", failing)
     out = tmp_path / "ds"
     with pytest.raises(RuntimeError, match="disk full"):
-        generate_dataset(SimConfig(**TINY), out, progress=False)
+        generate_dataset(SimConfig(**TINY, workers=1), out, progress=False)  # in this process
     assert not out.exists()
     assert list(tmp_path.iterdir()) == []  # no temporary folder left either
 

@@ -213,7 +213,7 @@ class SteeringDataModule(L.LightningDataModule):
         seq_len: int = 16,
         clip_stride: int | None = None,
         clip_jitter: bool = True,
-        batch_size: int = 8,
+        batch_size: int = 4,
         num_workers: int = 0,
         height: int = 66,
         width: int = 200,

@@ -116,10 +116,10 @@ class SimConfig:
 
     scenario: str = "rural"
     seed: int = 0
-    n_train: int = 24
-    n_val: int = 4
-    n_test: int = 6
-    frames_per_sequence: int = 250
+    n_train: int = 100
+    n_val: int = 20
+    n_test: int = 20
+    frames_per_sequence: int = 80
     fps: float = 10.0
     width: int = 320
     height: int = 160
@@ -141,7 +141,7 @@ class SimConfig:
     viewpoint_shift_m_range: tuple[float, float] = (0.2, 1.0)
     viewpoint_yaw_deg_range: tuple[float, float] = (0.0, 5.0)
     jpeg_quality: int = 95
-    workers: int = 1
+    workers: int = 2
 
     def __post_init__(self) -> None:
         """Check every field and normalise it (ints, floats, ``(low, high)`` float pairs), topic
@@ -219,8 +219,9 @@ class SimConfig:
 
     @classmethod
     def smoke(cls, **overrides) -> SimConfig:
-        """A tiny data set for tests: 3/1/1 sequences x 40 frames (a few seconds to generate)."""
-        values = {"n_train": 3, "n_val": 1, "n_test": 1, "frames_per_sequence": 40}
+        """A tiny data set for tests: 3/1/1 sequences x 40 frames, made in this process (a few
+        seconds to generate)."""
+        values = {"n_train": 3, "n_val": 1, "n_test": 1, "frames_per_sequence": 40, "workers": 1}
         values.update(overrides)
         return cls(**values)
 

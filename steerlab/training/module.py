@@ -39,6 +39,11 @@ def lr_factor(
     return max(min_factor, decay) * warm
 
 
+#: ``optimizer``'s and ``scheduler``'s options where a caller leaves one out (``conf/model/``'s)
+OPTIMIZER_DEFAULTS = {"lr": 3e-4, "weight_decay": 0.0}
+SCHEDULER_DEFAULTS = {"gamma": 0.5, "every_frames": 40_000, "min_lr": 1e-5, "warmup_steps": 300}
+
+
 def _positive_lr(lr) -> float:
     """``optimizer.lr`` as a float; ``ConfigError`` unless it is a number > 0."""
     try:
@@ -102,17 +107,9 @@ class SteeringModule(L.LightningModule):
         loss = dict(loss or {"name": "steeringloss2"})
         with key_scope("loss"):
             self.loss_fn = build_loss(loss.pop("name"), **loss)
-        self.optimizer_cfg = {"lr": 1e-3, "weight_decay": 0.0, **(optimizer or {})}
+        self.optimizer_cfg = {**OPTIMIZER_DEFAULTS, **(optimizer or {})}
         self.optimizer_cfg["lr"] = _positive_lr(self.optimizer_cfg["lr"])
-        self.scheduler_cfg = _checked_scheduler(
-            {
-                "gamma": 0.5,
-                "every_frames": None,
-                "min_lr": 0.0,
-                "warmup_steps": 0,
-                **(scheduler or {}),
-            }
-        )
+        self.scheduler_cfg = _checked_scheduler({**SCHEDULER_DEFAULTS, **(scheduler or {})})
         self.eval_context = eval_context
         # ModuleDict keys may not shadow nn.Module attributes such as ``train``
         self.metrics = torch.nn.ModuleDict({f"{s}_": steering_metrics() for s in STAGES})
