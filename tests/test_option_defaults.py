@@ -75,6 +75,7 @@ def _field_defaults(cls) -> dict:
 
 def _library_defaults() -> list[tuple[str, list[str], dict]]:
     """(config, overrides, where: node -> the defaults the library class that takes it has)."""
+    from steerlab.catalog.datasets import SOURCES
     from steerlab.data.augment import ClipAugment
     from steerlab.data.canonical import CanonicalCamera
     from steerlab.data.datamodule import SteeringDataModule
@@ -101,6 +102,8 @@ def _library_defaults() -> list[tuple[str, list[str], dict]]:
     ]
     for name, cls in LOSSES.items():
         cases.append(("train", [f"loss={name}"], {"loss": _signature_defaults(cls)}))
+    for name, source in SOURCES.items():  # the readers (the simulator's node is SimConfig's)
+        cases.append(("train", [f"dataset={name}"], {"dataset": _signature_defaults(source)}))
     return cases
 
 

@@ -41,7 +41,7 @@ class SimSource(FolderSource):
         crop: dict | Crop | None = None,
         sim: dict | None = None,
         on_bad_frame: str = "error",
-        extra_train: list | tuple | None = None,
+        extra_train: list | tuple | None = (),
     ) -> None:
         if extra_train is not None and not isinstance(extra_train, (list, tuple)):
             raise ConfigError(
