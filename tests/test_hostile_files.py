@@ -35,7 +35,7 @@ from steerlab.runs.fingerprints import fingerprint_hash
 from steerlab.runs.resume import find_resume_point, write_run_state
 from steerlab.sim.sim_source import SimSource
 
-TINY_SIM = {"n_train": 2, "n_val": 1, "n_test": 1, "frames_per_sequence": 12}
+TINY_SIM = {"n_train": 2, "n_val": 1, "n_test": 1, "frames_per_sequence": 12, "workers": 1}
 
 
 # ---------------------------------------------------------------- checkpoints
