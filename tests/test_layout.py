@@ -342,22 +342,18 @@ def config_imports(root: Path, package: str = PACKAGE) -> list[str]:
     (the library below the command line takes values, never a composed config)."""
     tree, out = Tree.scan(root, package), []
     for module, path in tree.files.items():
-        parts = module.split(".")
-        home = parts[1] if len(parts) > 1 else parts[0]
-        if len(parts) == 2 and path.name != "__init__.py" and home != "errors":
-            home = COMMANDS  # a module at the top of the package: a command
-        if home in CONFIG_HOMES:
+        if unit_of(module, tree) in CONFIG_HOMES:
             continue
-        _, syntax = _read(path)
-        for node in ast.walk(syntax):
-            names = []
+        for node, _ in _imports(_read(path)[1]):
             if isinstance(node, ast.Import):
                 names = [a.name for a in node.names]
-            elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
-                names = [node.module]
-            for name in names:
-                if name.split(".")[0] in CONFIG_PACKAGES:
-                    out.append(f"{path.relative_to(root)}:{node.lineno} {name}")
+            else:
+                names = [node.module] if node.level == 0 and node.module else []
+            out += [
+                f"{path.relative_to(root)}:{node.lineno} {name}"
+                for name in names
+                if name.split(".")[0] in CONFIG_PACKAGES
+            ]
     return out
 
 

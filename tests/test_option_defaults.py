@@ -107,12 +107,11 @@ def _library_defaults() -> list[tuple[str, list[str], dict]]:
     return cases
 
 
-@pytest.mark.parametrize("case", range(len(_library_defaults())))
-def test_the_library_classes_defaults_are_the_configs(case):
+@pytest.mark.parametrize(("config_name", "overrides", "nodes"), _library_defaults())
+def test_the_library_classes_defaults_are_the_configs(config_name, overrides, nodes):
     """A notebook user who builds ``SteeringDataModule``, ``SteeringNet``, ``SimConfig``, a loss
     or the canonical camera without an option gets the command line's value of it: every
     parameter a config node and the library class that takes it both name has one default."""
-    config_name, overrides, nodes = _library_defaults()[case]
     with initialize_config_dir(version_base="1.3", config_dir=str(CONF_DIR)):
         cfg = compose(config_name, overrides=overrides)
     differ = []
